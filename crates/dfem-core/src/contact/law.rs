@@ -1,0 +1,183 @@
+//! The contact force law at one point: linear penalty spring plus a normal
+//! dashpot chosen from a target restitution, and Coulomb friction with a
+//! tangential spring (Cundall–Strack) whose elongation persists while the
+//! contact lasts and is rotated into each new tangent plane.
+
+use crate::math::Vec2;
+
+/// Force-law constants of one pair of materials.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairLaw {
+    /// Normal penalty stiffness per point, N/m.
+    pub kn: f64,
+    /// Tangential spring stiffness per point, N/m.
+    pub kt: f64,
+    /// Coulomb friction coefficient.
+    pub friction: f64,
+    /// Damping ratio of the normal dashpot (0 = elastic).
+    pub damping_ratio: f64,
+}
+
+/// Coefficient of restitution of a linear spring–dashpot contact with damping
+/// ratio `zeta` whose force never pulls (the contact ends when `k d + c d' = 0`,
+/// not when the overlap closes; Schwager & Pöschel 2007). Closed form for the
+/// under- and over-damped oscillator `x'' + 2 zeta x' + x = 0`, `x(0) = 0`, `x'(0) = 1`.
+pub fn restitution_of_damping_ratio(zeta: f64) -> f64 {
+    if zeta <= 0.0 {
+        return 1.0;
+    }
+    if (zeta - 1.0).abs() < 1e-9 {
+        return restitution_of_damping_ratio(1.0 - 2e-9);
+    }
+    if zeta < 1.0 {
+        let w = (1.0 - zeta * zeta).sqrt();
+        // Force ~ (1 - 2 zeta^2) sin(w t) / w + 2 zeta cos(w t) vanishes at phi = w t:
+        let phi = (2.0 * zeta).atan2(-(1.0 - 2.0 * zeta * zeta) / w);
+        let t = phi / w;
+        -(-zeta * t).exp() * (phi.cos() - zeta / w * phi.sin())
+    } else {
+        let s = (zeta * zeta - 1.0).sqrt();
+        let (r1, r2) = (-zeta + s, -zeta - s);
+        let t = ((1.0 + 2.0 * zeta * r2) / (1.0 + 2.0 * zeta * r1)).ln() / (r1 - r2);
+        -(r1 * (r1 * t).exp() - r2 * (r2 * t).exp()) / (r1 - r2)
+    }
+}
+
+/// Smallest restitution the non-pulling dashpot can reach in [`damping_ratio_for_restitution`]'s range.
+pub fn min_restitution() -> f64 {
+    restitution_of_damping_ratio(MAX_ZETA)
+}
+
+const MAX_ZETA: f64 = 20.0;
+
+/// Damping ratio giving restitution `e` (inverse of [`restitution_of_damping_ratio`], by bisection).
+pub fn damping_ratio_for_restitution(e: f64) -> f64 {
+    if e >= 1.0 {
+        return 0.0;
+    }
+    let (mut lo, mut hi) = (0.0, MAX_ZETA);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if restitution_of_damping_ratio(mid) > e {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// What the law needs at one point.
+#[derive(Clone, Copy, Debug)]
+pub struct PointState {
+    /// Overlap, m (> 0).
+    pub depth: f64,
+    /// Unit normal from B to A.
+    pub normal: Vec2,
+    /// Velocity of A relative to B at the point over the last step, m/s (moves the friction spring).
+    pub v_rel: Vec2,
+    /// Normal relative velocity at the current time, m/s (for the dashpot).
+    pub vn_now: f64,
+    /// Effective mass for the dashpot, kg.
+    pub mass: f64,
+    /// Tangential spring elongation carried from the previous step, m.
+    pub xi: Vec2,
+}
+
+/// The law's result at one point.
+#[derive(Clone, Copy, Debug)]
+pub struct PointForce {
+    /// Elastic normal force, N.
+    pub fn_elastic: f64,
+    /// Total normal force (>= 0), N.
+    pub fn_total: f64,
+    /// Tangential force on A, N.
+    pub ft: Vec2,
+    /// Updated spring elongation, m.
+    pub xi: Vec2,
+}
+
+impl PairLaw {
+    /// Forces at one point over a step `dt` (s), with damping and friction switched by the flags.
+    #[inline]
+    pub fn force(&self, s: &PointState, dt: f64, damping: bool, friction: bool) -> PointForce {
+        let fe = self.kn * s.depth;
+        let vn = s.v_rel.dot(&s.normal);
+        let mut fnt = fe;
+        if damping && self.damping_ratio > 0.0 {
+            let c = 2.0 * self.damping_ratio * (self.kn * s.mass).sqrt();
+            fnt -= c * s.vn_now;
+        }
+        let fnt = fnt.max(0.0);
+        let mut out = PointForce { fn_elastic: fe, fn_total: fnt, ft: Vec2::zeros(), xi: Vec2::zeros() };
+        if friction && self.friction > 0.0 {
+            // Rotate the old elongation into the current tangent plane, keeping its length.
+            let mut xi = s.xi - s.xi.dot(&s.normal) * s.normal;
+            let (l_old, l_new) = (s.xi.norm(), xi.norm());
+            if l_new > 0.0 {
+                xi *= l_old / l_new;
+            }
+            let vt = s.v_rel - vn * s.normal;
+            xi += vt * dt;
+            let mut ft = -self.kt * xi;
+            let limit = self.friction * fnt;
+            let mag = ft.norm();
+            if mag > limit {
+                // Slip: the force sits on the Coulomb cone, the spring holds only what it carries.
+                ft *= if mag > 0.0 { limit / mag } else { 0.0 };
+                xi = -ft / self.kt;
+            }
+            out.ft = ft;
+            out.xi = xi;
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn restitution_closed_form_matches_direct_integration() {
+        // Integrate x'' = -x - 2 zeta x' (force >= 0) with a fine RK4 and compare.
+        for &zeta in &[0.05, 0.3, 0.7, 1.5, 4.0] {
+            let (mut x, mut v, h) = (0.0f64, 1.0f64, 1e-5);
+            let acc = |x: f64, v: f64| -(x + 2.0 * zeta * v).max(0.0);
+            let mut t = 0.0;
+            while x + 2.0 * zeta * v > 0.0 || t == 0.0 {
+                let (k1x, k1v) = (v, acc(x, v));
+                let (k2x, k2v) = (v + 0.5 * h * k1v, acc(x + 0.5 * h * k1x, v + 0.5 * h * k1v));
+                let (k3x, k3v) = (v + 0.5 * h * k2v, acc(x + 0.5 * h * k2x, v + 0.5 * h * k2v));
+                let (k4x, k4v) = (v + h * k3v, acc(x + h * k3x, v + h * k3v));
+                x += h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
+                v += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+                t += h;
+            }
+            let e = restitution_of_damping_ratio(zeta);
+            assert!((e + v).abs() < 2e-4, "zeta {zeta}: closed form {e}, integrated {}", -v);
+        }
+    }
+
+    #[test]
+    fn damping_ratio_inverts_restitution() {
+        for &e in &[0.2, 0.5, 0.9, 0.99] {
+            let z = damping_ratio_for_restitution(e);
+            assert!((restitution_of_damping_ratio(z) - e).abs() < 1e-12);
+        }
+        // Without the no-pull clamp, e = exp(-zeta pi / sqrt(1 - zeta^2)); the clamp raises e,
+        // so the required damping must exceed that classical value.
+        let e: f64 = 0.5;
+        let classical = -e.ln() / (std::f64::consts::PI.powi(2) + e.ln().powi(2)).sqrt();
+        assert!(damping_ratio_for_restitution(e) > classical);
+    }
+
+    #[test]
+    fn friction_saturates_on_the_coulomb_cone() {
+        let law = PairLaw { kn: 1e6, kt: 8e5, friction: 0.5, damping_ratio: 0.0 };
+        let s = PointState { depth: 1e-6, normal: Vec2::new(0.0, 1.0), v_rel: Vec2::new(1.0, 0.0), vn_now: 0.0, mass: 1.0, xi: Vec2::zeros() };
+        let f = law.force(&s, 1e-3, false, true);
+        assert!((f.ft.norm() - 0.5 * 1.0).abs() < 1e-12);
+        assert!(f.ft.x < 0.0);
+    }
+}

@@ -1,0 +1,229 @@
+//! Contact between elements of different bodies, and between elements and
+//! rigid obstacles: geometry ([`narrow_phase`], [`parry_manifold`]), candidate
+//! pairs ([`broad_phase`]) and the force law ([`law`]).
+//!
+//! Conventions: a manifold between shapes A and B has a unit normal pointing
+//! from B to A; the force on A is `+F`, on B `-F`. Each point carries where it
+//! lies on each shape's boundary (two vertices and a weight), so the force is
+//! spread to the element's nodes by its shape functions, and a key naming the
+//! vertex that makes the contact (its owner, A or B, and its local index) on
+//! which the friction history is matched from step to step.
+
+pub mod broad_phase;
+pub mod law;
+pub mod narrow_phase;
+pub mod parry_manifold;
+
+use crate::math::Vec2;
+
+/// Most vertices of a contact shape (triangles, quads, box obstacles).
+pub const MAX_VERTICES: usize = 4;
+/// Most points in one manifold.
+pub const MAX_POINTS: usize = 2;
+/// Bit of [`Pair::b`] marking an obstacle instead of an element.
+pub const OBSTACLE_BIT: u32 = 1 << 31;
+
+/// Axis-aligned bounding box, m.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Aabb {
+    /// Lower-left corner.
+    pub min: Vec2,
+    /// Upper-right corner.
+    pub max: Vec2,
+}
+
+impl Aabb {
+    /// The empty box.
+    pub const EMPTY: Aabb = Aabb { min: Vec2::new(f64::INFINITY, f64::INFINITY), max: Vec2::new(f64::NEG_INFINITY, f64::NEG_INFINITY) };
+
+    /// Whether the two boxes overlap (touching counts).
+    #[inline]
+    pub fn overlaps(&self, o: &Aabb) -> bool {
+        self.min.x <= o.max.x && o.min.x <= self.max.x && self.min.y <= o.max.y && o.min.y <= self.max.y
+    }
+
+    /// The box grown by `d` on every side.
+    #[inline]
+    pub fn inflated(&self, d: f64) -> Aabb {
+        Aabb { min: self.min - Vec2::new(d, d), max: self.max + Vec2::new(d, d) }
+    }
+
+    /// Smallest box holding both.
+    #[inline]
+    pub fn merged(&self, o: &Aabb) -> Aabb {
+        Aabb { min: self.min.inf(&o.min), max: self.max.sup(&o.max) }
+    }
+}
+
+/// A convex polygon with at most [`MAX_VERTICES`] counter-clockwise vertices and
+/// its outward unit edge normals (edge `i` runs from vertex `i` to `i + 1`).
+#[derive(Clone, Copy, Debug)]
+pub struct Polygon {
+    /// Number of vertices (3 or 4).
+    pub n: usize,
+    /// Vertices, m.
+    pub v: [Vec2; MAX_VERTICES],
+    /// Outward unit normals of the edges.
+    pub normal: [Vec2; MAX_VERTICES],
+    /// Bounding box.
+    pub aabb: Aabb,
+}
+
+impl Default for Polygon {
+    fn default() -> Self {
+        Self { n: 0, v: [Vec2::zeros(); MAX_VERTICES], normal: [Vec2::zeros(); MAX_VERTICES], aabb: Aabb::EMPTY }
+    }
+}
+
+impl Polygon {
+    /// The polygon through `v` (counter-clockwise, convex, 3 or 4 vertices).
+    #[inline]
+    pub fn new(v: &[Vec2]) -> Self {
+        let mut p = Polygon { n: v.len(), ..Default::default() };
+        let mut aabb = Aabb::EMPTY;
+        for (i, &x) in v.iter().enumerate() {
+            p.v[i] = x;
+            aabb.min = aabb.min.inf(&x);
+            aabb.max = aabb.max.sup(&x);
+        }
+        for i in 0..p.n {
+            let e = p.v[(i + 1) % p.n] - p.v[i];
+            let l = e.norm();
+            p.normal[i] = Vec2::new(e.y / l, -e.x / l);
+        }
+        p.aabb = aabb;
+        p
+    }
+}
+
+/// Where a contact point lies on a shape's boundary: between local vertices
+/// `i` and `j` at weight `t` (the point is `(1 - t) v_i + t v_j`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EdgeWeights {
+    /// First local vertex.
+    pub i: u8,
+    /// Second local vertex (equal to `i` at a vertex).
+    pub j: u8,
+    /// Weight of `j`, in [0, 1].
+    pub t: f64,
+}
+
+/// One point of a contact manifold.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ManifoldPoint {
+    /// Unit normal from B to A.
+    pub normal: Vec2,
+    /// Midpoint between the two surfaces, m.
+    pub point: Vec2,
+    /// Overlap along the normal, m (> 0).
+    pub depth: f64,
+    /// Location on A's boundary.
+    pub on_a: EdgeWeights,
+    /// Location on B's boundary.
+    pub on_b: EdgeWeights,
+    /// The vertex that makes this contact: `owner << 3 | local index`, owner 0 = A, 1 = B.
+    pub key: u8,
+}
+
+/// Up to [`MAX_POINTS`] points between two shapes.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Manifold {
+    /// Number of points in use.
+    pub len: usize,
+    /// The points.
+    pub points: [ManifoldPoint; MAX_POINTS],
+}
+
+impl Manifold {
+    /// Appends a point (ignored when full).
+    #[inline]
+    pub fn push(&mut self, p: ManifoldPoint) {
+        if self.len < MAX_POINTS {
+            self.points[self.len] = p;
+            self.len += 1;
+        }
+    }
+
+    /// The points in use.
+    pub fn as_slice(&self) -> &[ManifoldPoint] {
+        &self.points[..self.len]
+    }
+}
+
+/// Friction history of one contact point: the tangential spring elongation `xi`, m.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct History {
+    /// The vertex key of the contact (see [`ManifoldPoint::key`]).
+    pub key: u8,
+    /// Tangential spring elongation, m (in the current tangent plane).
+    pub xi: Vec2,
+}
+
+/// A candidate pair of the Verlet list, with the friction history of its points.
+/// Shapes are named by their index in the model's contact-element list.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Pair {
+    /// Contact shape A (the smaller index of a shape pair).
+    pub a: u32,
+    /// Contact shape B, or `OBSTACLE_BIT | obstacle index`.
+    pub b: u32,
+    /// Number of history entries in use.
+    pub n_hist: u8,
+    /// History entries.
+    pub hist: [History; MAX_POINTS],
+}
+
+impl Pair {
+    /// Whether B is an obstacle.
+    #[inline]
+    pub fn with_obstacle(&self) -> bool {
+        self.b & OBSTACLE_BIT != 0
+    }
+}
+
+/// A node set and weights through which a point force reaches a body.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct NodeWeights {
+    /// Global node indices (`u32::MAX` when unused, e.g. on an obstacle).
+    pub nodes: [u32; 2],
+    /// Weights, summing to 1.
+    pub w: [f64; 2],
+}
+
+/// An active contact point after the force law: everything the force scatter,
+/// the energy ledger and the output need.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ContactPoint {
+    /// Element A.
+    pub a: u32,
+    /// Element B or `OBSTACLE_BIT | obstacle`.
+    pub b: u32,
+    /// Nodes of A carrying the force.
+    pub on_a: NodeWeights,
+    /// Nodes of B carrying the opposite force (unused for obstacles).
+    pub on_b: NodeWeights,
+    /// Contact point, m.
+    pub point: Vec2,
+    /// Unit normal from B to A.
+    pub normal: Vec2,
+    /// Overlap, m.
+    pub depth: f64,
+    /// Elastic part of the normal force, N.
+    pub fn_elastic: f64,
+    /// Total normal force (elastic + damping, clamped >= 0), N.
+    pub fn_total: f64,
+    /// Tangential (friction) force on A, N.
+    pub ft: Vec2,
+    /// Energy of the normal spring `k_n d^2 / 2`, J.
+    pub normal_energy: f64,
+    /// Energy of the tangential spring `|f_t|^2 / (2 k_t)` after this step's update, J.
+    pub spring_energy: f64,
+}
+
+impl ContactPoint {
+    /// Total force on A, N.
+    #[inline]
+    pub fn force(&self) -> Vec2 {
+        self.fn_total * self.normal + self.ft
+    }
+}

@@ -1,0 +1,215 @@
+//! Exact contact manifolds between convex polygons by the separating-axis test
+//! with reference-face clipping, and between a polygon and a half-plane.
+//!
+//! The reference face is the edge of least penetration (A's preferred within a
+//! small tolerance, for stable choices); the incident edge is the other shape's
+//! edge most opposed to it; clipping the incident edge to the reference face's
+//! side planes gives at most two points, each either an incident vertex or the
+//! image of a reference vertex. That vertex is the point's key, so the friction
+//! history follows the corner that makes the contact even when the reference
+//! face switches between the shapes.
+
+use super::{EdgeWeights, Manifold, ManifoldPoint, Polygon};
+use crate::math::Vec2;
+
+/// Largest over `p`'s edges of the smallest signed distance of `q`'s vertices
+/// to that edge's line: positive means separated. Returns (edge, distance).
+#[inline]
+fn max_separation(p: &Polygon, q: &Polygon) -> (usize, f64) {
+    let mut best = (0usize, f64::NEG_INFINITY);
+    for i in 0..p.n {
+        let (n, o) = (p.normal[i], p.v[i]);
+        let mut s = f64::INFINITY;
+        for j in 0..q.n {
+            s = s.min(n.dot(&(q.v[j] - o)));
+        }
+        if s > best.1 {
+            best = (i, s);
+            if s > 0.0 {
+                break;
+            }
+        }
+    }
+    best
+}
+
+/// Contact manifold of two overlapping convex polygons (empty if separated).
+///
+/// `tol` (m) is how much deeper A's best face may be than B's and still be
+/// preferred as the reference face.
+pub fn polygon_polygon(a: &Polygon, b: &Polygon, tol: f64) -> Manifold {
+    let mut out = Manifold::default();
+    let (ea, sa) = max_separation(a, b);
+    if sa > 0.0 {
+        return out;
+    }
+    let (eb, sb) = max_separation(b, a);
+    if sb > 0.0 {
+        return out;
+    }
+    // Reference on B when B's face is clearly shallower.
+    let flip = sb > sa + tol;
+    let (rp, ip, re) = if flip { (b, a, eb) } else { (a, b, ea) };
+    let n = rp.normal[re];
+    let mut ie = 0;
+    let mut most = f64::INFINITY;
+    for i in 0..ip.n {
+        let d = ip.normal[i].dot(&n);
+        if d < most {
+            most = d;
+            ie = i;
+        }
+    }
+    let (ri, rj) = (re, (re + 1) % rp.n);
+    let (r1, r2) = (rp.v[ri], rp.v[rj]);
+    let (ii, ij) = (ie, (ie + 1) % ip.n);
+    let (v1, v2) = (ip.v[ii], ip.v[ij]);
+    let tang = r2 - r1;
+    let len = tang.norm();
+    let t = tang / len;
+    let (s1, s2) = ((v1 - r1).dot(&t), (v2 - r1).dot(&t));
+    let ds = s2 - s1;
+    // Clipped range of the incident edge parameter, with the vertex behind each end:
+    // (parameter, is_reference_vertex, local vertex index).
+    let mut ends = [(0.0, false, ii), (1.0, false, ij)];
+    let mut count = 2;
+    if ds.abs() > 1e-12 * len {
+        let l0 = -s1 / ds; // reaches r1's side plane
+        let ll = (len - s1) / ds; // reaches r2's side plane
+        let (lo, lo_v, hi, hi_v) = if l0 < ll { (l0, ri, ll, rj) } else { (ll, rj, l0, ri) };
+        if lo > 0.0 {
+            ends[0] = (lo, true, lo_v);
+        }
+        if hi < 1.0 {
+            ends[1] = (hi, true, hi_v);
+        }
+        if ends[0].0 > ends[1].0 {
+            count = 0;
+        }
+    } else if !(s1 >= 0.0 && s1 <= len) {
+        count = 0;
+    }
+    let push = |lambda: f64, ref_vertex: bool, vertex: usize, out: &mut Manifold| {
+        let p = v1 + lambda * (v2 - v1);
+        let sep = (p - r1).dot(&n);
+        if sep >= 0.0 {
+            return;
+        }
+        let mu = ((p - r1).dot(&t) / len).clamp(0.0, 1.0);
+        let on_inc = EdgeWeights { i: ii as u8, j: ij as u8, t: lambda.clamp(0.0, 1.0) };
+        let on_ref = EdgeWeights { i: ri as u8, j: rj as u8, t: mu };
+        // Owner of the keyed vertex: the reference shape or the incident one.
+        let owner_is_b = if ref_vertex { flip } else { !flip };
+        let key = ((owner_is_b as u8) << 3) | vertex as u8;
+        let (normal, on_a, on_b) = if flip { (n, on_inc, on_ref) } else { (-n, on_ref, on_inc) };
+        out.push(ManifoldPoint { normal, point: p - 0.5 * sep * n, depth: -sep, on_a, on_b, key });
+    };
+    if count == 2 {
+        push(ends[0].0, ends[0].1, ends[0].2, &mut out);
+        if ends[1].0 > ends[0].0 {
+            push(ends[1].0, ends[1].1, ends[1].2, &mut out);
+        }
+    }
+    if out.len == 0 {
+        // Corner cases where the incident edge misses the reference face: the
+        // deepest incident vertex, projected onto the face.
+        let (mut k, mut d) = (0, f64::INFINITY);
+        for i in 0..ip.n {
+            let s = (ip.v[i] - r1).dot(&n);
+            if s < d {
+                d = s;
+                k = i;
+            }
+        }
+        if d < 0.0 {
+            let p = ip.v[k];
+            let mu = ((p - r1).dot(&t) / len).clamp(0.0, 1.0);
+            let on_inc = EdgeWeights { i: k as u8, j: k as u8, t: 0.0 };
+            let on_ref = EdgeWeights { i: ri as u8, j: rj as u8, t: mu };
+            let key = (((!flip) as u8) << 3) | k as u8;
+            let (normal, on_a, on_b) = if flip { (n, on_inc, on_ref) } else { (-n, on_ref, on_inc) };
+            out.push(ManifoldPoint { normal, point: p - 0.5 * d * n, depth: -d, on_a, on_b, key });
+        }
+    }
+    out
+}
+
+/// Contact of polygon A with the half-plane `{x : (x - origin) . normal >= 0}` (B):
+/// the (at most two) deepest vertices below the boundary.
+pub fn polygon_half_plane(a: &Polygon, origin: Vec2, normal: Vec2) -> Manifold {
+    let mut out = Manifold::default();
+    let mut deepest = [(0usize, 0.0f64); 2];
+    let mut count = 0;
+    for i in 0..a.n {
+        let s = (a.v[i] - origin).dot(&normal);
+        if s < 0.0 {
+            if count < 2 {
+                deepest[count] = (i, s);
+                count += 1;
+            } else {
+                let w = if deepest[0].1 > deepest[1].1 { 0 } else { 1 };
+                if s < deepest[w].1 {
+                    deepest[w] = (i, s);
+                }
+            }
+        }
+    }
+    if count == 2 && deepest[1].0 < deepest[0].0 {
+        deepest.swap(0, 1);
+    }
+    for &(i, s) in &deepest[..count] {
+        out.push(ManifoldPoint {
+            normal,
+            point: a.v[i] - 0.5 * s * normal,
+            depth: -s,
+            on_a: EdgeWeights { i: i as u8, j: i as u8, t: 0.0 },
+            on_b: EdgeWeights::default(),
+            key: i as u8,
+        });
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tri(p: [(f64, f64); 3]) -> Polygon {
+        Polygon::new(&p.map(|(x, y)| Vec2::new(x, y)))
+    }
+
+    #[test]
+    fn separated_polygons_have_no_points() {
+        let a = tri([(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)]);
+        let b = tri([(1.1, 0.0), (2.0, 0.0), (1.1, 1.0)]);
+        assert_eq!(polygon_polygon(&a, &b, 1e-6).len, 0);
+    }
+
+    #[test]
+    fn face_on_face_overlap_gives_two_points_of_exact_depth() {
+        // Unit right triangle A; triangle B resting on A's hypotenuse... use a flat case:
+        // A below the line y = 0, B above, overlapping by d.
+        let d = 1e-4;
+        let a = Polygon::new(&[Vec2::new(0.0, -1.0), Vec2::new(2.0, -1.0), Vec2::new(2.0, 0.0), Vec2::new(0.0, 0.0)]);
+        let b = tri([(0.5, -d), (1.5, -d), (1.0, 1.0)]);
+        let m = polygon_polygon(&a, &b, 1e-9);
+        assert_eq!(m.len, 2);
+        for p in m.as_slice() {
+            assert!((p.depth - d).abs() < 1e-15);
+            // normal from B to A points down.
+            assert!((p.normal - Vec2::new(0.0, -1.0)).norm() < 1e-15);
+        }
+        // The keys name B's two bottom vertices (owner B = 1).
+        let mut keys: Vec<u8> = m.as_slice().iter().map(|p| p.key).collect();
+        keys.sort();
+        assert_eq!(keys, vec![8, 9]);
+    }
+
+    #[test]
+    fn half_plane_takes_the_two_deepest_vertices() {
+        let a = tri([(0.0, -0.1), (1.0, -0.3), (0.5, 1.0)]);
+        let m = polygon_half_plane(&a, Vec2::zeros(), Vec2::new(0.0, 1.0));
+        assert_eq!(m.len, 2);
+        assert!((m.points[0].depth - 0.1).abs() < 1e-15 && (m.points[1].depth - 0.3).abs() < 1e-15);
+    }
+}

@@ -1,0 +1,380 @@
+//! Topology and reference configuration: nodes, elements, bodies, materials.
+//!
+//! Element ids: triangles first (`0..n_triangles`), then quads
+//! (`n_triangles..n_triangles + n_quads`), in input order.
+
+use std::collections::HashMap;
+
+use crate::config::Config;
+use crate::element::quad4::Quad4;
+use crate::element::tri3::{Tri3, inradius};
+use crate::element::ElasticConstants;
+use crate::error::InputError;
+use crate::material::{Interaction, InteractionTable, Material};
+use crate::math::{Vec2, cross};
+
+/// How a body behaves.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BodyDesc {
+    /// Material index.
+    pub material: usize,
+    /// Rigid body: moves as a whole, element forces are not computed.
+    pub rigid: bool,
+    /// Takes part in contact.
+    pub contact: bool,
+}
+
+/// Everything needed to build a [`Model`], as plain arrays.
+#[derive(Clone, Debug, Default)]
+pub struct ModelDesc {
+    /// Reference node coordinates, m.
+    pub nodes: Vec<Vec2>,
+    /// Triangles (node indices, counter-clockwise).
+    pub triangles: Vec<[usize; 3]>,
+    /// Body of each triangle.
+    pub triangle_body: Vec<usize>,
+    /// Quads (node indices, counter-clockwise, convex).
+    pub quads: Vec<[usize; 4]>,
+    /// Body of each quad.
+    pub quad_body: Vec<usize>,
+    /// Bodies.
+    pub bodies: Vec<BodyDesc>,
+    /// Materials.
+    pub materials: Vec<Material>,
+    /// Contact properties for every pair not listed in `pair_interactions`.
+    pub default_interaction: Option<Interaction>,
+    /// Per-pair contact properties `(material a, material b, properties)`;
+    /// index `materials.len()` means rigid obstacles.
+    pub pair_interactions: Vec<(usize, usize, Interaction)>,
+}
+
+/// A body after validation.
+#[derive(Clone, Debug)]
+pub struct Body {
+    /// Material index.
+    pub material: u32,
+    /// Rigid body flag.
+    pub rigid: bool,
+    /// Contact flag.
+    pub contact: bool,
+    /// Total (lumped) mass, kg.
+    pub mass: f64,
+    /// Polar moment of inertia about the reference centroid, kg m².
+    pub inertia: f64,
+    /// Reference centroid, m.
+    pub centroid0: Vec2,
+    /// Its nodes, ascending.
+    pub nodes: Vec<u32>,
+    /// Its elements, ascending.
+    pub elements: Vec<u32>,
+}
+
+/// The validated, immutable model.
+#[derive(Clone, Debug)]
+pub struct Model {
+    /// Out-of-plane thickness, m.
+    pub thickness: f64,
+    /// Materials.
+    pub materials: Vec<Material>,
+    /// Precomputed constants per material.
+    pub constants: Vec<ElasticConstants>,
+    /// Contact properties per material pair (last row: obstacles).
+    pub interactions: InteractionTable,
+    /// Reference node coordinates, m.
+    pub x0: Vec<Vec2>,
+    /// Lumped nodal masses, kg.
+    pub mass: Vec<f64>,
+    /// Body of each node.
+    pub node_body: Vec<u32>,
+    /// Triangles.
+    pub tris: Vec<Tri3>,
+    /// Quads.
+    pub quads: Vec<Quad4>,
+    /// Node indices of each element (`u32::MAX` in the 4th slot of triangles).
+    pub elem_nodes: Vec<[u32; 4]>,
+    /// Body of each element.
+    pub elem_body: Vec<u32>,
+    /// Reference inradius of each element, m.
+    pub elem_inradius: Vec<f64>,
+    /// Bodies.
+    pub bodies: Vec<Body>,
+    /// Elements that take part in contact (bodies with contact on; for
+    /// multi-element bodies only those with a free edge), ascending.
+    pub contact_elements: Vec<u32>,
+    /// For each node, the element-node force slots that act on it (CSR offsets).
+    pub node_slot_offsets: Vec<u32>,
+    /// Slot indices (see [`Model::slot`]).
+    pub node_slots: Vec<u32>,
+}
+
+impl Model {
+    /// Number of elements.
+    pub fn n_elements(&self) -> usize {
+        self.tris.len() + self.quads.len()
+    }
+
+    /// Number of nodes of element `e` (3 or 4).
+    #[inline]
+    pub fn element_len(&self, e: usize) -> usize {
+        if e < self.tris.len() { 3 } else { 4 }
+    }
+
+    /// Flat index of the force slot of local node `k` of element `e`.
+    #[inline]
+    pub fn slot(&self, e: usize, k: usize) -> usize {
+        let nt = self.tris.len();
+        if e < nt { 3 * e + k } else { 3 * nt + 4 * (e - nt) + k }
+    }
+
+    /// Number of element-node slots.
+    pub fn n_slots(&self) -> usize {
+        3 * self.tris.len() + 4 * self.quads.len()
+    }
+
+    /// Material of element `e`.
+    #[inline]
+    pub fn element_material(&self, e: usize) -> usize {
+        self.bodies[self.elem_body[e] as usize].material as usize
+    }
+
+    /// Validates `d` and builds the model; one message per the first problem found,
+    /// naming the offending index and the allowed range.
+    pub fn new(d: &ModelDesc, config: &Config) -> Result<Model, InputError> {
+        config.validate()?;
+        let t = config.thickness;
+        if d.materials.is_empty() {
+            return Err(InputError::new("materials: at least one material is needed"));
+        }
+        for (i, m) in d.materials.iter().enumerate() {
+            m.validate(i)?;
+        }
+        let nm = d.materials.len();
+        let nb = d.bodies.len();
+        let nn = d.nodes.len();
+        for (i, b) in d.bodies.iter().enumerate() {
+            if b.material >= nm {
+                return Err(InputError::new(format!("bodies[{i}].material = {}: must be in [0, {})", b.material, nm)));
+            }
+        }
+        for (i, p) in d.nodes.iter().enumerate() {
+            if !(p.x.is_finite() && p.y.is_finite()) {
+                return Err(InputError::new(format!("nodes[{i}] = ({}, {}): must be finite", p.x, p.y)));
+            }
+        }
+        if d.triangle_body.len() != d.triangles.len() {
+            return Err(InputError::new(format!(
+                "triangle_body has {} entries, triangles has {}: must be equal",
+                d.triangle_body.len(),
+                d.triangles.len()
+            )));
+        }
+        if d.quad_body.len() != d.quads.len() {
+            return Err(InputError::new(format!("quad_body has {} entries, quads has {}: must be equal", d.quad_body.len(), d.quads.len())));
+        }
+        if d.triangles.is_empty() && d.quads.is_empty() {
+            return Err(InputError::new("the model has no elements"));
+        }
+        let mut interactions = InteractionTable::uniform(nm, d.default_interaction.unwrap_or_default());
+        if let Some(i) = d.default_interaction {
+            i.validate("default_interaction")?;
+        }
+        for (k, &(a, b, it)) in d.pair_interactions.iter().enumerate() {
+            if a > nm || b > nm {
+                return Err(InputError::new(format!(
+                    "pair_interactions[{k}] = ({a}, {b}): material indices must be in [0, {nm}] ({nm} = obstacles)"
+                )));
+            }
+            it.validate(&format!("pair_interactions[{k}]"))?;
+            interactions.set(a, b, it);
+        }
+        let constants: Vec<ElasticConstants> = d.materials.iter().map(ElasticConstants::from).collect();
+
+        let check_element = |kind: &str, i: usize, nodes: &[usize], body: usize| -> Result<(), InputError> {
+            for (k, &n) in nodes.iter().enumerate() {
+                if n >= nn {
+                    return Err(InputError::new(format!("{kind}[{i}][{k}] = {n}: node index must be in [0, {nn})")));
+                }
+            }
+            for a in 0..nodes.len() {
+                for b in a + 1..nodes.len() {
+                    if nodes[a] == nodes[b] {
+                        return Err(InputError::new(format!("{kind}[{i}] repeats node {}: nodes must be distinct", nodes[a])));
+                    }
+                }
+            }
+            if body >= nb {
+                return Err(InputError::new(format!("{kind}_body[{i}] = {body}: body index must be in [0, {nb})")));
+            }
+            Ok(())
+        };
+
+        let mut mass = vec![0.0; nn];
+        let mut node_body = vec![u32::MAX; nn];
+        let mut elem_nodes = Vec::with_capacity(d.triangles.len() + d.quads.len());
+        let mut elem_body = Vec::with_capacity(elem_nodes.capacity());
+        let mut elem_inradius = Vec::with_capacity(elem_nodes.capacity());
+        let mut claim = |node: usize, body: usize, kind: &str, i: usize| -> Result<(), InputError> {
+            if node_body[node] != u32::MAX && node_body[node] != body as u32 {
+                return Err(InputError::new(format!(
+                    "{kind}[{i}] uses node {node} of body {}: a node belongs to one body only (this element is in body {body})",
+                    node_body[node]
+                )));
+            }
+            node_body[node] = body as u32;
+            Ok(())
+        };
+        let mut tris = Vec::with_capacity(d.triangles.len());
+        for (i, (tri, &body)) in d.triangles.iter().zip(&d.triangle_body).enumerate() {
+            check_element("triangles", i, tri, body)?;
+            let x = tri.map(|n| d.nodes[n]);
+            let mat = d.bodies[body].material;
+            let el = Tri3::new(tri.map(|n| n as u32), x, t, mat as u32).map_err(|area| {
+                InputError::new(if area < 0.0 {
+                    format!("triangles[{i}] is clockwise (signed area {area:.3e} m²): nodes must be counter-clockwise")
+                } else {
+                    format!("triangles[{i}] is degenerate (area {area:.3e} m²): nodes must not be collinear")
+                })
+            })?;
+            let m = d.materials[mat].density * el.volume0 / 3.0;
+            for &n in tri {
+                claim(n, body, "triangles", i)?;
+                mass[n] += m;
+            }
+            elem_nodes.push([tri[0] as u32, tri[1] as u32, tri[2] as u32, u32::MAX]);
+            elem_body.push(body as u32);
+            elem_inradius.push(inradius(&x));
+            tris.push(el);
+        }
+        let mut quads = Vec::with_capacity(d.quads.len());
+        for (i, (q, &body)) in d.quads.iter().zip(&d.quad_body).enumerate() {
+            check_element("quads", i, q, body)?;
+            let x = q.map(|n| d.nodes[n]);
+            let mat = d.bodies[body].material;
+            let el = Quad4::new(q.map(|n| n as u32), x, t, mat as u32, &constants[mat], config.hourglass_coefficient, config.hourglass_damping).map_err(|c| {
+                InputError::new(format!(
+                    "quads[{i}] is clockwise, non-convex or degenerate (smallest corner cross product {c:.3e} m²): nodes must be counter-clockwise around a convex quad"
+                ))
+            })?;
+            let m = Quad4::lumped_masses(&x, d.materials[mat].density, t);
+            for (k, &n) in q.iter().enumerate() {
+                claim(n, body, "quads", i)?;
+                mass[n] += m[k];
+            }
+            elem_nodes.push(q.map(|n| n as u32));
+            elem_body.push(body as u32);
+            elem_inradius.push(inradius(&x));
+            quads.push(el);
+        }
+        if let Some(n) = node_body.iter().position(|&b| b == u32::MAX) {
+            return Err(InputError::new(format!("nodes[{n}] belongs to no element: every node must carry mass")));
+        }
+
+        // Bodies: nodes, elements, mass, centroid, inertia.
+        let mut bodies: Vec<Body> = d
+            .bodies
+            .iter()
+            .map(|b| Body {
+                material: b.material as u32,
+                rigid: b.rigid,
+                contact: b.contact,
+                mass: 0.0,
+                inertia: 0.0,
+                centroid0: Vec2::zeros(),
+                nodes: vec![],
+                elements: vec![],
+            })
+            .collect();
+        for (n, &b) in node_body.iter().enumerate() {
+            let body = &mut bodies[b as usize];
+            body.nodes.push(n as u32);
+            body.mass += mass[n];
+            body.centroid0 += mass[n] * d.nodes[n];
+        }
+        for (e, &b) in elem_body.iter().enumerate() {
+            bodies[b as usize].elements.push(e as u32);
+        }
+        for (i, b) in bodies.iter_mut().enumerate() {
+            if b.elements.is_empty() {
+                return Err(InputError::new(format!("bodies[{i}] has no elements: every body needs at least one")));
+            }
+            b.centroid0 /= b.mass;
+            let rho = d.materials[b.material as usize].density;
+            // Exact polar moment of each polygon about the centroid.
+            for &e in &b.elements {
+                let en = &elem_nodes[e as usize];
+                let len = if (e as usize) < tris.len() { 3 } else { 4 };
+                let p: Vec<Vec2> = en[..len].iter().map(|&n| d.nodes[n as usize] - b.centroid0).collect();
+                let mut j = 0.0;
+                for k in 0..len {
+                    let (a, c) = (p[k], p[(k + 1) % len]);
+                    j += cross(a, c) * (a.norm_squared() + a.dot(&c) + c.norm_squared());
+                }
+                b.inertia += rho * t * j / 12.0;
+            }
+        }
+
+        // Contact elements: elements of contact bodies that own a free edge.
+        let mut edge_count: HashMap<(u32, u32), u32> = HashMap::new();
+        for en in &elem_nodes {
+            let len = if en[3] == u32::MAX { 3 } else { 4 };
+            for k in 0..len {
+                let (a, b) = (en[k], en[(k + 1) % len]);
+                *edge_count.entry((a.min(b), a.max(b))).or_insert(0) += 1;
+            }
+        }
+        let mut contact_elements = vec![];
+        for (e, en) in elem_nodes.iter().enumerate() {
+            if !bodies[elem_body[e] as usize].contact {
+                continue;
+            }
+            let len = if en[3] == u32::MAX { 3 } else { 4 };
+            if (0..len).any(|k| {
+                let (a, b) = (en[k], en[(k + 1) % len]);
+                edge_count[&(a.min(b), a.max(b))] == 1
+            }) {
+                contact_elements.push(e as u32);
+            }
+        }
+
+        // Node -> element-node slots (CSR), for the deterministic force gather.
+        let mut model = Model {
+            thickness: t,
+            materials: d.materials.clone(),
+            constants,
+            interactions,
+            x0: d.nodes.clone(),
+            mass,
+            node_body,
+            tris,
+            quads,
+            elem_nodes,
+            elem_body,
+            elem_inradius,
+            bodies,
+            contact_elements,
+            node_slot_offsets: vec![],
+            node_slots: vec![],
+        };
+        let mut count = vec![0u32; nn + 1];
+        for e in 0..model.n_elements() {
+            for k in 0..model.element_len(e) {
+                count[model.elem_nodes[e][k] as usize + 1] += 1;
+            }
+        }
+        for i in 0..nn {
+            count[i + 1] += count[i];
+        }
+        let mut slots = vec![0u32; model.n_slots()];
+        let mut fill = count.clone();
+        for e in 0..model.n_elements() {
+            for k in 0..model.element_len(e) {
+                let n = model.elem_nodes[e][k] as usize;
+                slots[fill[n] as usize] = model.slot(e, k) as u32;
+                fill[n] += 1;
+            }
+        }
+        model.node_slot_offsets = count;
+        model.node_slots = slots;
+        Ok(model)
+    }
+}

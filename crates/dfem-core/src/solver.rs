@@ -1,0 +1,1463 @@
+//! The simulation: state, the effect pipeline of one explicit step, and the
+//! accessors the Python face reads.
+//!
+//! One step at time `t_n` (central difference, velocities at half steps):
+//! 1. element forces at `x_n` (parallel over elements, per-element blocks);
+//! 2. gather of the blocks per node (deterministic for any thread count);
+//! 3. contact shapes, Verlet list rebuilt only when something moved more than half the skin;
+//! 4. narrow phase and force law per candidate pair (parallel), friction history updated;
+//! 5. contact forces added to the nodes in pair order (serial, so sums are reproducible);
+//! 6. `v_{n+1/2} = v_{n-1/2} + dt a_n`, `x_{n+1} = x_n + dt v_{n+1/2}` into spare buffers,
+//!    checked (finite, speed), rigid bodies and prescribed velocities applied;
+//! 7. the energy ledger with `v_n = (v_{n-1/2} + v_{n+1/2}) / 2`;
+//! 8. commit (swap buffers). A failure before the commit leaves the state at step n.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::config::{Config, NarrowPhase};
+use crate::contact::broad_phase::{BroadPhase, BuildInput};
+use crate::contact::law::{PairLaw, PointState, damping_ratio_for_restitution};
+use crate::contact::narrow_phase::{polygon_half_plane, polygon_polygon};
+use crate::contact::parry_manifold::polygon_polygon_parry;
+use crate::contact::{ContactPoint, History, MAX_POINTS, Manifold, NodeWeights, OBSTACLE_BIT, Pair, Polygon};
+use crate::element::quad4::Quad4;
+use crate::element::tri3::Tri3;
+use crate::element::{ElementOptions, bulk_viscosity_dt_factor};
+use crate::energy::{Accumulators, Energies, EnergyRecord};
+use crate::error::{Failure, FailureKind, InputError, SimError};
+use crate::load::{BodyLoad, NodeConstraint, Schedule};
+use crate::math::{Vec2, cross, rotation};
+use crate::model::Model;
+use crate::obstacle::{Obstacle, ObstacleShape};
+use crate::time_step::{StableStep, contact_estimate, resolution_estimate};
+
+const ELEM_CHUNK: usize = 1024;
+const NODE_CHUNK: usize = 2048;
+const PAIR_CHUNK: usize = 256;
+
+const FREE: u8 = 0;
+const RIGID: u8 = 1;
+const CONSTRAINED: u8 = 2;
+
+/// Motion of a rigid body: centre of mass, its velocity, angle and spin (at half steps).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RigidState {
+    /// Centre of mass, m.
+    pub centre: Vec2,
+    /// Velocity of the centre, m/s.
+    pub velocity: Vec2,
+    /// Rotation from the reference configuration, rad.
+    pub angle: f64,
+    /// Angular velocity, rad/s.
+    pub spin: f64,
+}
+
+/// Wall time spent per phase, s (for the benchmarks).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PhaseTimes {
+    /// Element forces and the per-node gather.
+    pub elements: f64,
+    /// Contact shapes and Verlet-list rebuilds.
+    pub broad_phase: f64,
+    /// Manifolds and the force law.
+    pub narrow_phase: f64,
+    /// Contact force scatter.
+    pub scatter: f64,
+    /// Time integration and checks.
+    pub integration: f64,
+    /// Energy ledger passes.
+    pub ledger: f64,
+}
+
+/// Counters of the run.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Stats {
+    /// Candidate pairs in the Verlet list.
+    pub pairs: usize,
+    /// Active contact points at the last step.
+    pub contact_points: usize,
+    /// Verlet-list builds so far.
+    pub builds: u64,
+    /// Deepest overlap seen at the last step, m.
+    pub max_depth: f64,
+    /// Deepest overlap seen over the run, m.
+    pub max_depth_run: f64,
+    /// Deepest overlap over the run as a fraction of the smaller element's inradius.
+    pub max_depth_fraction_run: f64,
+    /// Wall time per phase, s.
+    pub times: PhaseTimes,
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+struct ElemSum {
+    strain: f64,
+    hourglass: f64,
+    failure: Option<Failure>,
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+struct NodeSum {
+    kinetic: f64,
+    gravity: [f64; 2],
+    external: [f64; 2],
+    max_d2: f64,
+    failure: Option<Failure>,
+}
+
+#[derive(Debug, Default)]
+struct ChunkOut {
+    points: Vec<ContactPoint>,
+    failure: Option<Failure>,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct ObstacleNow {
+    polygon: Option<Polygon>,
+    origin: Vec2,
+    normal: Vec2,
+    velocity: Vec2,
+}
+
+/// An explicit dynamic simulation of a [`Model`].
+pub struct Simulation {
+    model: Model,
+    config: Config,
+    gravity: Schedule,
+    body_loads: Vec<BodyLoad>,
+    constraints: Vec<NodeConstraint>,
+    node_kind: Vec<u8>,
+    node_constraint: Vec<u32>,
+    elem_deformable: Vec<bool>,
+    obstacles: Vec<Obstacle>,
+    laws: Vec<PairLaw>,
+    obstacle_laws: Vec<PairLaw>,
+    shape_body: Vec<u32>,
+    shape_mass: Vec<f64>,
+    shape_material: Vec<u32>,
+    shape_inradius: Vec<f64>,
+    shapes: Vec<Polygon>,
+    obstacle_now: Vec<ObstacleNow>,
+    broad: BroadPhase,
+    out: Vec<ChunkOut>,
+    n_out: usize,
+    x: Vec<Vec2>,
+    v: Vec<Vec2>,
+    x_next: Vec<Vec2>,
+    v_next: Vec<Vec2>,
+    time: f64,
+    step: u64,
+    rigid_bodies: Vec<u32>,
+    rigid_offsets: Vec<Vec<Vec2>>,
+    rigid: Vec<RigidState>,
+    slot_force: Vec<Vec2>,
+    slot_visc: Vec<Vec2>,
+    quad_hg_visc: Vec<Vec2>,
+    node_force: Vec<Vec2>,
+    tri_sums: Vec<ElemSum>,
+    quad_sums: Vec<ElemSum>,
+    node_sums: Vec<NodeSum>,
+    body_accel: Vec<Vec2>,
+    dt: f64,
+    stable: StableStep,
+    stable0: f64,
+    acc: Accumulators,
+    last: Energies,
+    history: Vec<EnergyRecord>,
+    reactions: Vec<Vec2>,
+    max_disp: f64,
+    spring_energy: f64,
+    stats: Stats,
+    prepared: bool,
+    pool: std::sync::Arc<rayon::ThreadPool>,
+}
+
+/// Modulus of a contact pair: the harmonic mean; a rigid obstacle (infinite) takes the other's.
+fn pair_modulus(a: f64, b: f64) -> f64 {
+    if a.is_infinite() {
+        return b;
+    }
+    if b.is_infinite() {
+        return a;
+    }
+    2.0 * a * b / (a + b)
+}
+
+impl Simulation {
+    /// A simulation of `model` at rest at its reference configuration, with
+    /// gravity `(0, -9.81)` m/s² and no obstacles.
+    pub fn new(model: Model, config: Config) -> Result<Self, InputError> {
+        config.validate()?;
+        if (model.thickness - config.thickness).abs() > 0.0 {
+            return Err(InputError::new(format!(
+                "config.thickness = {} differs from the model's {}: build the model with the same config",
+                config.thickness, model.thickness
+            )));
+        }
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(config.threads)
+            .build()
+            .map(std::sync::Arc::new)
+            .map_err(|e| InputError::new(format!("config.threads = {}: cannot start the thread pool ({e})", config.threads)))?;
+        let nn = model.x0.len();
+        let ne = model.n_elements();
+        let mut node_kind = vec![FREE; nn];
+        let mut rigid_bodies = vec![];
+        let mut rigid_offsets = vec![];
+        let mut rigid = vec![];
+        for (b, body) in model.bodies.iter().enumerate() {
+            if body.rigid {
+                rigid_bodies.push(b as u32);
+                rigid_offsets.push(body.nodes.iter().map(|&n| model.x0[n as usize] - body.centroid0).collect());
+                rigid.push(RigidState { centre: body.centroid0, ..Default::default() });
+                for &n in &body.nodes {
+                    node_kind[n as usize] = RIGID;
+                }
+            }
+        }
+        let elem_deformable = (0..ne).map(|e| !model.bodies[model.elem_body[e] as usize].rigid).collect();
+        let shape_body: Vec<u32> = model.contact_elements.iter().map(|&e| model.elem_body[e as usize]).collect();
+        let shape_mass = shape_body.iter().map(|&b| model.bodies[b as usize].mass).collect();
+        let shape_material = shape_body.iter().map(|&b| model.bodies[b as usize].material).collect();
+        let shape_inradius = model.contact_elements.iter().map(|&e| model.elem_inradius[e as usize]).collect();
+        let skin = config.skin.unwrap_or_else(|| {
+            // 0.1 x the median element size, taken as 4 inradii (3.5 mm for the 3 mm right triangle).
+            let mut s: Vec<f64> = model.elem_inradius.clone();
+            s.sort_by(f64::total_cmp);
+            0.1 * 4.0 * s[s.len() / 2]
+        });
+        let n_shapes = model.contact_elements.len();
+        let nt = model.tris.len();
+        let nq = model.quads.len();
+        let nb = model.bodies.len();
+        let x = model.x0.clone();
+        let mut sim = Simulation {
+            gravity: Schedule::constant(Vec2::new(0.0, -9.81)),
+            body_loads: vec![],
+            constraints: vec![],
+            node_kind,
+            node_constraint: vec![u32::MAX; nn],
+            elem_deformable,
+            obstacles: vec![],
+            laws: vec![],
+            obstacle_laws: vec![],
+            shape_body,
+            shape_mass,
+            shape_material,
+            shape_inradius,
+            shapes: vec![Polygon::default(); n_shapes],
+            obstacle_now: vec![],
+            broad: BroadPhase::new(skin),
+            out: vec![],
+            n_out: 0,
+            x_next: x.clone(),
+            v: vec![Vec2::zeros(); nn],
+            v_next: vec![Vec2::zeros(); nn],
+            x,
+            time: 0.0,
+            step: 0,
+            rigid_bodies,
+            rigid_offsets,
+            rigid,
+            slot_force: vec![Vec2::zeros(); model.n_slots()],
+            slot_visc: vec![Vec2::zeros(); model.n_slots()],
+            quad_hg_visc: vec![Vec2::zeros(); 4 * nq],
+            node_force: vec![Vec2::zeros(); nn],
+            tri_sums: vec![ElemSum::default(); nt.div_ceil(ELEM_CHUNK)],
+            quad_sums: vec![ElemSum::default(); nq.div_ceil(ELEM_CHUNK)],
+            node_sums: vec![NodeSum::default(); nn.div_ceil(NODE_CHUNK)],
+            body_accel: vec![Vec2::zeros(); nb],
+            dt: 0.0,
+            stable: StableStep::default(),
+            stable0: 0.0,
+            acc: Accumulators::new(),
+            last: Energies::default(),
+            history: vec![],
+            reactions: vec![],
+            max_disp: 0.0,
+            spring_energy: 0.0,
+            stats: Stats::default(),
+            prepared: false,
+            pool,
+            model,
+            config,
+        };
+        sim.prepare()?;
+        Ok(sim)
+    }
+
+    // ----- set-up -----------------------------------------------------------
+
+    /// Sets gravity as a schedule of acceleration, m/s².
+    pub fn set_gravity(&mut self, schedule: Schedule) {
+        self.gravity = schedule;
+    }
+
+    /// Adds an obstacle; returns its index.
+    pub fn add_obstacle(&mut self, o: Obstacle) -> Result<usize, InputError> {
+        if let Some(i) = o.interaction {
+            i.validate(&format!("obstacle '{}'.interaction", o.name))?;
+        }
+        self.obstacles.push(o);
+        self.reactions.push(Vec2::zeros());
+        self.prepared = false;
+        self.broad.builds = 0;
+        self.prepare()?;
+        Ok(self.obstacles.len() - 1)
+    }
+
+    /// Sets the velocity schedule (m/s) of obstacle `i`.
+    pub fn set_obstacle_velocity(&mut self, i: usize, velocity: Schedule) -> Result<(), InputError> {
+        let n = self.obstacles.len();
+        let o = self.obstacles.get_mut(i).ok_or_else(|| InputError::new(format!("obstacle index {i}: must be in [0, {n})")))?;
+        o.velocity = velocity;
+        self.broad.builds = 0;
+        Ok(())
+    }
+
+    /// Adds a body acceleration over a time window (the launch impulse).
+    pub fn add_body_load(&mut self, l: BodyLoad) -> Result<(), InputError> {
+        let nb = self.model.bodies.len();
+        if l.body as usize >= nb {
+            return Err(InputError::new(format!("body_load.body = {}: must be in [0, {nb})", l.body)));
+        }
+        if !(l.acceleration.x.is_finite() && l.acceleration.y.is_finite() && l.start.is_finite() && l.end.is_finite() && l.end > l.start) {
+            return Err(InputError::new("body_load: acceleration and window must be finite, with end > start"));
+        }
+        self.body_loads.push(l);
+        Ok(())
+    }
+
+    /// Prescribes the velocity of some degrees of freedom of a node.
+    pub fn add_constraint(&mut self, c: NodeConstraint) -> Result<(), InputError> {
+        let nn = self.x.len();
+        let n = c.node as usize;
+        if n >= nn {
+            return Err(InputError::new(format!("constraint.node = {n}: must be in [0, {nn})")));
+        }
+        if self.node_kind[n] == RIGID {
+            return Err(InputError::new(format!("constraint.node = {n}: belongs to a rigid body, which cannot be constrained per node")));
+        }
+        if !(c.velocity.x.is_finite() && c.velocity.y.is_finite()) {
+            return Err(InputError::new("constraint.velocity: must be finite"));
+        }
+        self.node_kind[n] = CONSTRAINED;
+        self.node_constraint[n] = self.constraints.len() as u32;
+        self.constraints.push(c);
+        if c.fix_x {
+            self.v[n].x = c.velocity.x;
+        }
+        if c.fix_y {
+            self.v[n].y = c.velocity.y;
+        }
+        self.v_next[n] = self.v[n];
+        Ok(())
+    }
+
+    /// Sets the velocity of every node of `body` to a rigid motion: centroid
+    /// velocity `v` (m/s) and spin `omega` (rad/s, counter-clockwise) about the current centroid.
+    pub fn set_body_velocity(&mut self, body: usize, v: Vec2, omega: f64) -> Result<(), InputError> {
+        let nb = self.model.bodies.len();
+        if body >= nb {
+            return Err(InputError::new(format!("body = {body}: must be in [0, {nb})")));
+        }
+        if !(v.x.is_finite() && v.y.is_finite() && omega.is_finite()) {
+            return Err(InputError::new("body velocity: must be finite"));
+        }
+        let b = &self.model.bodies[body];
+        let c = self.body_centroid(body);
+        for &n in &b.nodes {
+            let r = self.x[n as usize] - c;
+            self.v[n as usize] = v + omega * Vec2::new(-r.y, r.x);
+            self.v_next[n as usize] = self.v[n as usize];
+        }
+        if let Some(k) = self.rigid_bodies.iter().position(|&r| r as usize == body) {
+            self.rigid[k].velocity = v;
+            self.rigid[k].spin = omega;
+        }
+        Ok(())
+    }
+
+    /// Overwrites node velocities (m/s) of deformable bodies (rigid bodies keep theirs).
+    pub fn set_velocities(&mut self, v: &[Vec2]) -> Result<(), InputError> {
+        if v.len() != self.v.len() {
+            return Err(InputError::new(format!("velocities has {} rows, the model has {} nodes", v.len(), self.v.len())));
+        }
+        if let Some(i) = v.iter().position(|p| !(p.x.is_finite() && p.y.is_finite())) {
+            return Err(InputError::new(format!("velocities[{i}]: must be finite")));
+        }
+        for (i, p) in v.iter().enumerate() {
+            if self.node_kind[i] != RIGID {
+                self.v[i] = *p;
+                self.v_next[i] = *p;
+            }
+        }
+        Ok(())
+    }
+
+    /// Overwrites node positions (m) of deformable bodies (rigid bodies keep theirs);
+    /// the Verlet list is rebuilt at the next step.
+    pub fn set_positions(&mut self, x: &[Vec2]) -> Result<(), InputError> {
+        if x.len() != self.x.len() {
+            return Err(InputError::new(format!("positions has {} rows, the model has {} nodes", x.len(), self.x.len())));
+        }
+        if let Some(i) = x.iter().position(|p| !(p.x.is_finite() && p.y.is_finite())) {
+            return Err(InputError::new(format!("positions[{i}]: must be finite")));
+        }
+        for (i, p) in x.iter().enumerate() {
+            if self.node_kind[i] != RIGID {
+                self.x[i] = *p;
+            }
+        }
+        self.broad.builds = 0;
+        Ok(())
+    }
+
+    /// Sets one node velocity without any check: only for failure-injection tests.
+    #[doc(hidden)]
+    pub fn inject_velocity_unchecked(&mut self, node: usize, v: Vec2) {
+        self.v[node] = v;
+        self.v_next[node] = v;
+    }
+
+    /// Nodal forces of the last step (internal and contact, without gravity and loads), N.
+    pub fn node_forces(&self) -> &[Vec2] {
+        &self.node_force
+    }
+
+    /// Mass-weighted centroid of `body` now, m.
+    pub fn body_centroid(&self, body: usize) -> Vec2 {
+        let b = &self.model.bodies[body];
+        let mut c = Vec2::zeros();
+        for &n in &b.nodes {
+            c += self.model.mass[n as usize] * self.x[n as usize];
+        }
+        c / b.mass
+    }
+
+    /// Contact laws, the first stable increment, the user step check.
+    fn prepare(&mut self) -> Result<(), InputError> {
+        let m = &self.model;
+        let cfg = &self.config;
+        let nm = m.materials.len();
+        let rows = nm + 1;
+        let t = m.thickness;
+        let law_of = |ea: f64, eb: f64, it: crate::material::Interaction| {
+            let kn = cfg.penalty_scale * 0.1 * pair_modulus(ea, eb) * t;
+            PairLaw {
+                kn,
+                kt: cfg.tangential_stiffness_ratio * kn,
+                friction: it.friction,
+                damping_ratio: damping_ratio_for_restitution(it.restitution),
+            }
+        };
+        let modulus = |i: usize| if i < nm { m.materials[i].youngs_modulus } else { f64::INFINITY };
+        self.laws = (0..rows * rows).map(|k| law_of(modulus(k / rows), modulus(k % rows), m.interactions.get(k / rows, k % rows))).collect();
+        self.obstacle_laws = self
+            .obstacles
+            .iter()
+            .flat_map(|o| {
+                (0..nm).map(move |mat| law_of(modulus(mat), f64::INFINITY, o.interaction.unwrap_or(m.interactions.get(mat, nm))))
+            })
+            .collect();
+        // Contact estimate: smallest lumped mass of a contact node (rigid bodies too: it keeps
+        // a contact resolved in several steps), stiffest law in use.
+        let mut m_min = f64::INFINITY;
+        for &e in &m.contact_elements {
+            for &n in &m.elem_nodes[e as usize][..m.element_len(e as usize)] {
+                m_min = m_min.min(m.mass[n as usize]);
+            }
+        }
+        let used: Vec<bool> = (0..nm).map(|i| self.shape_material.iter().any(|&s| s as usize == i)).collect();
+        let (mut kn, mut zeta) = (0.0f64, 0.0f64);
+        for a in 0..nm {
+            for b in 0..nm {
+                if used[a] && used[b] {
+                    kn = kn.max(self.laws[a * rows + b].kn);
+                    zeta = zeta.max(self.laws[a * rows + b].damping_ratio);
+                }
+            }
+        }
+        for l in &self.obstacle_laws {
+            kn = kn.max(l.kn);
+            zeta = zeta.max(l.damping_ratio);
+        }
+        if !cfg.effects.contact_damping {
+            zeta = 0.0;
+        }
+        let dt_contact = if m.contact_elements.is_empty() { f64::INFINITY } else { contact_estimate(m_min, kn, zeta) };
+        let m_body = self.shape_mass.iter().copied().fold(f64::INFINITY, f64::min);
+        let resolution = resolution_estimate(m_body, kn, cfg.contact_resolution);
+        let (dt_e, idx) = self.element_estimate();
+        self.stable = StableStep::new(dt_e, idx, dt_contact, resolution);
+        if self.stable0 == 0.0 {
+            self.stable0 = self.stable.critical;
+        }
+        if !self.stable.critical.is_finite() && cfg.dt_fixed.is_none() {
+            return Err(InputError::new(
+                "no stable increment can be estimated (every body is rigid and nothing is in contact): give config.dt",
+            ));
+        }
+        self.dt = match cfg.dt_fixed {
+            Some(dt) => {
+                if dt > self.stable.critical && !cfg.dt_force {
+                    return Err(InputError::new(format!(
+                        "config.dt = {dt:.4e} s is above the critical step {:.4e} s (element {:.4e} s, contact {:.4e} s): use dt <= {:.4e} s, or set dt_force to run anyway",
+                        self.stable.critical, self.stable.element, self.stable.contact, self.stable.critical
+                    )));
+                }
+                dt
+            }
+            None => cfg.dt_safety * self.stable.limit(),
+        };
+        self.prepared = true;
+        Ok(())
+    }
+
+    /// Element estimate of the stable increment at the current positions.
+    fn element_estimate(&self) -> (f64, Option<usize>) {
+        let m = &self.model;
+        let x = &self.x;
+        let factor = if self.config.effects.bulk_viscosity { bulk_viscosity_dt_factor(self.config.bulk_viscosity_linear) } else { 1.0 };
+        let nt = m.tris.len();
+        let best = |a: (f64, usize), b: (f64, usize)| if b.0 < a.0 || (b.0 == a.0 && b.1 < a.1) { b } else { a };
+        let (dt, e) = self.pool.install(|| {
+            let tri = m.tris.par_iter().enumerate().filter(|(e, _)| self.elem_deformable[*e]).map(|(e, t)| {
+                let xe = t.nodes.map(|n| x[n as usize]);
+                (Tri3::stable_time_step(&xe, m.constants[t.material as usize].wave_speed), e)
+            });
+            let quad = m.quads.par_iter().enumerate().filter(|(q, _)| self.elem_deformable[nt + *q]).map(|(q, el)| {
+                let xe = el.nodes.map(|n| x[n as usize]);
+                (el.stable_time_step(&xe, m.constants[el.material as usize].wave_speed), nt + q)
+            });
+            tri.chain(quad).reduce(|| (f64::INFINITY, usize::MAX), best)
+        });
+        (dt * factor, if e == usize::MAX { None } else { Some(e) })
+    }
+
+    // ----- running ----------------------------------------------------------
+
+    /// Advances `n` steps.
+    pub fn step(&mut self, n: u64) -> Result<(), SimError> {
+        let records = if self.config.effects.energy_ledger { n / self.config.ledger_interval as u64 + 1 } else { 0 };
+        self.history.reserve(records as usize);
+        // One entry into the pool for the whole batch: the parallel loops inside
+        // then run on its workers without a hand-off per loop.
+        let pool = std::sync::Arc::clone(&self.pool);
+        pool.install(|| {
+            for _ in 0..n {
+                self.step_once()?;
+            }
+            Ok(())
+        })
+    }
+
+    /// Advances until the time reaches `t` (s); the last step ends at or just past `t`.
+    pub fn run_until(&mut self, t: f64) -> Result<(), SimError> {
+        let pool = std::sync::Arc::clone(&self.pool);
+        pool.install(|| {
+            while self.time < t {
+                self.step_once()?;
+            }
+            Ok(())
+        })
+    }
+
+    fn fail(&self, f: Failure) -> SimError {
+        let body = f
+            .element
+            .map(|e| self.model.elem_body[e] as usize)
+            .or(f.node.map(|n| self.model.node_body[n] as usize));
+        SimError { kind: f.kind, step: self.step, time: self.time, element: f.element, body, node: f.node, quantity: f.quantity, value: f.value, limit: f.limit }
+    }
+
+    /// One explicit step (see the module documentation); runs inside the pool.
+    fn step_once(&mut self) -> Result<(), SimError> {
+        debug_assert!(self.prepared);
+        if self.step % self.config.dt_update_interval as u64 == 0 && self.step > 0 {
+            self.update_time_step()?;
+        }
+        let dt = self.dt;
+        let ledger = self.config.effects.energy_ledger;
+
+        // 1-2. Elements and gather.
+        let clock = Instant::now();
+        let (strain, hourglass) = self.element_pass().map_err(|f| self.fail(f))?;
+        self.gather();
+        self.stats.times.elements += clock.elapsed().as_secs_f64();
+
+        // 3. Shapes and the Verlet list.
+        let clock = Instant::now();
+        self.update_shapes();
+        let max_obstacle = self
+            .obstacles
+            .iter()
+            .zip(&self.broad.obstacle_at_build)
+            .map(|(o, p)| (o.position(self.time) - p).norm())
+            .fold(0.0, f64::max);
+        if self.broad.needs_rebuild(self.max_disp, max_obstacle) || self.broad.obstacle_at_build.len() != self.obstacles.len() {
+            self.rebuild();
+        }
+        self.stats.times.broad_phase += clock.elapsed().as_secs_f64();
+
+        // 4. Narrow phase and law.
+        let clock = Instant::now();
+        self.narrow_phase();
+        self.stats.times.narrow_phase += clock.elapsed().as_secs_f64();
+        let first = self.out[..self.n_out].iter().find_map(|o| o.failure);
+        if let Some(f) = first {
+            return Err(self.fail(f));
+        }
+
+        // 5. Scatter.
+        let clock = Instant::now();
+        let contact_elastic = self.scatter();
+        self.stats.times.scatter += clock.elapsed().as_secs_f64();
+
+        // 6. Integrate.
+        let clock = Instant::now();
+        // Work of this step's forces with the old and new half-step velocities.
+        let mut work = [Accumulators::default(); 2];
+        let kinetic = self.integrate(dt, &mut work).map_err(|f| self.fail(f))?;
+        self.stats.times.integration += clock.elapsed().as_secs_f64();
+
+        // 7. Ledger.
+        if ledger {
+            let clock = Instant::now();
+            self.ledger_pass(dt, &mut work);
+            let e = self.acc.reading(&work, self.spring_energy, kinetic, strain, hourglass, contact_elastic);
+            self.last = e;
+            if self.step % self.config.ledger_interval as u64 == 0 {
+                self.history.push(EnergyRecord { step: self.step, time: self.time, energies: e });
+            }
+            self.stats.times.ledger += clock.elapsed().as_secs_f64();
+            let limit = self.config.max_energy_error;
+            if limit > 0.0 && e.balance_relative > limit {
+                return Err(SimError {
+                    kind: FailureKind::EnergyBalance,
+                    step: self.step,
+                    time: self.time,
+                    element: None,
+                    body: None,
+                    node: None,
+                    quantity: "relative energy balance error",
+                    value: e.balance_relative,
+                    limit,
+                });
+            }
+        }
+
+        // 8. Commit.
+        std::mem::swap(&mut self.x, &mut self.x_next);
+        std::mem::swap(&mut self.v, &mut self.v_next);
+        self.time += dt;
+        self.step += 1;
+        Ok(())
+    }
+
+    fn update_time_step(&mut self) -> Result<(), SimError> {
+        let (dt_e, idx) = self.element_estimate();
+        self.stable = StableStep::new(dt_e, idx, self.stable.contact, self.stable.resolution);
+        if self.stable.critical < self.config.dt_floor_fraction * self.stable0 {
+            return Err(SimError {
+                kind: FailureKind::TimeStepCollapse,
+                step: self.step,
+                time: self.time,
+                element: idx,
+                body: idx.map(|e| self.model.elem_body[e] as usize),
+                node: None,
+                quantity: "stable time increment (s)",
+                value: self.stable.critical,
+                limit: self.config.dt_floor_fraction * self.stable0,
+            });
+        }
+        if self.config.dt_fixed.is_none() {
+            self.dt = self.config.dt_safety * self.stable.limit();
+        }
+        Ok(())
+    }
+
+    fn element_pass(&mut self) -> Result<(f64, f64), Failure> {
+        let m = &self.model;
+        let e = &self.config.effects;
+        let opts = ElementOptions {
+            bulk_linear: self.config.bulk_viscosity_linear,
+            bulk_quadratic: self.config.bulk_viscosity_quadratic,
+            bulk_viscosity: e.bulk_viscosity,
+            hourglass: e.hourglass,
+            min_jacobian: self.config.min_jacobian,
+        };
+        let (x, v) = (&self.x, &self.v);
+        let nt = m.tris.len();
+        let deformable = &self.elem_deformable;
+        let (tri_f, quad_f) = self.slot_force.split_at_mut(3 * nt);
+        let (tri_v, quad_v) = self.slot_visc.split_at_mut(3 * nt);
+        let quad_h = &mut self.quad_hg_visc;
+        let hourglass_damping = e.hourglass && self.config.hourglass_damping > 0.0;
+        let (tri_sums, quad_sums) = (&mut self.tri_sums, &mut self.quad_sums);
+        self.pool.install(|| {
+            tri_f.par_chunks_mut(3 * ELEM_CHUNK).zip(tri_v.par_chunks_mut(3 * ELEM_CHUNK)).zip(tri_sums.par_iter_mut()).enumerate().for_each(
+                |(ci, ((fs, vs), sum))| {
+                    *sum = ElemSum::default();
+                    for k in 0..fs.len() / 3 {
+                        let el = ci * ELEM_CHUNK + k;
+                        if !deformable[el] {
+                            continue;
+                        }
+                        let t = &m.tris[el];
+                        let xe = t.nodes.map(|n| x[n as usize]);
+                        let ve = t.nodes.map(|n| v[n as usize]);
+                        match t.forces(&xe, &ve, &m.constants[t.material as usize], &opts, el) {
+                            Ok(f) => {
+                                fs[3 * k..3 * k + 3].copy_from_slice(&f.force);
+                                if opts.bulk_viscosity {
+                                    vs[3 * k..3 * k + 3].copy_from_slice(&f.viscous);
+                                }
+                                sum.strain += f.strain_energy;
+                            }
+                            Err(fail) => {
+                                sum.failure = sum.failure.or(Some(fail));
+                            }
+                        }
+                    }
+                },
+            );
+            quad_f
+                .par_chunks_mut(4 * ELEM_CHUNK)
+                .zip(quad_v.par_chunks_mut(4 * ELEM_CHUNK))
+                .zip(quad_h.par_chunks_mut(4 * ELEM_CHUNK))
+                .zip(quad_sums.par_iter_mut())
+                .enumerate()
+                .for_each(|(ci, (((fs, vs), hs), sum))| {
+                    *sum = ElemSum::default();
+                    for k in 0..fs.len() / 4 {
+                        let q = ci * ELEM_CHUNK + k;
+                        if !deformable[nt + q] {
+                            continue;
+                        }
+                        let el = &m.quads[q];
+                        let xe = el.nodes.map(|n| x[n as usize]);
+                        let ve = el.nodes.map(|n| v[n as usize]);
+                        match el.forces(&xe, &ve, &m.constants[el.material as usize], &opts, nt + q) {
+                            Ok(f) => {
+                                fs[4 * k..4 * k + 4].copy_from_slice(&f.force);
+                                if opts.bulk_viscosity {
+                                    vs[4 * k..4 * k + 4].copy_from_slice(&f.viscous);
+                                }
+                                if hourglass_damping {
+                                    hs[4 * k..4 * k + 4].copy_from_slice(&f.hourglass_viscous);
+                                }
+                                sum.strain += f.strain_energy;
+                                sum.hourglass += f.hourglass_energy;
+                            }
+                            Err(fail) => {
+                                sum.failure = sum.failure.or(Some(fail));
+                            }
+                        }
+                    }
+                });
+        });
+        let (mut strain, mut hourglass) = (0.0, 0.0);
+        for s in self.tri_sums.iter().chain(self.quad_sums.iter()) {
+            if let Some(f) = s.failure {
+                return Err(f);
+            }
+            strain += s.strain;
+            hourglass += s.hourglass;
+        }
+        Ok((strain, hourglass))
+    }
+
+    fn gather(&mut self) {
+        let m = &self.model;
+        let slots = &self.slot_force;
+        self.pool.install(|| {
+            self.node_force.par_chunks_mut(NODE_CHUNK).enumerate().for_each(|(ci, fs)| {
+                for (k, f) in fs.iter_mut().enumerate() {
+                    let i = ci * NODE_CHUNK + k;
+                    let (lo, hi) = (m.node_slot_offsets[i] as usize, m.node_slot_offsets[i + 1] as usize);
+                    let mut s = Vec2::zeros();
+                    for &slot in &m.node_slots[lo..hi] {
+                        s += slots[slot as usize];
+                    }
+                    *f = s;
+                }
+            });
+        });
+    }
+
+    fn update_shapes(&mut self) {
+        let m = &self.model;
+        let x = &self.x;
+        self.pool.install(|| {
+            self.shapes.par_chunks_mut(ELEM_CHUNK).enumerate().for_each(|(ci, ss)| {
+                for (k, s) in ss.iter_mut().enumerate() {
+                    let e = m.contact_elements[ci * ELEM_CHUNK + k] as usize;
+                    let en = &m.elem_nodes[e];
+                    let len = m.element_len(e);
+                    let mut v = [Vec2::zeros(); 4];
+                    for j in 0..len {
+                        v[j] = x[en[j] as usize];
+                    }
+                    *s = Polygon::new(&v[..len]);
+                }
+            });
+        });
+        self.obstacle_now.clear();
+        for o in &self.obstacles {
+            let origin = o.position(self.time);
+            let normal = match &o.shape {
+                ObstacleShape::HalfPlane { normal } => *normal,
+                ObstacleShape::Polygon { .. } => Vec2::zeros(),
+            };
+            self.obstacle_now.push(ObstacleNow { polygon: o.polygon_at(self.time), origin, normal, velocity: o.velocity.value(self.time) });
+        }
+    }
+
+    fn rebuild(&mut self) {
+        let input = BuildInput { shapes: &self.shapes, body: &self.shape_body, obstacles: &self.obstacles, time: self.time };
+        self.broad.rebuild(&input, &self.x, &self.pool);
+        self.max_disp = 0.0;
+        let n_chunks = self.broad.pairs.len().div_ceil(PAIR_CHUNK);
+        if self.out.len() < n_chunks {
+            self.out.resize_with(n_chunks, ChunkOut::default);
+        }
+        self.stats.pairs = self.broad.pairs.len();
+        self.stats.builds = self.broad.builds;
+    }
+
+    fn narrow_phase(&mut self) {
+        let n_chunks = self.broad.pairs.len().div_ceil(PAIR_CHUNK);
+        self.n_out = n_chunks;
+        let ctx = NarrowContext {
+            model: &self.model,
+            shapes: &self.shapes,
+            shape_mass: &self.shape_mass,
+            shape_material: &self.shape_material,
+            shape_inradius: &self.shape_inradius,
+            obstacles: &self.obstacle_now,
+            laws: &self.laws,
+            obstacle_laws: &self.obstacle_laws,
+            rows: self.model.materials.len() + 1,
+            n_materials: self.model.materials.len(),
+            v: &self.v,
+            v_prev: &self.v_next,
+            dt: self.dt,
+            damping: self.config.effects.contact_damping,
+            friction: self.config.effects.friction,
+            penetration: self.config.max_penetration_fraction,
+            kind: self.config.narrow_phase,
+        };
+        let (pairs, out) = (&mut self.broad.pairs, &mut self.out[..n_chunks]);
+        self.pool.install(|| {
+            pairs.par_chunks_mut(PAIR_CHUNK).zip(out.par_iter_mut()).for_each(|(ps, o)| {
+                o.points.clear();
+                o.failure = None;
+                for p in ps.iter_mut() {
+                    ctx.pair(p, o);
+                }
+            });
+        });
+    }
+
+    fn scatter(&mut self) -> f64 {
+        let mut elastic = 0.0;
+        let mut springs = 0.0;
+        let mut count = 0;
+        let mut max_depth = 0.0f64;
+        let mut max_frac = self.stats.max_depth_fraction_run;
+        for r in self.reactions.iter_mut() {
+            *r = Vec2::zeros();
+        }
+        let nf = &mut self.node_force;
+        for o in &self.out[..self.n_out] {
+            for c in &o.points {
+                let f = c.force();
+                for k in 0..2 {
+                    if c.on_a.w[k] != 0.0 {
+                        nf[c.on_a.nodes[k] as usize] += c.on_a.w[k] * f;
+                    }
+                }
+                if c.b & OBSTACLE_BIT != 0 {
+                    self.reactions[(c.b & !OBSTACLE_BIT) as usize] -= f;
+                } else {
+                    for k in 0..2 {
+                        if c.on_b.w[k] != 0.0 {
+                            nf[c.on_b.nodes[k] as usize] -= c.on_b.w[k] * f;
+                        }
+                    }
+                }
+                elastic += c.normal_energy + c.spring_energy;
+                springs += c.spring_energy;
+                max_depth = max_depth.max(c.depth);
+                count += 1;
+            }
+        }
+        if count > 0 {
+            for o in &self.out[..self.n_out] {
+                for c in &o.points {
+                    let ea = c.a as usize;
+                    let ra = self.model.elem_inradius[ea];
+                    let rb = if c.b & OBSTACLE_BIT != 0 { ra } else { self.model.elem_inradius[c.b as usize] };
+                    max_frac = max_frac.max(c.depth / ra.min(rb));
+                }
+            }
+        }
+        self.spring_energy = springs;
+        self.stats.contact_points = count;
+        self.stats.max_depth = max_depth;
+        self.stats.max_depth_run = self.stats.max_depth_run.max(max_depth);
+        self.stats.max_depth_fraction_run = max_frac;
+        elastic
+    }
+
+    fn integrate(&mut self, dt: f64, work: &mut [Accumulators; 2]) -> Result<f64, Failure> {
+        let m = &self.model;
+        let cfg = &self.config;
+        let g = if cfg.effects.gravity { self.gravity.value(self.time) } else { Vec2::zeros() };
+        let has_loads = !self.body_loads.is_empty();
+        if has_loads {
+            self.body_accel.iter_mut().for_each(|a| *a = Vec2::zeros());
+            for l in &self.body_loads {
+                self.body_accel[l.body as usize] += l.acceleration * l.fraction(self.time, dt);
+            }
+        }
+        let ledger = cfg.effects.energy_ledger;
+        let vmax = cfg.max_speed_fraction * m.constants.iter().map(|c| c.wave_speed).fold(f64::INFINITY, f64::min);
+        let vmax2 = vmax * vmax;
+        let (x, v, f) = (&self.x, &self.v, &self.node_force);
+        let (kind, cons, node_c) = (&self.node_kind, &self.constraints, &self.node_constraint);
+        let body_accel = &self.body_accel;
+        let x_build = &self.broad.x_at_build;
+        let (x_next, v_next, sums) = (&mut self.x_next, &mut self.v_next, &mut self.node_sums);
+        self.pool.install(|| {
+            x_next.par_chunks_mut(NODE_CHUNK).zip(v_next.par_chunks_mut(NODE_CHUNK)).zip(sums.par_iter_mut()).enumerate().for_each(
+                |(ci, ((xs, vs), s))| {
+                    *s = NodeSum::default();
+                    for k in 0..xs.len() {
+                        let i = ci * NODE_CHUNK + k;
+                        if kind[i] == RIGID {
+                            continue;
+                        }
+                        let mass = m.mass[i];
+                        let load = if has_loads { body_accel[m.node_body[i] as usize] } else { Vec2::zeros() };
+                        let mut vn = v[i] + dt * (f[i] / mass + g + load);
+                        if kind[i] == CONSTRAINED {
+                            let c = &cons[node_c[i] as usize];
+                            if c.fix_x {
+                                vn.x = c.velocity.x;
+                            }
+                            if c.fix_y {
+                                vn.y = c.velocity.y;
+                            }
+                        }
+                        let xn = x[i] + dt * vn;
+                        if !(xn.x.is_finite() && xn.y.is_finite() && vn.x.is_finite() && vn.y.is_finite()) {
+                            s.failure = s.failure.or(Some(Failure {
+                                kind: FailureKind::NonFinite,
+                                element: None,
+                                node: Some(i),
+                                quantity: "node position or velocity",
+                                value: f64::NAN,
+                                limit: f64::NAN,
+                            }));
+                            continue;
+                        }
+                        let sp2 = vn.norm_squared();
+                        if sp2 > vmax2 {
+                            s.failure = s.failure.or(Some(Failure {
+                                kind: FailureKind::Unstable,
+                                element: None,
+                                node: Some(i),
+                                quantity: "node speed (m/s)",
+                                value: sp2.sqrt(),
+                                limit: vmax,
+                            }));
+                        }
+                        if ledger {
+                            s.kinetic += 0.5 * mass * v[i].dot(&vn);
+                            s.gravity[0] += dt * mass * g.dot(&v[i]);
+                            s.gravity[1] += dt * mass * g.dot(&vn);
+                            if has_loads {
+                                s.external[0] += dt * mass * load.dot(&v[i]);
+                                s.external[1] += dt * mass * load.dot(&vn);
+                            }
+                        }
+                        s.max_d2 = s.max_d2.max((xn - x_build[i]).norm_squared());
+                        xs[k] = xn;
+                        vs[k] = vn;
+                    }
+                },
+            );
+        });
+        let (mut kinetic, mut max_d2) = (0.0, 0.0f64);
+        for s in &self.node_sums {
+            if let Some(fl) = s.failure {
+                return Err(fl);
+            }
+            kinetic += s.kinetic;
+            work[0].gravity_work += s.gravity[0];
+            work[1].gravity_work += s.gravity[1];
+            work[0].external += s.external[0];
+            work[1].external += s.external[1];
+            max_d2 = max_d2.max(s.max_d2);
+        }
+        // Rigid bodies.
+        for (k, &b) in self.rigid_bodies.iter().enumerate() {
+            let body = &m.bodies[b as usize];
+            let load = if has_loads { self.body_accel[b as usize] } else { Vec2::zeros() };
+            let st = self.rigid[k];
+            let mut force = body.mass * (g + load);
+            let mut torque = 0.0;
+            for &n in &body.nodes {
+                force += self.node_force[n as usize];
+                torque += cross(self.x[n as usize] - st.centre, self.node_force[n as usize]);
+            }
+            let vel = st.velocity + dt * force / body.mass;
+            let spin = st.spin + dt * torque / body.inertia;
+            let centre = st.centre + dt * vel;
+            let angle = st.angle + dt * spin;
+            let r = rotation(angle.cos(), angle.sin());
+            for (j, &n) in body.nodes.iter().enumerate() {
+                let off = r * self.rigid_offsets[k][j];
+                let n = n as usize;
+                self.x_next[n] = centre + off;
+                self.v_next[n] = vel + spin * Vec2::new(-off.y, off.x);
+                max_d2 = max_d2.max((self.x_next[n] - x_build[n]).norm_squared());
+            }
+            if !(centre.x.is_finite() && centre.y.is_finite() && spin.is_finite()) {
+                return Err(Failure {
+                    kind: FailureKind::NonFinite,
+                    element: None,
+                    node: Some(body.nodes[0] as usize),
+                    quantity: "rigid body motion",
+                    value: f64::NAN,
+                    limit: f64::NAN,
+                });
+            }
+            if ledger {
+                kinetic += 0.5 * body.mass * st.velocity.dot(&vel) + 0.5 * body.inertia * st.spin * spin;
+                for (w, u) in work.iter_mut().zip([st.velocity, vel]) {
+                    w.gravity_work += dt * body.mass * g.dot(&u);
+                    w.external += dt * body.mass * load.dot(&u);
+                }
+            }
+            self.rigid[k] = RigidState { centre, velocity: vel, angle, spin };
+        }
+        // Work of prescribed velocities: the reaction that enforces them times the velocity.
+        if ledger {
+            for c in &self.constraints {
+                let i = c.node as usize;
+                let mass = m.mass[i];
+                let load = if has_loads { self.body_accel[m.node_body[i] as usize] } else { Vec2::zeros() };
+                let r = mass * (self.v_next[i] - self.v[i]) / dt - (self.node_force[i] + mass * (g + load));
+                for (w, u) in work.iter_mut().zip([self.v[i], self.v_next[i]]) {
+                    let fixed = Vec2::new(if c.fix_x { r.x } else { 0.0 }, if c.fix_y { r.y } else { 0.0 });
+                    w.boundary += dt * fixed.dot(&u);
+                }
+            }
+        }
+        self.max_disp = max_d2.sqrt();
+        Ok(kinetic)
+    }
+
+    fn ledger_pass(&mut self, dt: f64, work: &mut [Accumulators; 2]) {
+        for (w, vel) in work.iter_mut().zip([&self.v, &self.v_next]) {
+            let at = |nw: &NodeWeights| {
+                let mut s = Vec2::zeros();
+                for k in 0..2 {
+                    if nw.w[k] != 0.0 {
+                        s += nw.w[k] * vel[nw.nodes[k] as usize];
+                    }
+                }
+                s
+            };
+            let (mut damping, mut friction, mut boundary) = (0.0, 0.0, 0.0);
+            for o in &self.out[..self.n_out] {
+                for c in &o.points {
+                    let obstacle = c.b & OBSTACLE_BIT != 0;
+                    let vb = if obstacle { self.obstacle_now[(c.b & !OBSTACLE_BIT) as usize].velocity } else { at(&c.on_b) };
+                    let rel = at(&c.on_a) - vb;
+                    let vn = rel.dot(&c.normal);
+                    let vt = rel - vn * c.normal;
+                    damping -= dt * (c.fn_total - c.fn_elastic) * vn;
+                    friction -= dt * c.ft.dot(&vt);
+                    if obstacle {
+                        boundary += dt * c.force().dot(&vb);
+                    }
+                }
+            }
+            w.contact_damping += damping;
+            w.friction += friction;
+            w.boundary += boundary;
+            if self.config.effects.bulk_viscosity {
+                let m = &self.model;
+                let nt = m.tris.len();
+                // Serial, in element order: reproducible for any thread count.
+                let mut p = 0.0;
+                for e in 0..m.n_elements() {
+                    if self.elem_deformable[e] {
+                        for k in 0..if e < nt { 3 } else { 4 } {
+                            p += self.slot_visc[m.slot(e, k)].dot(&vel[m.elem_nodes[e][k] as usize]);
+                        }
+                    }
+                }
+                w.bulk_viscous -= dt * p;
+            }
+            if self.config.effects.hourglass && self.config.hourglass_damping > 0.0 {
+                let m = &self.model;
+                let mut p = 0.0;
+                for (q, el) in m.quads.iter().enumerate() {
+                    if self.elem_deformable[m.tris.len() + q] {
+                        for k in 0..4 {
+                            p += self.quad_hg_visc[4 * q + k].dot(&vel[el.nodes[k] as usize]);
+                        }
+                    }
+                }
+                w.hourglass -= dt * p;
+            }
+        }
+    }
+
+    // ----- reading ----------------------------------------------------------
+
+    /// The model.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// Node positions, m.
+    pub fn positions(&self) -> &[Vec2] {
+        &self.x
+    }
+
+    /// Node velocities at the last half step, m/s.
+    pub fn velocities(&self) -> &[Vec2] {
+        &self.v
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Steps taken.
+    pub fn step_count(&self) -> u64 {
+        self.step
+    }
+
+    /// The time increment in use, s.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// The current stable increment and its components.
+    pub fn stable_step(&self) -> StableStep {
+        self.stable
+    }
+
+    /// The last ledger reading (all zeros before the first step or with the ledger off).
+    pub fn energies(&self) -> Energies {
+        self.last
+    }
+
+    /// Ledger records so far.
+    pub fn energy_history(&self) -> &[EnergyRecord] {
+        &self.history
+    }
+
+    /// Drops the recorded ledger history (the running accumulators stay).
+    pub fn clear_energy_history(&mut self) {
+        self.history.clear();
+    }
+
+    /// Active contact points of the last step, in pair order.
+    pub fn contacts(&self) -> impl Iterator<Item = &ContactPoint> {
+        self.out[..self.n_out].iter().flat_map(|o| o.points.iter())
+    }
+
+    /// Force exerted by the bodies on each obstacle at the last step, N.
+    pub fn reactions(&self) -> &[Vec2] {
+        &self.reactions
+    }
+
+    /// The obstacles.
+    pub fn obstacles(&self) -> &[Obstacle] {
+        &self.obstacles
+    }
+
+    /// Counters and phase times.
+    pub fn stats(&self) -> Stats {
+        self.stats
+    }
+
+    /// Rigid body states, in body order of the rigid bodies.
+    pub fn rigid_states(&self) -> &[RigidState] {
+        &self.rigid
+    }
+
+    /// Stress and strain per element, global frame, `[xx, yy, xy, zz]` (Pa; strain
+    /// tensor components), computed on demand from the current positions
+    /// (elastic part; rigid bodies report zero).
+    pub fn element_stress_strain(&self) -> Vec<([f64; 4], [f64; 4])> {
+        let m = &self.model;
+        let nt = m.tris.len();
+        (0..m.n_elements())
+            .map(|e| {
+                if !self.elem_deformable[e] {
+                    return ([0.0; 4], [0.0; 4]);
+                }
+                if e < nt {
+                    let t = &m.tris[e];
+                    t.stress_strain(&t.nodes.map(|n| self.x[n as usize]), &m.constants[t.material as usize])
+                } else {
+                    let q: &Quad4 = &m.quads[e - nt];
+                    q.stress_strain(&q.nodes.map(|n| self.x[n as usize]), &m.constants[q.material as usize])
+                }
+            })
+            .collect()
+    }
+
+    /// Skin distance of the Verlet list, m.
+    pub fn skin(&self) -> f64 {
+        self.broad.skin
+    }
+
+    // ----- state for checkpoints (see `state.rs`) -------------------------------
+
+    pub(crate) fn state_parts(&self) -> StateParts<'_> {
+        StateParts {
+            x: &self.x,
+            v: &self.v,
+            v_prev: &self.v_next,
+            time: self.time,
+            step: self.step,
+            dt: self.dt,
+            stable0: self.stable0,
+            rigid: &self.rigid,
+            acc: self.acc,
+            last: self.last,
+            pairs: &self.broad.pairs,
+            max_depth_fraction_run: self.stats.max_depth_fraction_run,
+        }
+    }
+
+    pub(crate) fn restore_parts(&mut self, r: RestoredState) {
+        let n = r.x.len();
+        self.x[..n].copy_from_slice(&r.x);
+        self.v[..n].copy_from_slice(&r.v);
+        self.v_next[..n].copy_from_slice(&r.v_prev);
+        self.time = r.time;
+        self.step = r.step;
+        self.dt = r.dt;
+        self.stable0 = r.stable0;
+        let k = r.rigid.len();
+        self.rigid[..k].copy_from_slice(&r.rigid);
+        self.acc = r.acc;
+        self.last = r.last;
+        self.stats.max_depth_fraction_run = r.max_depth_fraction_run;
+        // A fresh list at the restored positions, then the history merged in.
+        self.update_shapes();
+        self.broad.builds = 0;
+        self.rebuild();
+        let mut k = 0;
+        for p in self.broad.pairs.iter_mut() {
+            while k < r.pairs.len() && (r.pairs[k].a, r.pairs[k].b) < (p.a, p.b) {
+                k += 1;
+            }
+            if k < r.pairs.len() && (r.pairs[k].a, r.pairs[k].b) == (p.a, p.b) {
+                p.n_hist = r.pairs[k].n_hist;
+                p.hist = r.pairs[k].hist;
+            }
+        }
+    }
+}
+
+/// Borrowed view of what a checkpoint stores.
+pub(crate) struct StateParts<'a> {
+    pub x: &'a [Vec2],
+    pub v: &'a [Vec2],
+    pub v_prev: &'a [Vec2],
+    pub time: f64,
+    pub step: u64,
+    pub dt: f64,
+    pub stable0: f64,
+    pub rigid: &'a [RigidState],
+    pub acc: Accumulators,
+    pub last: Energies,
+    pub pairs: &'a [Pair],
+    pub max_depth_fraction_run: f64,
+}
+
+/// A decoded checkpoint.
+pub(crate) struct RestoredState {
+    pub x: Vec<Vec2>,
+    pub v: Vec<Vec2>,
+    pub v_prev: Vec<Vec2>,
+    pub time: f64,
+    pub step: u64,
+    pub dt: f64,
+    pub stable0: f64,
+    pub rigid: Vec<RigidState>,
+    pub acc: Accumulators,
+    pub last: Energies,
+    pub pairs: Vec<Pair>,
+    pub max_depth_fraction_run: f64,
+}
+
+/// Read-only context of the narrow phase.
+struct NarrowContext<'a> {
+    model: &'a Model,
+    shapes: &'a [Polygon],
+    shape_mass: &'a [f64],
+    shape_material: &'a [u32],
+    shape_inradius: &'a [f64],
+    obstacles: &'a [ObstacleNow],
+    laws: &'a [PairLaw],
+    obstacle_laws: &'a [PairLaw],
+    rows: usize,
+    n_materials: usize,
+    v: &'a [Vec2],
+    v_prev: &'a [Vec2],
+    dt: f64,
+    damping: bool,
+    friction: bool,
+    penetration: f64,
+    kind: NarrowPhase,
+}
+
+impl NarrowContext<'_> {
+    #[inline]
+    fn weights(&self, element: usize, w: &crate::contact::EdgeWeights) -> NodeWeights {
+        let en = &self.model.elem_nodes[element];
+        if w.i == w.j {
+            NodeWeights { nodes: [en[w.i as usize], u32::MAX], w: [1.0, 0.0] }
+        } else {
+            NodeWeights { nodes: [en[w.i as usize], en[w.j as usize]], w: [1.0 - w.t, w.t] }
+        }
+    }
+
+    /// Velocity at the point at the last half step, and predicted at the current
+    /// time, `v_n ~ (3 v_{n-1/2} - v_{n-3/2}) / 2` (for the dashpot: second order).
+    #[inline]
+    fn velocity(&self, w: &NodeWeights) -> (Vec2, Vec2) {
+        let (mut s, mut p) = (Vec2::zeros(), Vec2::zeros());
+        for k in 0..2 {
+            if w.w[k] != 0.0 {
+                let n = w.nodes[k] as usize;
+                s += w.w[k] * self.v[n];
+                p += w.w[k] * self.v_prev[n];
+            }
+        }
+        (s, 1.5 * s - 0.5 * p)
+    }
+
+    /// Manifold, law and history update of one candidate pair.
+    #[inline]
+    fn pair(&self, p: &mut Pair, out: &mut ChunkOut) {
+        let a = p.a as usize;
+        let sa = &self.shapes[a];
+        let mat_a = self.shape_material[a] as usize;
+        let obstacle = p.with_obstacle();
+        let (manifold, law, mass_b, inr_b, v_obstacle) = if obstacle {
+            let o = (p.b & !OBSTACLE_BIT) as usize;
+            let on = &self.obstacles[o];
+            let m = match &on.polygon {
+                Some(poly) => {
+                    if sa.aabb.overlaps(&poly.aabb) {
+                        polygon_polygon(sa, poly, 1e-3 * self.shape_inradius[a])
+                    } else {
+                        Manifold::default()
+                    }
+                }
+                None => polygon_half_plane(sa, on.origin, on.normal),
+            };
+            (m, self.obstacle_laws[o * self.n_materials + mat_a], f64::INFINITY, self.shape_inradius[a], on.velocity)
+        } else {
+            let b = p.b as usize;
+            let sb = &self.shapes[b];
+            let m = if sa.aabb.overlaps(&sb.aabb) {
+                match self.kind {
+                    NarrowPhase::Sat => polygon_polygon(sa, sb, 1e-3 * self.shape_inradius[a].min(self.shape_inradius[b])),
+                    NarrowPhase::Parry => polygon_polygon_parry(sa, sb),
+                }
+            } else {
+                Manifold::default()
+            };
+            let mat_b = self.shape_material[b] as usize;
+            (m, self.laws[mat_a * self.rows + mat_b], self.shape_mass[b], self.shape_inradius[b], Vec2::zeros())
+        };
+        if manifold.len == 0 && p.n_hist == 0 {
+            return;
+        }
+        let ma = self.shape_mass[a];
+        let reduced = if mass_b.is_infinite() { ma } else { ma * mass_b / (ma + mass_b) };
+        let m_eff = reduced / manifold.len.max(1) as f64;
+        let ea = self.model.contact_elements[a] as usize;
+        let eb = if obstacle { usize::MAX } else { self.model.contact_elements[p.b as usize] as usize };
+        let limit = self.penetration * self.shape_inradius[a].min(inr_b);
+        let mut hist = [History::default(); MAX_POINTS];
+        let mut n_hist = 0;
+        for pt in manifold.as_slice() {
+            if pt.depth > limit && out.failure.is_none() {
+                out.failure = Some(Failure {
+                    kind: FailureKind::DeepPenetration,
+                    element: Some(ea),
+                    node: None,
+                    quantity: "overlap depth (m)",
+                    value: pt.depth,
+                    limit,
+                });
+            }
+            let on_a = self.weights(ea, &pt.on_a);
+            let (on_b, vb) = if obstacle {
+                (NodeWeights { nodes: [u32::MAX; 2], w: [0.0; 2] }, (v_obstacle, v_obstacle))
+            } else {
+                let w = self.weights(eb, &pt.on_b);
+                (w, self.velocity(&w))
+            };
+            let va = self.velocity(&on_a);
+            let mut xi = Vec2::zeros();
+            for k in 0..p.n_hist as usize {
+                if p.hist[k].key == pt.key {
+                    xi = p.hist[k].xi;
+                }
+            }
+            let state = PointState {
+                depth: pt.depth,
+                normal: pt.normal,
+                v_rel: va.0 - vb.0,
+                vn_now: (va.1 - vb.1).dot(&pt.normal),
+                mass: m_eff,
+                xi,
+            };
+            let f = law.force(&state, self.dt, self.damping, self.friction);
+            if self.friction && law.friction > 0.0 {
+                hist[n_hist] = History { key: pt.key, xi: f.xi };
+                n_hist += 1;
+            }
+            out.points.push(ContactPoint {
+                a: ea as u32,
+                b: if obstacle { p.b } else { eb as u32 },
+                on_a,
+                on_b,
+                point: pt.point,
+                normal: pt.normal,
+                depth: pt.depth,
+                fn_elastic: f.fn_elastic,
+                fn_total: f.fn_total,
+                ft: f.ft,
+                normal_energy: 0.5 * law.kn * pt.depth * pt.depth,
+                spring_energy: if law.kt > 0.0 { 0.5 * f.ft.norm_squared() / law.kt } else { 0.0 },
+            });
+        }
+        p.hist = hist;
+        p.n_hist = n_hist as u8;
+    }
+}

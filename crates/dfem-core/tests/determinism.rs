@@ -1,0 +1,51 @@
+//! Reproducibility: thread count, checkpoints.
+mod common;
+use common::*;
+use dfem_core::prelude::*;
+
+fn scene(threads: usize) -> Simulation {
+    let mut s = SceneBuilder::new();
+    let (x0, x1) = lattice_of_grains(&mut s, 20, 10, 0.2e-3, 4.3e-3);
+    s.disk(Vec2::new(0.045, 0.07), 8.075e-3, 0, false);
+    let mut cfg = Config::default();
+    cfg.threads = threads;
+    let mut sim = s.build(cfg);
+    for o in bin(x0, x1) {
+        sim.add_obstacle(o).unwrap();
+    }
+    sim.set_body_velocity(200, Vec2::new(1.0, -3.0), 0.0).unwrap();
+    // Strong gravity packs the lattice within the short run.
+    sim.set_gravity(Schedule::constant(Vec2::new(0.0, -2000.0)));
+    sim
+}
+
+#[test]
+fn one_and_two_threads_give_bitwise_identical_runs() {
+    let (mut a, mut b) = (scene(1), scene(2));
+    a.step(6000).unwrap();
+    b.step(6000).unwrap();
+    assert!(a.stats().contact_points > 20, "the test must exercise contacts: {:?} t={}", a.stats(), a.time());
+    assert_eq!(a.positions(), b.positions());
+    assert_eq!(a.velocities(), b.velocities());
+    assert_eq!(a.energies(), b.energies());
+}
+
+#[test]
+fn checkpoint_restore_continues_bit_for_bit() {
+    let mut a = scene(2);
+    a.step(1500).unwrap();
+    let saved = a.save_state();
+    a.step(1500).unwrap();
+    let mut b = scene(1);
+    b.load_state(&saved, false).unwrap();
+    b.step(1500).unwrap();
+    assert_eq!(a.positions(), b.positions());
+    assert_eq!(a.velocities(), b.velocities());
+    assert_eq!(a.energies(), b.energies());
+    // A truncated or foreign state is refused with a message.
+    assert!(b.load_state(&saved[..saved.len() - 3], false).unwrap_err().message.contains("truncated"));
+    let mut other = SceneBuilder::new();
+    other.grain(right_triangle(Vec2::zeros(), 3e-3, 0.0), false);
+    let mut c = other.build(Config::default());
+    assert!(c.load_state(&saved, false).is_err());
+}
