@@ -1,6 +1,7 @@
 //! Run options: which physics terms are on, and the numerical knobs that trade
 //! accuracy for time. Every default is named here with its reason.
 
+use crate::element::ElementLaw;
 use crate::error::InputError;
 
 /// Physics terms of the force assembly. A term that is off is not computed at all.
@@ -42,6 +43,8 @@ pub struct Config {
     pub thickness: f64,
     /// Physics terms switched on.
     pub effects: Effects,
+    /// Elastic law of the elements (St. Venant–Kirchhoff by default; see `element`).
+    pub element_law: ElementLaw,
     /// Fraction of the critical increment used when the step is automatic (0, 1].
     pub dt_safety: f64,
     /// A user-given fixed step, s; refused if above the critical step unless `dt_force`.
@@ -93,6 +96,7 @@ impl Default for Config {
         Self {
             thickness: 1.0,
             effects: Effects::default(),
+            element_law: ElementLaw::StVenantKirchhoff,
             dt_safety: 0.9,
             dt_fixed: None,
             dt_force: false,

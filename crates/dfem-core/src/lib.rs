@@ -53,6 +53,7 @@ pub mod time_step;
 /// The names most programs need.
 pub mod prelude {
     pub use crate::config::{Config, Effects, NarrowPhase};
+    pub use crate::element::ElementLaw;
     pub use crate::energy::{Energies, EnergyRecord};
     pub use crate::error::{FailureKind, InputError, SimError};
     pub use crate::load::{BodyLoad, NodeConstraint, Schedule, paper_shake_schedule};

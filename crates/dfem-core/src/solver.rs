@@ -19,7 +19,7 @@ use rayon::prelude::*;
 use crate::config::{Config, NarrowPhase};
 use crate::contact::broad_phase::{BroadPhase, BuildInput};
 use crate::contact::law::{PairLaw, PointState, damping_ratio_for_restitution};
-use crate::contact::narrow_phase::{polygon_half_plane, polygon_polygon};
+use crate::contact::narrow_phase::{polygon_half_plane, polygon_polygon_cached, separated_along_cached};
 use crate::contact::parry_manifold::polygon_polygon_parry;
 use crate::contact::{ContactPoint, History, MAX_POINTS, Manifold, NodeWeights, OBSTACLE_BIT, Pair, Polygon};
 use crate::element::quad4::Quad4;
@@ -134,9 +134,7 @@ pub struct Simulation {
     laws: Vec<PairLaw>,
     obstacle_laws: Vec<PairLaw>,
     shape_body: Vec<u32>,
-    shape_mass: Vec<f64>,
-    shape_material: Vec<u32>,
-    shape_inradius: Vec<f64>,
+    shape_info: Vec<ShapeInfo>,
     shapes: Vec<Polygon>,
     obstacle_now: Vec<ObstacleNow>,
     broad: BroadPhase,
@@ -156,6 +154,7 @@ pub struct Simulation {
     quad_hg_visc: Vec<Vec2>,
     node_force: Vec<Vec2>,
     tri_sums: Vec<ElemSum>,
+    ledger_sums: Vec<[f64; 2]>,
     quad_sums: Vec<ElemSum>,
     node_sums: Vec<NodeSum>,
     body_accel: Vec<Vec2>,
@@ -168,6 +167,7 @@ pub struct Simulation {
     reactions: Vec<Vec2>,
     max_disp: f64,
     spring_energy: f64,
+    contact_work_old: [f64; 2],
     stats: Stats,
     prepared: bool,
     pool: std::sync::Arc<rayon::ThreadPool>,
@@ -218,9 +218,14 @@ impl Simulation {
         }
         let elem_deformable = (0..ne).map(|e| !model.bodies[model.elem_body[e] as usize].rigid).collect();
         let shape_body: Vec<u32> = model.contact_elements.iter().map(|&e| model.elem_body[e as usize]).collect();
-        let shape_mass = shape_body.iter().map(|&b| model.bodies[b as usize].mass).collect();
-        let shape_material = shape_body.iter().map(|&b| model.bodies[b as usize].material).collect();
-        let shape_inradius = model.contact_elements.iter().map(|&e| model.elem_inradius[e as usize]).collect();
+        let shape_info = model
+            .contact_elements
+            .iter()
+            .map(|&e| {
+                let b = &model.bodies[model.elem_body[e as usize] as usize];
+                ShapeInfo { mass: b.mass, inradius: model.elem_inradius[e as usize], material: b.material, element: e }
+            })
+            .collect();
         let skin = config.skin.unwrap_or_else(|| {
             // 0.1 x the median element size, taken as 4 inradii (3.5 mm for the 3 mm right triangle).
             let mut s: Vec<f64> = model.elem_inradius.clone();
@@ -243,9 +248,7 @@ impl Simulation {
             laws: vec![],
             obstacle_laws: vec![],
             shape_body,
-            shape_mass,
-            shape_material,
-            shape_inradius,
+            shape_info,
             shapes: vec![Polygon::default(); n_shapes],
             obstacle_now: vec![],
             broad: BroadPhase::new(skin),
@@ -265,6 +268,7 @@ impl Simulation {
             quad_hg_visc: vec![Vec2::zeros(); 4 * nq],
             node_force: vec![Vec2::zeros(); nn],
             tri_sums: vec![ElemSum::default(); nt.div_ceil(ELEM_CHUNK)],
+            ledger_sums: vec![[0.0; 2]; (nt + nq).div_ceil(ELEM_CHUNK)],
             quad_sums: vec![ElemSum::default(); nq.div_ceil(ELEM_CHUNK)],
             node_sums: vec![NodeSum::default(); nn.div_ceil(NODE_CHUNK)],
             body_accel: vec![Vec2::zeros(); nb],
@@ -277,6 +281,7 @@ impl Simulation {
             reactions: vec![],
             max_disp: 0.0,
             spring_energy: 0.0,
+            contact_work_old: [0.0; 2],
             stats: Stats::default(),
             prepared: false,
             pool,
@@ -469,7 +474,7 @@ impl Simulation {
                 m_min = m_min.min(m.mass[n as usize]);
             }
         }
-        let used: Vec<bool> = (0..nm).map(|i| self.shape_material.iter().any(|&s| s as usize == i)).collect();
+        let used: Vec<bool> = (0..nm).map(|i| self.shape_info.iter().any(|s| s.material as usize == i)).collect();
         let (mut kn, mut zeta) = (0.0f64, 0.0f64);
         for a in 0..nm {
             for b in 0..nm {
@@ -487,7 +492,7 @@ impl Simulation {
             zeta = 0.0;
         }
         let dt_contact = if m.contact_elements.is_empty() { f64::INFINITY } else { contact_estimate(m_min, kn, zeta) };
-        let m_body = self.shape_mass.iter().copied().fold(f64::INFINITY, f64::min);
+        let m_body = self.shape_info.iter().map(|s| s.mass).fold(f64::INFINITY, f64::min);
         let resolution = resolution_estimate(m_body, kn, cfg.contact_resolution);
         let (dt_e, idx) = self.element_estimate();
         self.stable = StableStep::new(dt_e, idx, dt_contact, resolution);
@@ -682,6 +687,7 @@ impl Simulation {
         let m = &self.model;
         let e = &self.config.effects;
         let opts = ElementOptions {
+            law: self.config.element_law,
             bulk_linear: self.config.bulk_viscosity_linear,
             bulk_quadratic: self.config.bulk_viscosity_quadratic,
             bulk_viscosity: e.bulk_viscosity,
@@ -710,9 +716,9 @@ impl Simulation {
                         let ve = t.nodes.map(|n| v[n as usize]);
                         match t.forces(&xe, &ve, &m.constants[t.material as usize], &opts, el) {
                             Ok(f) => {
-                                fs[3 * k..3 * k + 3].copy_from_slice(&f.force);
+                                fs[3 * k + 0] = f.force[0]; fs[3 * k + 1] = f.force[1]; fs[3 * k + 2] = f.force[2];
                                 if opts.bulk_viscosity {
-                                    vs[3 * k..3 * k + 3].copy_from_slice(&f.viscous);
+                                    vs[3 * k + 0] = f.viscous[0]; vs[3 * k + 1] = f.viscous[1]; vs[3 * k + 2] = f.viscous[2];
                                 }
                                 sum.strain += f.strain_energy;
                             }
@@ -741,12 +747,12 @@ impl Simulation {
                         let ve = el.nodes.map(|n| v[n as usize]);
                         match el.forces(&xe, &ve, &m.constants[el.material as usize], &opts, nt + q) {
                             Ok(f) => {
-                                fs[4 * k..4 * k + 4].copy_from_slice(&f.force);
+                                fs[4 * k + 0] = f.force[0]; fs[4 * k + 1] = f.force[1]; fs[4 * k + 2] = f.force[2]; fs[4 * k + 3] = f.force[3];
                                 if opts.bulk_viscosity {
-                                    vs[4 * k..4 * k + 4].copy_from_slice(&f.viscous);
+                                    vs[4 * k + 0] = f.viscous[0]; vs[4 * k + 1] = f.viscous[1]; vs[4 * k + 2] = f.viscous[2]; vs[4 * k + 3] = f.viscous[3];
                                 }
                                 if hourglass_damping {
-                                    hs[4 * k..4 * k + 4].copy_from_slice(&f.hourglass_viscous);
+                                    hs[4 * k + 0] = f.hourglass_viscous[0]; hs[4 * k + 1] = f.hourglass_viscous[1]; hs[4 * k + 2] = f.hourglass_viscous[2]; hs[4 * k + 3] = f.hourglass_viscous[3];
                                 }
                                 sum.strain += f.strain_energy;
                                 sum.hourglass += f.hourglass_energy;
@@ -801,6 +807,7 @@ impl Simulation {
                         v[j] = x[en[j] as usize];
                     }
                     *s = Polygon::new(&v[..len]);
+                    s.nodes = *en;
                 }
             });
         });
@@ -831,11 +838,8 @@ impl Simulation {
         let n_chunks = self.broad.pairs.len().div_ceil(PAIR_CHUNK);
         self.n_out = n_chunks;
         let ctx = NarrowContext {
-            model: &self.model,
             shapes: &self.shapes,
-            shape_mass: &self.shape_mass,
-            shape_material: &self.shape_material,
-            shape_inradius: &self.shape_inradius,
+            info: &self.shape_info,
             obstacles: &self.obstacle_now,
             laws: &self.laws,
             obstacle_laws: &self.obstacle_laws,
@@ -864,6 +868,7 @@ impl Simulation {
     fn scatter(&mut self) -> f64 {
         let mut elastic = 0.0;
         let mut springs = 0.0;
+        let mut work_old = [0.0; 2];
         let mut count = 0;
         let mut max_depth = 0.0f64;
         let mut max_frac = self.stats.max_depth_fraction_run;
@@ -888,8 +893,10 @@ impl Simulation {
                         }
                     }
                 }
-                elastic += c.normal_energy + c.spring_energy;
+                elastic += c.normal_energy() + c.spring_energy;
                 springs += c.spring_energy;
+                work_old[0] += c.work_old[0];
+                work_old[1] += c.work_old[1];
                 max_depth = max_depth.max(c.depth);
                 count += 1;
             }
@@ -905,6 +912,7 @@ impl Simulation {
             }
         }
         self.spring_energy = springs;
+        self.contact_work_old = work_old;
         self.stats.contact_points = count;
         self.stats.max_depth = max_depth;
         self.stats.max_depth_run = self.stats.max_depth_run.max(max_depth);
@@ -935,16 +943,19 @@ impl Simulation {
             x_next.par_chunks_mut(NODE_CHUNK).zip(v_next.par_chunks_mut(NODE_CHUNK)).zip(sums.par_iter_mut()).enumerate().for_each(
                 |(ci, ((xs, vs), s))| {
                     *s = NodeSum::default();
-                    for k in 0..xs.len() {
-                        let i = ci * NODE_CHUNK + k;
-                        if kind[i] == RIGID {
+                    let lo = ci * NODE_CHUNK;
+                    let hi = lo + xs.len();
+                    let nodes = x[lo..hi].iter().zip(&v[lo..hi]).zip(&f[lo..hi]).zip(&m.mass[lo..hi]).zip(&kind[lo..hi]).zip(&x_build[lo..hi]);
+                    let mut bad = usize::MAX;
+                    let mut v2max = 0.0f64;
+                    for (k, (((((xi, vi), fi), &mass), &kd), xb)) in nodes.enumerate() {
+                        if kd == RIGID {
                             continue;
                         }
-                        let mass = m.mass[i];
-                        let load = if has_loads { body_accel[m.node_body[i] as usize] } else { Vec2::zeros() };
-                        let mut vn = v[i] + dt * (f[i] / mass + g + load);
-                        if kind[i] == CONSTRAINED {
-                            let c = &cons[node_c[i] as usize];
+                        let load = if has_loads { body_accel[m.node_body[lo + k] as usize] } else { Vec2::zeros() };
+                        let mut vn = vi + dt * (fi / mass + g + load);
+                        if kd == CONSTRAINED {
+                            let c = &cons[node_c[lo + k] as usize];
                             if c.fix_x {
                                 vn.x = c.velocity.x;
                             }
@@ -952,41 +963,45 @@ impl Simulation {
                                 vn.y = c.velocity.y;
                             }
                         }
-                        let xn = x[i] + dt * vn;
-                        if !(xn.x.is_finite() && xn.y.is_finite() && vn.x.is_finite() && vn.y.is_finite()) {
-                            s.failure = s.failure.or(Some(Failure {
-                                kind: FailureKind::NonFinite,
-                                element: None,
-                                node: Some(i),
-                                quantity: "node position or velocity",
-                                value: f64::NAN,
-                                limit: f64::NAN,
-                            }));
-                            continue;
+                        let xn = xi + dt * vn;
+                        // NaN fails every comparison: a non-finite value makes `ok` false.
+                        let ok = (xn.x - xn.x == 0.0) & (xn.y - xn.y == 0.0);
+                        if !ok && bad == usize::MAX {
+                            bad = lo + k;
                         }
-                        let sp2 = vn.norm_squared();
-                        if sp2 > vmax2 {
-                            s.failure = s.failure.or(Some(Failure {
-                                kind: FailureKind::Unstable,
-                                element: None,
-                                node: Some(i),
-                                quantity: "node speed (m/s)",
-                                value: sp2.sqrt(),
-                                limit: vmax,
-                            }));
-                        }
+                        v2max = v2max.max(vn.norm_squared());
                         if ledger {
-                            s.kinetic += 0.5 * mass * v[i].dot(&vn);
-                            s.gravity[0] += dt * mass * g.dot(&v[i]);
+                            s.kinetic += 0.5 * mass * vi.dot(&vn);
+                            s.gravity[0] += dt * mass * g.dot(vi);
                             s.gravity[1] += dt * mass * g.dot(&vn);
                             if has_loads {
-                                s.external[0] += dt * mass * load.dot(&v[i]);
+                                s.external[0] += dt * mass * load.dot(vi);
                                 s.external[1] += dt * mass * load.dot(&vn);
                             }
                         }
-                        s.max_d2 = s.max_d2.max((xn - x_build[i]).norm_squared());
+                        s.max_d2 = s.max_d2.max((xn - xb).norm_squared());
                         xs[k] = xn;
                         vs[k] = vn;
+                    }
+                    if bad != usize::MAX {
+                        s.failure = Some(Failure {
+                            kind: FailureKind::NonFinite,
+                            element: None,
+                            node: Some(bad),
+                            quantity: "node position or velocity",
+                            value: f64::NAN,
+                            limit: f64::NAN,
+                        });
+                    } else if v2max > vmax2 {
+                        let k = (0..xs.len()).find(|&k| kind[lo + k] != RIGID && vs[k].norm_squared() > vmax2).unwrap_or(0);
+                        s.failure = Some(Failure {
+                            kind: FailureKind::Unstable,
+                            element: None,
+                            node: Some(lo + k),
+                            quantity: "node speed (m/s)",
+                            value: vs[k].norm(),
+                            limit: vmax,
+                        });
                     }
                 },
             );
@@ -1063,59 +1078,74 @@ impl Simulation {
     }
 
     fn ledger_pass(&mut self, dt: f64, work: &mut [Accumulators; 2]) {
-        for (w, vel) in work.iter_mut().zip([&self.v, &self.v_next]) {
-            let at = |nw: &NodeWeights| {
-                let mut s = Vec2::zeros();
-                for k in 0..2 {
-                    if nw.w[k] != 0.0 {
-                        s += nw.w[k] * vel[nw.nodes[k] as usize];
-                    }
-                }
-                s
-            };
-            let (mut damping, mut friction, mut boundary) = (0.0, 0.0, 0.0);
-            for o in &self.out[..self.n_out] {
-                for c in &o.points {
-                    let obstacle = c.b & OBSTACLE_BIT != 0;
-                    let vb = if obstacle { self.obstacle_now[(c.b & !OBSTACLE_BIT) as usize].velocity } else { at(&c.on_b) };
-                    let rel = at(&c.on_a) - vb;
-                    let vn = rel.dot(&c.normal);
-                    let vt = rel - vn * c.normal;
-                    damping -= dt * (c.fn_total - c.fn_elastic) * vn;
-                    friction -= dt * c.ft.dot(&vt);
-                    if obstacle {
-                        boundary += dt * c.force().dot(&vb);
-                    }
+        // Contacts: the old-velocity half was computed with the forces; the new half here.
+        let vel = &self.v_next;
+        let at = |nw: &NodeWeights| {
+            let mut s = Vec2::zeros();
+            for k in 0..2 {
+                if nw.w[k] != 0.0 {
+                    s += nw.w[k] * vel[nw.nodes[k] as usize];
                 }
             }
-            w.contact_damping += damping;
-            w.friction += friction;
-            w.boundary += boundary;
-            if self.config.effects.bulk_viscosity {
-                let m = &self.model;
-                let nt = m.tris.len();
-                // Serial, in element order: reproducible for any thread count.
-                let mut p = 0.0;
-                for e in 0..m.n_elements() {
-                    if self.elem_deformable[e] {
-                        for k in 0..if e < nt { 3 } else { 4 } {
-                            p += self.slot_visc[m.slot(e, k)].dot(&vel[m.elem_nodes[e][k] as usize]);
-                        }
-                    }
+            s
+        };
+        let (mut damping, mut friction, mut boundary) = (0.0, 0.0, 0.0);
+        for o in &self.out[..self.n_out] {
+            for c in &o.points {
+                let obstacle = c.b & OBSTACLE_BIT != 0;
+                let vb = if obstacle { self.obstacle_now[(c.b & !OBSTACLE_BIT) as usize].velocity } else { at(&c.on_b) };
+                let rel = at(&c.on_a) - vb;
+                let vn = rel.dot(&c.normal);
+                damping -= dt * (c.fn_total - c.fn_elastic) * vn;
+                friction -= dt * c.ft.dot(&(rel - vn * c.normal));
+                if obstacle {
+                    boundary += dt * c.force().dot(&vb);
                 }
-                w.bulk_viscous -= dt * p;
             }
-            if self.config.effects.hourglass && self.config.hourglass_damping > 0.0 {
-                let m = &self.model;
-                let mut p = 0.0;
-                for (q, el) in m.quads.iter().enumerate() {
-                    if self.elem_deformable[m.tris.len() + q] {
-                        for k in 0..4 {
-                            p += self.quad_hg_visc[4 * q + k].dot(&vel[el.nodes[k] as usize]);
+        }
+        work[0].contact_damping += self.contact_work_old[0];
+        work[0].friction += self.contact_work_old[1];
+        work[1].contact_damping += damping;
+        work[1].friction += friction;
+        // The obstacle velocity is that of t_n in both halves.
+        work[0].boundary += boundary;
+        work[1].boundary += boundary;
+        let m = &self.model;
+        if self.config.effects.bulk_viscosity {
+            // Power of the viscous forces with both half-step velocities, in fixed element
+            // chunks summed in order: reproducible for any thread count.
+            let (v, vn, visc, deformable) = (&self.v, &self.v_next, &self.slot_visc, &self.elem_deformable);
+            let ne = m.n_elements();
+            let nt = m.tris.len();
+            let sums = &mut self.ledger_sums;
+            self.pool.install(|| {
+                sums.par_iter_mut().enumerate().for_each(|(ci, s)| {
+                    *s = [0.0; 2];
+                    for e in ci * ELEM_CHUNK..((ci + 1) * ELEM_CHUNK).min(ne) {
+                        if deformable[e] {
+                            for k in 0..if e < nt { 3 } else { 4 } {
+                                let (f, n) = (visc[m.slot(e, k)], m.elem_nodes[e][k] as usize);
+                                s[0] += f.dot(&v[n]);
+                                s[1] += f.dot(&vn[n]);
+                            }
                         }
                     }
+                });
+            });
+            for s in &self.ledger_sums {
+                work[0].bulk_viscous -= dt * s[0];
+                work[1].bulk_viscous -= dt * s[1];
+            }
+        }
+        if self.config.effects.hourglass && self.config.hourglass_damping > 0.0 {
+            for (q, el) in m.quads.iter().enumerate() {
+                if self.elem_deformable[m.tris.len() + q] {
+                    for k in 0..4 {
+                        let (f, n) = (self.quad_hg_visc[4 * q + k], el.nodes[k] as usize);
+                        work[0].hourglass -= dt * f.dot(&self.v[n]);
+                        work[1].hourglass -= dt * f.dot(&self.v_next[n]);
+                    }
                 }
-                w.hourglass -= dt * p;
             }
         }
     }
@@ -1202,9 +1232,9 @@ impl Simulation {
         &self.rigid
     }
 
-    /// Stress and strain per element, global frame, `[xx, yy, xy, zz]` (Pa; strain
-    /// tensor components), computed on demand from the current positions
-    /// (elastic part; rigid bodies report zero).
+    /// Cauchy stress and Euler–Almansi strain per element, global frame,
+    /// `[xx, yy, xy, zz]` (Pa; tensor components), computed on demand from the
+    /// current positions (elastic part; rigid bodies report zero).
     pub fn element_stress_strain(&self) -> Vec<([f64; 4], [f64; 4])> {
         let m = &self.model;
         let nt = m.tris.len();
@@ -1215,10 +1245,10 @@ impl Simulation {
                 }
                 if e < nt {
                     let t = &m.tris[e];
-                    t.stress_strain(&t.nodes.map(|n| self.x[n as usize]), &m.constants[t.material as usize])
+                    t.stress_strain(&t.nodes.map(|n| self.x[n as usize]), &m.constants[t.material as usize], self.config.element_law)
                 } else {
                     let q: &Quad4 = &m.quads[e - nt];
-                    q.stress_strain(&q.nodes.map(|n| self.x[n as usize]), &m.constants[q.material as usize])
+                    q.stress_strain(&q.nodes.map(|n| self.x[n as usize]), &m.constants[q.material as usize], self.config.element_law)
                 }
             })
             .collect()
@@ -1311,13 +1341,23 @@ pub(crate) struct RestoredState {
     pub max_depth_fraction_run: f64,
 }
 
+/// What the narrow phase needs of a contact shape, packed for locality.
+#[derive(Clone, Copy, Debug)]
+struct ShapeInfo {
+    /// Mass of its body, kg.
+    mass: f64,
+    /// Inradius of its element, m.
+    inradius: f64,
+    /// Material index.
+    material: u32,
+    /// Element index.
+    element: u32,
+}
+
 /// Read-only context of the narrow phase.
 struct NarrowContext<'a> {
-    model: &'a Model,
     shapes: &'a [Polygon],
-    shape_mass: &'a [f64],
-    shape_material: &'a [u32],
-    shape_inradius: &'a [f64],
+    info: &'a [ShapeInfo],
     obstacles: &'a [ObstacleNow],
     laws: &'a [PairLaw],
     obstacle_laws: &'a [PairLaw],
@@ -1333,19 +1373,18 @@ struct NarrowContext<'a> {
 }
 
 impl NarrowContext<'_> {
-    #[inline]
-    fn weights(&self, element: usize, w: &crate::contact::EdgeWeights) -> NodeWeights {
-        let en = &self.model.elem_nodes[element];
+    #[inline(always)]
+    fn weights(shape: &Polygon, w: &crate::contact::EdgeWeights) -> NodeWeights {
         if w.i == w.j {
-            NodeWeights { nodes: [en[w.i as usize], u32::MAX], w: [1.0, 0.0] }
+            NodeWeights { nodes: [shape.nodes[w.i as usize], u32::MAX], w: [1.0, 0.0] }
         } else {
-            NodeWeights { nodes: [en[w.i as usize], en[w.j as usize]], w: [1.0 - w.t, w.t] }
+            NodeWeights { nodes: [shape.nodes[w.i as usize], shape.nodes[w.j as usize]], w: [1.0 - w.t, w.t] }
         }
     }
 
     /// Velocity at the point at the last half step, and predicted at the current
     /// time, `v_n ~ (3 v_{n-1/2} - v_{n-3/2}) / 2` (for the dashpot: second order).
-    #[inline]
+    #[inline(always)]
     fn velocity(&self, w: &NodeWeights) -> (Vec2, Vec2) {
         let (mut s, mut p) = (Vec2::zeros(), Vec2::zeros());
         for k in 0..2 {
@@ -1359,67 +1398,66 @@ impl NarrowContext<'_> {
     }
 
     /// Manifold, law and history update of one candidate pair.
-    #[inline]
+    #[inline(always)]
     fn pair(&self, p: &mut Pair, out: &mut ChunkOut) {
         let a = p.a as usize;
         let sa = &self.shapes[a];
-        let mat_a = self.shape_material[a] as usize;
+        let ia = self.info[a];
         let obstacle = p.with_obstacle();
-        let (manifold, law, mass_b, inr_b, v_obstacle) = if obstacle {
+        let manifold;
+        let (law, mass_b, inr_b, v_obstacle, sb);
+        if obstacle {
             let o = (p.b & !OBSTACLE_BIT) as usize;
             let on = &self.obstacles[o];
-            let m = match &on.polygon {
-                Some(poly) => {
-                    if sa.aabb.overlaps(&poly.aabb) {
-                        polygon_polygon(sa, poly, 1e-3 * self.shape_inradius[a])
-                    } else {
-                        Manifold::default()
-                    }
-                }
+            manifold = match &on.polygon {
+                Some(poly) if sa.aabb.overlaps(&poly.aabb) => polygon_polygon_cached(sa, poly, 1e-3 * ia.inradius, &mut p.axis),
+                Some(_) => Manifold::default(),
                 None => polygon_half_plane(sa, on.origin, on.normal),
             };
-            (m, self.obstacle_laws[o * self.n_materials + mat_a], f64::INFINITY, self.shape_inradius[a], on.velocity)
+            (law, mass_b, inr_b, v_obstacle, sb) = (&self.obstacle_laws[o * self.n_materials + ia.material as usize], f64::INFINITY, ia.inradius, on.velocity, sa);
         } else {
             let b = p.b as usize;
-            let sb = &self.shapes[b];
-            let m = if sa.aabb.overlaps(&sb.aabb) {
-                match self.kind {
-                    NarrowPhase::Sat => polygon_polygon(sa, sb, 1e-3 * self.shape_inradius[a].min(self.shape_inradius[b])),
-                    NarrowPhase::Parry => polygon_polygon_parry(sa, sb),
-                }
-            } else {
-                Manifold::default()
+            sb = &self.shapes[b];
+            // Fast exits: boxes apart, or the cached separating axis still separates.
+            if !sa.aabb.overlaps(&sb.aabb) || separated_along_cached(sa, sb, p.axis) {
+                p.n_hist = 0;
+                return;
+            }
+            let ib = self.info[b];
+            manifold = match self.kind {
+                NarrowPhase::Sat => polygon_polygon_cached(sa, sb, 1e-3 * ia.inradius.min(ib.inradius), &mut p.axis),
+                NarrowPhase::Parry => polygon_polygon_parry(sa, sb),
             };
-            let mat_b = self.shape_material[b] as usize;
-            (m, self.laws[mat_a * self.rows + mat_b], self.shape_mass[b], self.shape_inradius[b], Vec2::zeros())
-        };
-        if manifold.len == 0 && p.n_hist == 0 {
+            (law, mass_b, inr_b, v_obstacle) = (&self.laws[ia.material as usize * self.rows + ib.material as usize], ib.mass, ib.inradius, Vec2::zeros());
+        }
+        if manifold.len == 0 {
+            p.n_hist = 0;
             return;
         }
-        let ma = self.shape_mass[a];
-        let reduced = if mass_b.is_infinite() { ma } else { ma * mass_b / (ma + mass_b) };
-        let m_eff = reduced / manifold.len.max(1) as f64;
-        let ea = self.model.contact_elements[a] as usize;
-        let eb = if obstacle { usize::MAX } else { self.model.contact_elements[p.b as usize] as usize };
-        let limit = self.penetration * self.shape_inradius[a].min(inr_b);
+        let reduced = if mass_b.is_infinite() { ia.mass } else { ia.mass * mass_b / (ia.mass + mass_b) };
+        let dashpot = if self.damping && law.damping_ratio > 0.0 { law.dashpot(reduced / manifold.len as f64) } else { 0.0 };
+        let eb = if obstacle { p.b } else { self.info[p.b as usize].element };
+        let limit = self.penetration * ia.inradius.min(inr_b);
+        let friction = self.friction && law.friction > 0.0;
+        let inv_kt = if law.kt > 0.0 { 0.5 / law.kt } else { 0.0 };
         let mut hist = [History::default(); MAX_POINTS];
         let mut n_hist = 0;
         for pt in manifold.as_slice() {
             if pt.depth > limit && out.failure.is_none() {
                 out.failure = Some(Failure {
                     kind: FailureKind::DeepPenetration,
-                    element: Some(ea),
+                    element: Some(ia.element as usize),
                     node: None,
                     quantity: "overlap depth (m)",
                     value: pt.depth,
                     limit,
                 });
             }
-            let on_a = self.weights(ea, &pt.on_a);
+            let on_a = Self::weights(sa, &pt.on_a);
             let (on_b, vb) = if obstacle {
                 (NodeWeights { nodes: [u32::MAX; 2], w: [0.0; 2] }, (v_obstacle, v_obstacle))
             } else {
-                let w = self.weights(eb, &pt.on_b);
+                let w = Self::weights(sb, &pt.on_b);
                 (w, self.velocity(&w))
             };
             let va = self.velocity(&on_a);
@@ -1429,32 +1467,26 @@ impl NarrowContext<'_> {
                     xi = p.hist[k].xi;
                 }
             }
-            let state = PointState {
-                depth: pt.depth,
-                normal: pt.normal,
-                v_rel: va.0 - vb.0,
-                vn_now: (va.1 - vb.1).dot(&pt.normal),
-                mass: m_eff,
-                xi,
-            };
-            let f = law.force(&state, self.dt, self.damping, self.friction);
-            if self.friction && law.friction > 0.0 {
+            let v_rel = va.0 - vb.0;
+            let state = PointState { depth: pt.depth, normal: pt.normal, v_rel, vn_now: (va.1 - vb.1).dot(&pt.normal), dashpot, xi };
+            let f = law.force(&state, self.dt, self.damping, friction);
+            if friction {
                 hist[n_hist] = History { key: pt.key, xi: f.xi };
                 n_hist += 1;
             }
+            let vn = v_rel.dot(&pt.normal);
             out.points.push(ContactPoint {
-                a: ea as u32,
-                b: if obstacle { p.b } else { eb as u32 },
+                a: ia.element,
+                b: eb,
                 on_a,
                 on_b,
-                point: pt.point,
                 normal: pt.normal,
                 depth: pt.depth,
                 fn_elastic: f.fn_elastic,
                 fn_total: f.fn_total,
                 ft: f.ft,
-                normal_energy: 0.5 * law.kn * pt.depth * pt.depth,
-                spring_energy: if law.kt > 0.0 { 0.5 * f.ft.norm_squared() / law.kt } else { 0.0 },
+                spring_energy: f.ft.norm_squared() * inv_kt,
+                work_old: [-self.dt * (f.fn_total - f.fn_elastic) * vn, -self.dt * f.ft.dot(&(v_rel - vn * pt.normal))],
             });
         }
         p.hist = hist;

@@ -3,13 +3,13 @@ mod common;
 use common::*;
 use dfem_core::element::quad4::Quad4;
 use dfem_core::element::tri3::Tri3;
-use dfem_core::element::{ElasticConstants, ElementOptions};
+use dfem_core::element::{ElasticConstants, ElementLaw, ElementOptions};
 use dfem_core::math::Mat2;
 use dfem_core::mesh;
 use dfem_core::prelude::*;
 
-fn options() -> ElementOptions {
-    ElementOptions { bulk_linear: 0.0, bulk_quadratic: 0.0, bulk_viscosity: false, hourglass: true, min_jacobian: 0.05 }
+fn options(law: ElementLaw) -> ElementOptions {
+    ElementOptions { law, bulk_linear: 0.0, bulk_quadratic: 0.0, bulk_viscosity: false, hourglass: true, min_jacobian: 0.05 }
 }
 
 /// A 4 x 4 grid of quads on [0, 4 mm]^2 with every interior node moved off the grid.
@@ -33,42 +33,42 @@ fn distorted_grid() -> (Vec<Vec2>, Vec<[usize; 4]>) {
     (nodes, quads)
 }
 
-/// Exact corotated strain U - I of F (U = sqrt(F^T F)), by eigen-decomposition.
-fn exact_biot_strain(f: &Mat2) -> Mat2 {
-    let c = f.transpose() * f;
-    let eig = c.symmetric_eigen();
-    let u = eig.eigenvectors * Mat2::from_diagonal(&eig.eigenvalues.map(f64::sqrt)) * eig.eigenvectors.transpose();
-    u - Mat2::identity()
+/// Euler–Almansi strain `(I - (F F^T)^-1) / 2` of a uniform deformation.
+fn almansi(f: &Mat2) -> Mat2 {
+    0.5 * (Mat2::identity() - (f * f.transpose()).try_inverse().unwrap())
 }
 
 #[test]
 fn patch_test_linear_field_gives_constant_strain_and_no_hourglass_force() {
+    for law in [ElementLaw::StVenantKirchhoff, ElementLaw::Corotational] {
+        patch_test(law);
+    }
+}
+
+fn patch_test(law: ElementLaw) {
     let c = ElasticConstants::from(&disk_material());
     let (x0, quads) = distorted_grid();
-    let g = Mat2::new(2e-4, -3e-4, 1e-4, -1.5e-4);
-    let f = Mat2::identity() + g;
+    // A uniform deformation with a large rotation (40 degrees) and a small stretch.
+    let (co, si) = (40f64.to_radians().cos(), 40f64.to_radians().sin());
+    let f = Mat2::new(co, -si, si, co) * Mat2::new(1.0 + 2e-4, -3e-4, 1e-4, 1.0 - 1.5e-4);
     let shift = Vec2::new(7e-4, -2e-4);
     let x: Vec<Vec2> = x0.iter().map(|p| f * p + shift).collect();
-    let expected = exact_biot_strain(&f);
-    let mut nodal = vec![Vec2::zeros(); x0.len()];
-    let mut check = |strain: [f64; 4], r: (f64, f64)| {
-        // strain is global: rotate the exact corotated strain with R.
-        let rot = dfem_core::math::rotation(r.0, r.1);
-        let e = rot * expected * rot.transpose();
-        for (got, want) in [(strain[0], e[(0, 0)]), (strain[1], e[(1, 1)]), (strain[2], e[(0, 1)])] {
-            assert!((got - want).abs() < 1e-15, "strain {got:e} vs exact {want:e}");
+    let expected = almansi(&f);
+    let check = |strain: [f64; 4]| {
+        for (got, want) in [(strain[0], expected[(0, 0)]), (strain[1], expected[(1, 1)]), (strain[2], expected[(0, 1)])] {
+            assert!((got - want).abs() < 1e-13, "{law:?}: strain {got:e} vs exact {want:e}");
         }
     };
-    let r = dfem_core::math::polar_rotation(&f);
+    let mut nodal = vec![Vec2::zeros(); x0.len()];
     for q in &quads {
         let xe0 = q.map(|n| x0[n]);
         let el = Quad4::new(q.map(|n| n as u32), xe0, 1.0, 0, &c, 0.05, 0.1).unwrap();
         let xe = q.map(|n| x[n]);
         // The hourglass mode of a linear field is zero, so is its force.
         assert!(el.hourglass_mode(&xe).norm() < 1e-15 * 1e-3, "hourglass mode {:e}", el.hourglass_mode(&xe).norm());
-        let out = el.forces(&xe, &[Vec2::zeros(); 4], &c, &options(), 0).unwrap();
+        let out = el.forces(&xe, &[Vec2::zeros(); 4], &c, &options(law), 0).unwrap();
         assert!(out.hourglass_energy <= 1e-20 * out.strain_energy, "hourglass {:e} J, strain {:e} J", out.hourglass_energy, out.strain_energy);
-        check(el.stress_strain(&xe, &c).1, r);
+        check(el.stress_strain(&xe, &c, law).1);
         for k in 0..4 {
             nodal[q[k]] += out.force[k];
         }
@@ -80,8 +80,8 @@ fn patch_test_linear_field_gives_constant_strain_and_no_hourglass_force() {
         for t in tris {
             let el = Tri3::new(t.map(|n| n as u32), t.map(|n| x0[n]), 1.0, 0).unwrap();
             let xe = t.map(|n| x[n]);
-            check(el.stress_strain(&xe, &c).1, r);
-            let out = el.forces(&xe, &[Vec2::zeros(); 3], &c, &options(), 0).unwrap();
+            check(el.stress_strain(&xe, &c, law).1);
+            let out = el.forces(&xe, &[Vec2::zeros(); 3], &c, &options(law), 0).unwrap();
             for k in 0..3 {
                 nodal_t[t[k]] += out.force[k];
             }
@@ -92,8 +92,8 @@ fn patch_test_linear_field_gives_constant_strain_and_no_hourglass_force() {
     for j in 1..4 {
         for i in 1..4 {
             let n = j * 5 + i;
-            assert!(nodal[n].norm() < 1e-10 * scale, "quad node {n}: {:?}", nodal[n]);
-            assert!(nodal_t[n].norm() < 1e-10 * scale, "tri node {n}: {:?}", nodal_t[n]);
+            assert!(nodal[n].norm() < 1e-10 * scale, "{law:?} quad node {n}: {:?}", nodal[n]);
+            assert!(nodal_t[n].norm() < 1e-10 * scale, "{law:?} tri node {n}: {:?}", nodal_t[n]);
         }
     }
 }
@@ -106,12 +106,13 @@ fn rotate_about(p: Vec2, c: Vec2, angle: f64) -> Vec2 {
 
 #[test]
 fn rotated_and_spinning_bodies_carry_no_strain_and_keep_angular_momentum() {
-    for rigid in [false, true] {
+    for (rigid, law) in [(false, ElementLaw::StVenantKirchhoff), (false, ElementLaw::Corotational), (true, ElementLaw::StVenantKirchhoff)] {
         let mut s = SceneBuilder::new();
         let grain = s.grain(right_triangle(Vec2::new(0.0, 0.0), 3e-3, 0.3), rigid);
         let disk = s.disk(Vec2::new(0.05, 0.0), 8.075e-3, 0, rigid);
         let mut cfg = Config::default();
         cfg.effects.gravity = false;
+        cfg.element_law = law;
         let mut sim = s.build(cfg);
         // Rotate both bodies by 90 degrees about their centroids.
         let mut x = sim.positions().to_vec();
@@ -137,7 +138,6 @@ fn rotated_and_spinning_bodies_carry_no_strain_and_keep_angular_momentum() {
         let centrifugal = 2500.0 * omega * omega * 8.075e-3f64.powi(2) / 4.5e9;
         assert!(e.strain < 10.0 * centrifugal * e.kinetic, "rigid={rigid}: strain {:e} J, kinetic {:e} J", e.strain, e.kinetic);
         let l = angular_momentum(&sim);
-        eprintln!("spin rigid={rigid}: strain/kinetic {:.3e} (centrifugal scale {centrifugal:.3e}), dL/L {:.3e}", e.strain / e.kinetic, (l - l0) / l0);
         assert!((l - l0).abs() < 1e-9 * l0.abs().max(1e-30) + 1e-12 * e.kinetic, "rigid={rigid}: L {l:e} vs {l0:e}");
         // The spin itself is kept: kinetic energy stays within the bound as well.
         let turns = omega * sim.time() / (2.0 * std::f64::consts::PI);
@@ -206,7 +206,6 @@ fn p_wave_travels_at_the_dilatational_speed() {
         let (x, t) = wave_arrival(triangles);
         // The pushed end starts at t = 0 (velocity set at the first half step).
         let c = x / t;
-        eprintln!("wave: triangles={triangles} measured {c:.1} m/s vs c_d {cd:.1} m/s");
         assert!((c - cd).abs() < 0.03 * cd, "triangles={triangles}: measured {c:.1} m/s, c_d = {cd:.1} m/s");
     }
 }

@@ -5,11 +5,15 @@
 //! lie in the same or adjacent cells. The list holds every pair whose boxes,
 //! grown by half the skin, overlap; it stays valid (a superset of the touching
 //! pairs) until some node or obstacle has moved more than half the skin since
-//! the build. The list is kept sorted by (a, b) and the friction history of the
+//! the build. Boxes are only the first filter: a pair whose polygons an edge
+//! normal separates by more than the skin is left out as well (along that axis
+//! neither can reach the other in time), which halves the list in a dense bed.
+//! The list is kept sorted by (a, b) and the friction history of the
 //! pairs that survive a rebuild is carried over by a merge.
 
 use rayon::prelude::*;
 
+use super::narrow_phase::{NO_AXIS, separation};
 use super::{Aabb, OBSTACLE_BIT, Pair, Polygon};
 use crate::math::Vec2;
 use crate::obstacle::Obstacle;
@@ -147,7 +151,13 @@ impl BroadPhase {
                                     && input.body[a] != input.body[b]
                                     && ba.overlaps(&input.shapes[b].aabb.inflated(half))
                                 {
-                                    out.push(Pair { a: a as u32, b: b as u32, ..Default::default() });
+                                    // Keep the pair unless an edge normal separates the shapes by more
+                                    // than the skin: along that axis neither can reach the other before
+                                    // some node has moved half the skin.
+                                    let (s, axis) = separation(&input.shapes[a], &input.shapes[b]);
+                                    if s <= self.skin {
+                                        out.push(Pair { a: a as u32, b: b as u32, axis: if s > 0.0 { axis } else { NO_AXIS }, ..Default::default() });
+                                    }
                                 }
                             }
                         }

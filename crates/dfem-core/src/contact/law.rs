@@ -78,8 +78,8 @@ pub struct PointState {
     pub v_rel: Vec2,
     /// Normal relative velocity at the current time, m/s (for the dashpot).
     pub vn_now: f64,
-    /// Effective mass for the dashpot, kg.
-    pub mass: f64,
+    /// Dashpot coefficient `2 zeta sqrt(k_n m_eff)`, N s/m (see [`PairLaw::dashpot`]).
+    pub dashpot: f64,
     /// Tangential spring elongation carried from the previous step, m.
     pub xi: Vec2,
 }
@@ -98,33 +98,42 @@ pub struct PointForce {
 }
 
 impl PairLaw {
-    /// Forces at one point over a step `dt` (s), with damping and friction switched by the flags.
+    /// Dashpot coefficient for effective mass `m_eff` (kg), N s/m: `2 zeta sqrt(k_n m_eff)`.
     #[inline]
+    pub fn dashpot(&self, m_eff: f64) -> f64 {
+        2.0 * self.damping_ratio * (self.kn * m_eff).sqrt()
+    }
+
+    /// Forces at one point over a step `dt` (s), with damping and friction switched by the flags.
+    #[inline(always)]
     pub fn force(&self, s: &PointState, dt: f64, damping: bool, friction: bool) -> PointForce {
         let fe = self.kn * s.depth;
-        let vn = s.v_rel.dot(&s.normal);
         let mut fnt = fe;
-        if damping && self.damping_ratio > 0.0 {
-            let c = 2.0 * self.damping_ratio * (self.kn * s.mass).sqrt();
-            fnt -= c * s.vn_now;
+        if damping {
+            fnt -= s.dashpot * s.vn_now;
         }
         let fnt = fnt.max(0.0);
         let mut out = PointForce { fn_elastic: fe, fn_total: fnt, ft: Vec2::zeros(), xi: Vec2::zeros() };
         if friction && self.friction > 0.0 {
             // Rotate the old elongation into the current tangent plane, keeping its length.
-            let mut xi = s.xi - s.xi.dot(&s.normal) * s.normal;
-            let (l_old, l_new) = (s.xi.norm(), xi.norm());
-            if l_new > 0.0 {
-                xi *= l_old / l_new;
+            let mut xi = s.xi;
+            let along = xi.dot(&s.normal);
+            let l_old = xi.norm_squared();
+            if along != 0.0 && l_old > 0.0 {
+                xi -= along * s.normal;
+                // Rescale by sqrt(l_old / l_new) = (1 - r)^(-1/2), r = along^2 / l_old: the
+                // normal turns little per step, so a two-term series is exact to r^3.
+                let r = along * along / l_old;
+                xi *= if r < 1e-4 { 1.0 + r * (0.5 + 0.375 * r) } else if r < 1.0 { (1.0 - r).sqrt().recip() } else { 0.0 };
             }
-            let vt = s.v_rel - vn * s.normal;
+            let vt = s.v_rel - s.v_rel.dot(&s.normal) * s.normal;
             xi += vt * dt;
             let mut ft = -self.kt * xi;
             let limit = self.friction * fnt;
-            let mag = ft.norm();
-            if mag > limit {
+            let mag2 = ft.norm_squared();
+            if mag2 > limit * limit {
                 // Slip: the force sits on the Coulomb cone, the spring holds only what it carries.
-                ft *= if mag > 0.0 { limit / mag } else { 0.0 };
+                ft *= limit / mag2.sqrt();
                 xi = -ft / self.kt;
             }
             out.ft = ft;
@@ -175,7 +184,7 @@ mod tests {
     #[test]
     fn friction_saturates_on_the_coulomb_cone() {
         let law = PairLaw { kn: 1e6, kt: 8e5, friction: 0.5, damping_ratio: 0.0 };
-        let s = PointState { depth: 1e-6, normal: Vec2::new(0.0, 1.0), v_rel: Vec2::new(1.0, 0.0), vn_now: 0.0, mass: 1.0, xi: Vec2::zeros() };
+        let s = PointState { depth: 1e-6, normal: Vec2::new(0.0, 1.0), v_rel: Vec2::new(1.0, 0.0), vn_now: 0.0, dashpot: 0.0, xi: Vec2::zeros() };
         let f = law.force(&s, 1e-3, false, true);
         assert!((f.ft.norm() - 0.5 * 1.0).abs() < 1e-12);
         assert!(f.ft.x < 0.0);

@@ -67,11 +67,13 @@ pub struct Polygon {
     pub normal: [Vec2; MAX_VERTICES],
     /// Bounding box.
     pub aabb: Aabb,
+    /// Global node index of each vertex (`u32::MAX` for obstacles).
+    pub nodes: [u32; MAX_VERTICES],
 }
 
 impl Default for Polygon {
     fn default() -> Self {
-        Self { n: 0, v: [Vec2::zeros(); MAX_VERTICES], normal: [Vec2::zeros(); MAX_VERTICES], aabb: Aabb::EMPTY }
+        Self { n: 0, v: [Vec2::zeros(); MAX_VERTICES], normal: [Vec2::zeros(); MAX_VERTICES], aabb: Aabb::EMPTY, nodes: [u32::MAX; MAX_VERTICES] }
     }
 }
 
@@ -87,9 +89,9 @@ impl Polygon {
             aabb.max = aabb.max.sup(&x);
         }
         for i in 0..p.n {
-            let e = p.v[(i + 1) % p.n] - p.v[i];
-            let l = e.norm();
-            p.normal[i] = Vec2::new(e.y / l, -e.x / l);
+            let e = p.v[if i + 1 == p.n { 0 } else { i + 1 }] - p.v[i];
+            let inv = 1.0 / e.norm();
+            p.normal[i] = Vec2::new(e.y * inv, -e.x * inv);
         }
         p.aabb = aabb;
         p
@@ -169,6 +171,8 @@ pub struct Pair {
     pub b: u32,
     /// Number of history entries in use.
     pub n_hist: u8,
+    /// Last separating axis found (a speed-up only; see `narrow_phase`).
+    pub axis: u8,
     /// History entries.
     pub hist: [History; MAX_POINTS],
 }
@@ -202,8 +206,6 @@ pub struct ContactPoint {
     pub on_a: NodeWeights,
     /// Nodes of B carrying the opposite force (unused for obstacles).
     pub on_b: NodeWeights,
-    /// Contact point, m.
-    pub point: Vec2,
     /// Unit normal from B to A.
     pub normal: Vec2,
     /// Overlap, m.
@@ -214,10 +216,11 @@ pub struct ContactPoint {
     pub fn_total: f64,
     /// Tangential (friction) force on A, N.
     pub ft: Vec2,
-    /// Energy of the normal spring `k_n d^2 / 2`, J.
-    pub normal_energy: f64,
     /// Energy of the tangential spring `|f_t|^2 / (2 k_t)` after this step's update, J.
     pub spring_energy: f64,
+    /// Work of the dashpot and of friction over this step with the old half-step
+    /// velocity (`-dt F . v_rel`, J): the first half of the trapezoid of the ledger.
+    pub work_old: [f64; 2],
 }
 
 impl ContactPoint {
@@ -225,5 +228,22 @@ impl ContactPoint {
     #[inline]
     pub fn force(&self) -> Vec2 {
         self.fn_total * self.normal + self.ft
+    }
+
+    /// The contact point (midway between the two surfaces) for node positions `x`, m.
+    pub fn point(&self, x: &[Vec2]) -> Vec2 {
+        let mut p = Vec2::zeros();
+        for k in 0..2 {
+            if self.on_a.w[k] != 0.0 {
+                p += self.on_a.w[k] * x[self.on_a.nodes[k] as usize];
+            }
+        }
+        p + 0.5 * self.depth * self.normal
+    }
+
+    /// Energy of the normal spring `k_n d^2 / 2 = f_elastic d / 2`, J.
+    #[inline]
+    pub fn normal_energy(&self) -> f64 {
+        0.5 * self.fn_elastic * self.depth
     }
 }

@@ -12,16 +12,36 @@
 use super::{EdgeWeights, Manifold, ManifoldPoint, Polygon};
 use crate::math::Vec2;
 
+/// The vertex after `i` in a polygon of `n` (no integer division: this is a hot path).
+#[inline(always)]
+fn next(i: usize, n: usize) -> usize {
+    if i + 1 == n { 0 } else { i + 1 }
+}
+
 /// Largest over `p`'s edges of the smallest signed distance of `q`'s vertices
 /// to that edge's line: positive means separated. Returns (edge, distance).
-#[inline]
+#[inline(always)]
 fn max_separation(p: &Polygon, q: &Polygon) -> (usize, f64) {
+    // Unrolled for the vertex counts that occur (triangles and quads).
+    match (p.n, q.n) {
+        (3, 3) => max_separation_n::<3, 3>(p, q),
+        (3, 4) => max_separation_n::<3, 4>(p, q),
+        (4, 3) => max_separation_n::<4, 3>(p, q),
+        _ => max_separation_n::<4, 4>(p, q),
+    }
+}
+
+#[inline(always)]
+fn max_separation_n<const NP: usize, const NQ: usize>(p: &Polygon, q: &Polygon) -> (usize, f64) {
     let mut best = (0usize, f64::NEG_INFINITY);
-    for i in 0..p.n {
+    for i in 0..NP {
         let (n, o) = (p.normal[i], p.v[i]);
         let mut s = f64::INFINITY;
-        for j in 0..q.n {
-            s = s.min(n.dot(&(q.v[j] - o)));
+        for j in 0..NQ {
+            let d = n.dot(&(q.v[j] - o));
+            if d < s {
+                s = d;
+            }
         }
         if s > best.1 {
             best = (i, s);
@@ -33,20 +53,69 @@ fn max_separation(p: &Polygon, q: &Polygon) -> (usize, f64) {
     best
 }
 
+/// No cached separating axis (see [`polygon_polygon_cached`]).
+pub const NO_AXIS: u8 = u8::MAX;
+
+/// Smallest signed distance of `q`'s vertices to the line of `p`'s edge `e`.
+#[inline]
+fn separation_along(p: &Polygon, e: usize, q: &Polygon) -> f64 {
+    let (n, o) = (p.normal[e], p.v[e]);
+    let mut s = n.dot(&(q.v[0] - o)).min(n.dot(&(q.v[1] - o))).min(n.dot(&(q.v[2] - o)));
+    if q.n == 4 {
+        s = s.min(n.dot(&(q.v[3] - o)));
+    }
+    s
+}
+
+/// Largest separation of the two polygons over both shapes' edge normals, m (a lower
+/// bound of their distance; positive means separated), and the axis that gives it
+/// (`owner << 2 | edge`, owner 0 = A, 1 = B).
+pub fn separation(a: &Polygon, b: &Polygon) -> (f64, u8) {
+    let (ea, sa) = max_separation(a, b);
+    if sa > 0.0 {
+        return (sa, ea as u8);
+    }
+    let (eb, sb) = max_separation(b, a);
+    if sb > sa { (sb, 4 | eb as u8) } else { (sa, ea as u8) }
+}
+
 /// Contact manifold of two overlapping convex polygons (empty if separated).
 ///
 /// `tol` (m) is how much deeper A's best face may be than B's and still be
 /// preferred as the reference face.
 pub fn polygon_polygon(a: &Polygon, b: &Polygon, tol: f64) -> Manifold {
+    polygon_polygon_cached(a, b, tol, &mut NO_AXIS.clone())
+}
+
+/// Whether the cached axis (see [`polygon_polygon_cached`]) still separates the polygons.
+#[inline]
+pub fn separated_along_cached(a: &Polygon, b: &Polygon, axis: u8) -> bool {
+    if axis == NO_AXIS {
+        return false;
+    }
+    let e = (axis & 3) as usize;
+    (if axis & 4 == 0 { separation_along(a, e, b) } else { separation_along(b, e, a) }) > 0.0
+}
+
+/// [`polygon_polygon`] with a cache of the last separating axis: pairs that stay
+/// apart are dismissed by one edge test. The result does not depend on the cache.
+#[inline(always)]
+pub fn polygon_polygon_cached(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8) -> Manifold {
     let mut out = Manifold::default();
+    if separated_along_cached(a, b, *axis) {
+        return out;
+    }
     let (ea, sa) = max_separation(a, b);
     if sa > 0.0 {
+        *axis = ea as u8;
         return out;
     }
     let (eb, sb) = max_separation(b, a);
     if sb > 0.0 {
+        *axis = 4 | eb as u8;
         return out;
     }
+    *axis = NO_AXIS;
     // Reference on B when B's face is clearly shallower.
     let flip = sb > sa + tol;
     let (rp, ip, re) = if flip { (b, a, eb) } else { (a, b, ea) };
@@ -60,22 +129,26 @@ pub fn polygon_polygon(a: &Polygon, b: &Polygon, tol: f64) -> Manifold {
             ie = i;
         }
     }
-    let (ri, rj) = (re, (re + 1) % rp.n);
-    let (r1, r2) = (rp.v[ri], rp.v[rj]);
-    let (ii, ij) = (ie, (ie + 1) % ip.n);
+    let (ri, rj) = (re, next(re, rp.n));
+    let r1 = rp.v[ri];
+    let (ii, ij) = (ie, next(ie, ip.n));
     let (v1, v2) = (ip.v[ii], ip.v[ij]);
-    let tang = r2 - r1;
-    let len = tang.norm();
-    let t = tang / len;
-    let (s1, s2) = ((v1 - r1).dot(&t), (v2 - r1).dot(&t));
+    // Reference edge direction (counter-clockwise) from its outward normal, and length.
+    let t = Vec2::new(-n.y, n.x);
+    let len = (rp.v[rj] - r1).dot(&t);
+    // Incident edge in the reference frame: tangential s(lambda), separation h(lambda).
+    let (d1, d2) = (v1 - r1, v2 - r1);
+    let (s1, s2) = (d1.dot(&t), d2.dot(&t));
+    let (h1, h2) = (d1.dot(&n), d2.dot(&n));
     let ds = s2 - s1;
     // Clipped range of the incident edge parameter, with the vertex behind each end:
     // (parameter, is_reference_vertex, local vertex index).
     let mut ends = [(0.0, false, ii), (1.0, false, ij)];
     let mut count = 2;
     if ds.abs() > 1e-12 * len {
-        let l0 = -s1 / ds; // reaches r1's side plane
-        let ll = (len - s1) / ds; // reaches r2's side plane
+        let inv = 1.0 / ds;
+        let l0 = -s1 * inv; // reaches r1's side plane
+        let ll = (len - s1) * inv; // reaches r2's side plane
         let (lo, lo_v, hi, hi_v) = if l0 < ll { (l0, ri, ll, rj) } else { (ll, rj, l0, ri) };
         if lo > 0.0 {
             ends[0] = (lo, true, lo_v);
@@ -89,13 +162,14 @@ pub fn polygon_polygon(a: &Polygon, b: &Polygon, tol: f64) -> Manifold {
     } else if !(s1 >= 0.0 && s1 <= len) {
         count = 0;
     }
+    let inv_len = 1.0 / len;
     let push = |lambda: f64, ref_vertex: bool, vertex: usize, out: &mut Manifold| {
-        let p = v1 + lambda * (v2 - v1);
-        let sep = (p - r1).dot(&n);
+        let sep = h1 + lambda * (h2 - h1);
         if sep >= 0.0 {
             return;
         }
-        let mu = ((p - r1).dot(&t) / len).clamp(0.0, 1.0);
+        let p = v1 + lambda * (v2 - v1);
+        let mu = ((s1 + lambda * ds) * inv_len).clamp(0.0, 1.0);
         let on_inc = EdgeWeights { i: ii as u8, j: ij as u8, t: lambda.clamp(0.0, 1.0) };
         let on_ref = EdgeWeights { i: ri as u8, j: rj as u8, t: mu };
         // Owner of the keyed vertex: the reference shape or the incident one.
@@ -123,7 +197,7 @@ pub fn polygon_polygon(a: &Polygon, b: &Polygon, tol: f64) -> Manifold {
         }
         if d < 0.0 {
             let p = ip.v[k];
-            let mu = ((p - r1).dot(&t) / len).clamp(0.0, 1.0);
+            let mu = ((p - r1).dot(&t) * inv_len).clamp(0.0, 1.0);
             let on_inc = EdgeWeights { i: k as u8, j: k as u8, t: 0.0 };
             let on_ref = EdgeWeights { i: ri as u8, j: rj as u8, t: mu };
             let key = (((!flip) as u8) << 3) | k as u8;
@@ -136,6 +210,7 @@ pub fn polygon_polygon(a: &Polygon, b: &Polygon, tol: f64) -> Manifold {
 
 /// Contact of polygon A with the half-plane `{x : (x - origin) . normal >= 0}` (B):
 /// the (at most two) deepest vertices below the boundary.
+#[inline(always)]
 pub fn polygon_half_plane(a: &Polygon, origin: Vec2, normal: Vec2) -> Manifold {
     let mut out = Manifold::default();
     let mut deepest = [(0usize, 0.0f64); 2];

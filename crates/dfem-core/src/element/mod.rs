@@ -1,12 +1,17 @@
-//! Finite elements: the corotational linear-elastic kernel shared by the
-//! constant-strain triangle ([`tri3`]) and the one-point quad ([`quad4`]).
+//! Finite elements: the elastic laws shared by the constant-strain triangle
+//! ([`tri3`]) and the one-point quad ([`quad4`]), both exact under large rigid
+//! rotation and equal to linear elasticity at small strain (the grains of a bed
+//! strain by 1e-6 to 1e-3):
 //!
-//! Both are exact under large rigid rotation: the deformation gradient is
-//! split `F = R U` (closed-form 2x2 polar decomposition), the small-strain law
-//! acts on the corotated strain `eps = U - I`, and the first Piola stress is
-//! `P = R (lambda tr(eps) I + 2 mu eps)`, which is the exact derivative of the
-//! stored energy `psi = mu eps:eps + lambda/2 tr(eps)^2` (per unit reference
-//! volume). Plane strain: `sigma_zz = lambda tr(eps)`.
+//! - [`ElementLaw::StVenantKirchhoff`] (total Lagrangian, the default): Green
+//!   strain `E = (F^T F - I) / 2`, `S = lambda tr(E) I + 2 mu E`, `P = F S`,
+//!   `psi = mu E:E + lambda/2 tr(E)^2`. No square root or division: the fastest.
+//! - [`ElementLaw::Corotational`]: `F = R U` by the closed-form 2x2 polar
+//!   decomposition, `eps = U - I`, `P = R (lambda tr(eps) I + 2 mu eps)`, the exact
+//!   derivative of `psi = mu eps:eps + lambda/2 tr(eps)^2`. No stiffening or
+//!   softening at finite strain; one square root and one division more.
+//!
+//! Plane strain (`eps_zz = 0`). Energies are per unit reference volume.
 
 pub mod quad4;
 pub mod tri3;
@@ -34,9 +39,65 @@ impl From<&Material> for ElasticConstants {
     }
 }
 
+/// The elastic law of the elements (see the module documentation).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ElementLaw {
+    /// Total Lagrangian St. Venant–Kirchhoff.
+    StVenantKirchhoff,
+    /// Corotational linear elasticity.
+    Corotational,
+}
+
+/// First Piola stress `[P00, P01, P10, P11]` (Pa) and stored energy density (J/m³)
+/// of the deformation gradient `f = [F00, F01, F10, F11]`.
+#[inline(always)]
+pub fn first_piola(f: [f64; 4], c: &ElasticConstants, law: ElementLaw) -> ([f64; 4], f64) {
+    let [f00, f01, f10, f11] = f;
+    match law {
+        ElementLaw::StVenantKirchhoff => {
+            let e00 = 0.5 * (f00 * f00 + f10 * f10 - 1.0);
+            let e11 = 0.5 * (f01 * f01 + f11 * f11 - 1.0);
+            let e01 = 0.5 * (f00 * f01 + f10 * f11);
+            let tr = e00 + e11;
+            let (s00, s11, s01) = (c.lambda * tr + 2.0 * c.mu * e00, c.lambda * tr + 2.0 * c.mu * e11, 2.0 * c.mu * e01);
+            let psi = c.mu * (e00 * e00 + e11 * e11 + 2.0 * e01 * e01) + 0.5 * c.lambda * tr * tr;
+            ([f00 * s00 + f01 * s01, f00 * s01 + f01 * s11, f10 * s00 + f11 * s01, f10 * s01 + f11 * s11], psi)
+        }
+        ElementLaw::Corotational => {
+            let k = Corotated::new(&Mat2::new(f00, f01, f10, f11), c);
+            let p = k.piola();
+            ([p[(0, 0)], p[(0, 1)], p[(1, 0)], p[(1, 1)]], k.energy_density)
+        }
+    }
+}
+
+/// Cauchy stress and Euler–Almansi strain in the global frame, `[xx, yy, xy, zz]`
+/// (Pa; tensor components), of the deformation gradient `f` under `law`.
+pub fn spatial_stress_strain(f: &Mat2, c: &ElasticConstants, law: ElementLaw) -> ([f64; 4], [f64; 4]) {
+    let j = f.determinant();
+    let b_inv = (f * f.transpose()).try_inverse().unwrap_or(Mat2::identity());
+    let almansi = 0.5 * (Mat2::identity() - b_inv);
+    let strain = [almansi[(0, 0)], almansi[(1, 1)], almansi[(0, 1)], 0.0];
+    match law {
+        ElementLaw::StVenantKirchhoff => {
+            let e = 0.5 * (f.transpose() * f - Mat2::identity());
+            let tr = e[(0, 0)] + e[(1, 1)];
+            let s = c.lambda * tr * Mat2::identity() + 2.0 * c.mu * e;
+            let sigma = f * s * f.transpose() / j;
+            ([sigma[(0, 0)], sigma[(1, 1)], sigma[(0, 1)], c.lambda * tr / j], strain)
+        }
+        ElementLaw::Corotational => {
+            let (stress, _) = Corotated::new(f, c).global(c);
+            (stress, strain)
+        }
+    }
+}
+
 /// Options of the element force loop (from the configuration's effects).
 #[derive(Clone, Copy, Debug)]
 pub struct ElementOptions {
+    /// The elastic law.
+    pub law: ElementLaw,
     /// Linear bulk viscosity coefficient b1 (0 when the effect is off).
     pub bulk_linear: f64,
     /// Quadratic bulk viscosity coefficient b2 (0 when off).
@@ -64,7 +125,7 @@ pub struct Corotated {
 
 impl Corotated {
     /// Polar-decomposes `f` and applies the linear law.
-    #[inline]
+    #[inline(always)]
     pub fn new(f: &Mat2, c: &ElasticConstants) -> Self {
         let (cs, sn) = polar_rotation(f);
         // U = R^T F, symmetrised against round-off.

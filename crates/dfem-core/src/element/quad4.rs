@@ -13,7 +13,7 @@
 //! form) damps hourglass ringing left by impacts at the damping ratio `zeta_hg`.
 
 use super::tri3::{ElementForces, check_jacobian};
-use super::{Corotated, ElasticConstants, ElementOptions, bulk_viscous_stress, cofactor};
+use super::{ElasticConstants, ElementLaw, ElementOptions, bulk_viscous_stress, cofactor, first_piola, spatial_stress_strain};
 use crate::error::{Failure, FailureKind};
 use crate::math::{Mat2, Vec2, cross};
 
@@ -125,7 +125,7 @@ impl Quad4 {
     }
 
     /// Internal nodal forces at positions `x` and velocities `v`.
-    #[inline]
+    #[inline(always)]
     pub fn forces(
         &self,
         x: &[Vec2; 4],
@@ -148,13 +148,13 @@ impl Quad4 {
                 limit: 0.0,
             });
         }
-        let k = Corotated::new(&f, c);
-        let mut p = k.piola();
+        let (pf, psi) = first_piola([f[(0, 0)], f[(0, 1)], f[(1, 0)], f[(1, 1)]], c, o.law);
+        let mut p = Mat2::new(pf[0], pf[1], pf[2], pf[3]);
         let mut out = ElementForces::<4> {
             force: [Vec2::zeros(); 4],
             viscous: [Vec2::zeros(); 4],
             hourglass_viscous: [Vec2::zeros(); 4],
-            strain_energy: self.volume0 * k.energy_density,
+            strain_energy: self.volume0 * psi,
             hourglass_energy: 0.0,
         };
         if o.bulk_viscosity {
@@ -188,9 +188,9 @@ impl Quad4 {
         Ok(out)
     }
 
-    /// Global stress and strain `[xx, yy, xy, zz]` at positions `x`.
-    pub fn stress_strain(&self, x: &[Vec2; 4], c: &ElasticConstants) -> ([f64; 4], [f64; 4]) {
-        Corotated::new(&self.deformation_gradient(x), c).global(c)
+    /// Cauchy stress and Almansi strain, global frame, `[xx, yy, xy, zz]`, at positions `x`.
+    pub fn stress_strain(&self, x: &[Vec2; 4], c: &ElasticConstants, law: ElementLaw) -> ([f64; 4], [f64; 4]) {
+        spatial_stress_strain(&self.deformation_gradient(x), c, law)
     }
 
     /// Stable increment `1 / (c_d sqrt(sum_I |grad N_I|^2))` with current gradients, s

@@ -1,7 +1,7 @@
 //! Three-node constant-strain triangle in plane strain (Abaqus CPE3),
 //! corotational, lumped mass. A grain is one of these.
 
-use super::{Corotated, ElasticConstants, ElementOptions, bulk_viscous_stress, cofactor};
+use super::{ElasticConstants, ElementLaw, ElementOptions, bulk_viscous_stress, first_piola, spatial_stress_strain};
 use crate::error::{Failure, FailureKind};
 use crate::math::{Mat2, Vec2, cross};
 
@@ -16,6 +16,8 @@ pub struct Tri3 {
     pub area0: f64,
     /// Reference volume `area0 * thickness`, m³.
     pub volume0: f64,
+    /// Reference characteristic length `2 A / sqrt(sum l^2)`, m (bulk viscosity).
+    pub length0: f64,
     /// Material index.
     pub material: u32,
 }
@@ -36,6 +38,7 @@ pub struct ElementForces<const N: usize> {
 }
 
 impl<const N: usize> ElementForces<N> {
+    #[inline(always)]
     fn zero() -> Self {
         Self {
             force: [Vec2::zeros(); N],
@@ -58,7 +61,7 @@ impl Tri3 {
             return Err(area0);
         }
         let dm_inv = dm.try_inverse().ok_or(area0)?;
-        Ok(Self { nodes, dm_inv, area0, volume0: area0 * thickness, material })
+        Ok(Self { nodes, dm_inv, area0, volume0: area0 * thickness, length0: characteristic_length(&x), material })
     }
 
     /// Deformation gradient for current node positions.
@@ -68,7 +71,10 @@ impl Tri3 {
     }
 
     /// Internal nodal forces at positions `x` and velocities `v` (m, m/s).
-    #[inline]
+    ///
+    /// Written out in scalars: this is the innermost loop of a bed (one call per
+    /// grain per step).
+    #[inline(always)]
     pub fn forces(
         &self,
         x: &[Vec2; 3],
@@ -77,37 +83,46 @@ impl Tri3 {
         o: &ElementOptions,
         index: usize,
     ) -> Result<ElementForces<3>, Failure> {
-        let f = self.deformation_gradient(x);
-        let j = f.determinant();
+        let (e1, e2) = (x[1] - x[0], x[2] - x[0]);
+        let (a, b, cc, d) = (self.dm_inv[(0, 0)], self.dm_inv[(0, 1)], self.dm_inv[(1, 0)], self.dm_inv[(1, 1)]);
+        // F = [e1 e2] Dm^-1
+        let f00 = e1.x * a + e2.x * cc;
+        let f01 = e1.x * b + e2.x * d;
+        let f10 = e1.y * a + e2.y * cc;
+        let f11 = e1.y * b + e2.y * d;
+        let j = f00 * f11 - f01 * f10;
         check_jacobian(j, o.min_jacobian, index)?;
-        let k = Corotated::new(&f, c);
-        let mut p = k.piola();
+        let ([mut p00, mut p01, mut p10, mut p11], psi) = first_piola([f00, f01, f10, f11], c, o.law);
         let mut out = ElementForces::<3>::zero();
-        out.strain_energy = self.volume0 * k.energy_density;
-        let dm_t = self.dm_inv.transpose();
+        out.strain_energy = self.volume0 * psi;
+        let v0 = self.volume0;
         if o.bulk_viscosity {
-            let fdot = Mat2::from_columns(&[v[1] - v[0], v[2] - v[0]]) * self.dm_inv;
-            let cof = cofactor(&f);
-            // tr(D) = tr(Fdot F^-1) = tr(Fdot cof(F)^T) / J
-            let tr_d = (fdot[(0, 0)] * cof[(0, 0)] + fdot[(0, 1)] * cof[(0, 1)] + fdot[(1, 0)] * cof[(1, 0)] + fdot[(1, 1)] * cof[(1, 1)]) / j;
-            let q = bulk_viscous_stress(tr_d, characteristic_length(x), c, o);
-            // Cauchy q I pulled back: P_v = J q F^-T = q cof(F).
-            let hv = -self.volume0 * q * cof * dm_t;
-            out.viscous[1] = hv.column(0).into();
-            out.viscous[2] = hv.column(1).into();
+            let (w1, w2) = (v[1] - v[0], v[2] - v[0]);
+            let (d00, d01) = (w1.x * a + w2.x * cc, w1.x * b + w2.x * d);
+            let (d10, d11) = (w1.y * a + w2.y * cc, w1.y * b + w2.y * d);
+            // tr(D) = tr(Fdot F^-1), F^-1 = [[f11, -f01], [-f10, f00]] / J
+            let tr_d = (d00 * f11 - d01 * f10 - d10 * f01 + d11 * f00) / j;
+            let q = bulk_viscous_stress(tr_d, self.length0, c, o);
+            // Cauchy q I pulled back: P_v = J q F^-T = q cof(F) = q [[f11, -f10], [-f01, f00]].
+            let (v00, v01, v10, v11) = (q * f11, -q * f10, -q * f01, q * f00);
+            out.viscous[1] = -v0 * Vec2::new(v00 * a + v01 * b, v10 * a + v11 * b);
+            out.viscous[2] = -v0 * Vec2::new(v00 * cc + v01 * d, v10 * cc + v11 * d);
             out.viscous[0] = -(out.viscous[1] + out.viscous[2]);
-            p += q * cof;
+            p00 += v00;
+            p01 += v01;
+            p10 += v10;
+            p11 += v11;
         }
-        let h = -self.volume0 * p * dm_t;
-        out.force[1] = h.column(0).into();
-        out.force[2] = h.column(1).into();
+        // Nodal forces: the columns of -V0 P Dm^-T on nodes 2 and 3; node 1 balances them.
+        out.force[1] = -v0 * Vec2::new(p00 * a + p01 * b, p10 * a + p11 * b);
+        out.force[2] = -v0 * Vec2::new(p00 * cc + p01 * d, p10 * cc + p11 * d);
         out.force[0] = -(out.force[1] + out.force[2]);
         Ok(out)
     }
 
-    /// Global stress and strain `[xx, yy, xy, zz]` at positions `x`.
-    pub fn stress_strain(&self, x: &[Vec2; 3], c: &ElasticConstants) -> ([f64; 4], [f64; 4]) {
-        Corotated::new(&self.deformation_gradient(x), c).global(c)
+    /// Cauchy stress and Almansi strain, global frame, `[xx, yy, xy, zz]`, at positions `x`.
+    pub fn stress_strain(&self, x: &[Vec2; 3], c: &ElasticConstants, law: ElementLaw) -> ([f64; 4], [f64; 4]) {
+        spatial_stress_strain(&self.deformation_gradient(x), c, law)
     }
 
     /// Stable increment estimate `2 A / (c_d sqrt(sum of squared edge lengths))`, s,
@@ -161,22 +176,22 @@ mod tests {
         let m = Material { density: 2600.0, youngs_modulus: 7e9, poisson_ratio: 0.2 };
         (
             ElasticConstants::from(&m),
-            ElementOptions { bulk_linear: 0.0, bulk_quadratic: 0.0, bulk_viscosity: false, hourglass: false, min_jacobian: 0.05 },
+            ElementOptions { law: ElementLaw::StVenantKirchhoff, bulk_linear: 0.0, bulk_quadratic: 0.0, bulk_viscosity: false, hourglass: false, min_jacobian: 0.05 },
         )
     }
 
     #[test]
     fn patch_test_linear_field_gives_constant_strain() {
-        // u = G X with small G on a distorted triangle: corotated strain = sym(G) to first order,
+        // u = G X with small G on a distorted triangle: strain = sym(G) to first order,
         // and the nodal forces equal those of the constant stress (sum zero, moment zero).
         let (c, o) = grain();
         let x0 = [Vec2::new(0.0, 0.0), Vec2::new(3e-3, 0.4e-3), Vec2::new(0.7e-3, 2.6e-3)];
         let t = Tri3::new([0, 1, 2], x0, 1.0, 0).unwrap();
         let g = Mat2::new(1e-6, 2e-7, -3e-7, -5e-7);
         let x = x0.map(|p| p + g * p);
-        let (_, eps) = t.stress_strain(&x, &c);
+        let (_, eps) = t.stress_strain(&x, &c, ElementLaw::StVenantKirchhoff);
         let sym = 0.5 * (g + g.transpose());
-        assert!((eps[0] - sym[(0, 0)]).abs() < 1e-12 && (eps[1] - sym[(1, 1)]).abs() < 1e-12 && (eps[2] - sym[(0, 1)]).abs() < 1e-12);
+        assert!((eps[0] - sym[(0, 0)]).abs() < 1e-11 && (eps[1] - sym[(1, 1)]).abs() < 1e-11 && (eps[2] - sym[(0, 1)]).abs() < 1e-11);
         let f = t.forces(&x, &[Vec2::zeros(); 3], &c, &o, 0).unwrap();
         let sum: Vec2 = f.force.iter().sum();
         assert!(sum.norm() < 1e-9 * f.force[0].norm().max(1.0));
