@@ -46,7 +46,7 @@ pub struct Energies {
     pub boundary_work: f64,
     /// Balance total minus its first value.
     pub balance_error: f64,
-    /// `|balance_error|` over the largest term's magnitude.
+    /// `|balance_error|` over the largest magnitude any term has reached so far in the run.
     pub balance_relative: f64,
 }
 
@@ -171,16 +171,18 @@ pub struct Accumulators {
     pub boundary: f64,
     /// Balance total at the first reading (NaN before it).
     pub initial_total: f64,
+    /// Largest magnitude of any term so far (the energy scale of the run), J.
+    pub scale: f64,
 }
 
 impl Accumulators {
     /// Fresh accumulators.
     pub fn new() -> Self {
-        Self { initial_total: f64::NAN, ..Default::default() }
+        Self { initial_total: f64::NAN, scale: 0.0, ..Default::default() }
     }
 
     /// As a flat array (for checkpoints).
-    pub fn to_array(&self) -> [f64; 8] {
+    pub fn to_array(&self) -> [f64; 9] {
         [
             self.gravity_work,
             self.friction,
@@ -190,11 +192,12 @@ impl Accumulators {
             self.external,
             self.boundary,
             self.initial_total,
+            self.scale,
         ]
     }
 
     /// Inverse of [`Accumulators::to_array`].
-    pub fn from_array(a: &[f64; 8]) -> Self {
+    pub fn from_array(a: &[f64; 9]) -> Self {
         Self {
             gravity_work: a[0],
             friction: a[1],
@@ -204,6 +207,7 @@ impl Accumulators {
             external: a[5],
             boundary: a[6],
             initial_total: a[7],
+            scale: a[8],
         }
     }
 
@@ -252,8 +256,8 @@ impl Accumulators {
             self.initial_total = total;
         }
         e.balance_error = total - self.initial_total;
-        let big = e.largest_term();
-        e.balance_relative = if big > 0.0 { e.balance_error.abs() / big } else { 0.0 };
+        self.scale = self.scale.max(e.largest_term());
+        e.balance_relative = if self.scale > 0.0 { e.balance_error.abs() / self.scale } else { 0.0 };
         e
     }
 }

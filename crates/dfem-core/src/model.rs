@@ -153,7 +153,7 @@ impl Model {
         let nn = d.nodes.len();
         for (i, b) in d.bodies.iter().enumerate() {
             if b.material >= nm {
-                return Err(InputError::new(format!("bodies[{i}].material = {}: must be in [0, {})", b.material, nm)));
+                return Err(InputError::new(format!("body_material[{i}] = {}: material index must be in [0, {})", b.material, nm)));
             }
         }
         for (i, p) in d.nodes.iter().enumerate() {
@@ -181,10 +181,10 @@ impl Model {
         for (k, &(a, b, it)) in d.pair_interactions.iter().enumerate() {
             if a > nm || b > nm {
                 return Err(InputError::new(format!(
-                    "pair_interactions[{k}] = ({a}, {b}): material indices must be in [0, {nm}] ({nm} = obstacles)"
+                    "interactions[{k}] = ({a}, {b}): material indices must be in [0, {nm}] ({nm} = obstacles)"
                 )));
             }
-            it.validate(&format!("pair_interactions[{k}]"))?;
+            it.validate(&format!("interactions[{k}]"))?;
             interactions.set(a, b, it);
         }
         let constants: Vec<ElasticConstants> = d.materials.iter().map(ElasticConstants::from).collect();
@@ -203,7 +203,8 @@ impl Model {
                 }
             }
             if body >= nb {
-                return Err(InputError::new(format!("{kind}_body[{i}] = {body}: body index must be in [0, {nb})")));
+                let field = if kind == "triangles" { "triangle_body" } else { "quad_body" };
+                return Err(InputError::new(format!("{field}[{i}] = {body}: body index must be in [0, {nb})")));
             }
             Ok(())
         };

@@ -308,7 +308,13 @@ impl Simulation {
         self.reactions.push(Vec2::zeros());
         self.prepared = false;
         self.broad.builds = 0;
-        self.prepare()?;
+        if let Err(e) = self.prepare() {
+            // Refused (e.g. its contact lowers the critical step below a fixed dt): undo.
+            self.obstacles.pop();
+            self.reactions.pop();
+            self.prepare()?;
+            return Err(e);
+        }
         Ok(self.obstacles.len() - 1)
     }
 
@@ -484,9 +490,11 @@ impl Simulation {
                 }
             }
         }
-        for l in &self.obstacle_laws {
-            kn = kn.max(l.kn);
-            zeta = zeta.max(l.damping_ratio);
+        for (k, l) in self.obstacle_laws.iter().enumerate() {
+            if used[k % nm] {
+                kn = kn.max(l.kn);
+                zeta = zeta.max(l.damping_ratio);
+            }
         }
         if !cfg.effects.contact_damping {
             zeta = 0.0;
@@ -932,7 +940,7 @@ impl Simulation {
             }
         }
         let ledger = cfg.effects.energy_ledger;
-        let vmax = cfg.max_speed_fraction * m.constants.iter().map(|c| c.wave_speed).fold(f64::INFINITY, f64::min);
+        let vmax = cfg.max_speed_fraction * m.bodies.iter().map(|b| m.constants[b.material as usize].wave_speed).fold(f64::INFINITY, f64::min);
         let vmax2 = vmax * vmax;
         let (x, v, f) = (&self.x, &self.v, &self.node_force);
         let (kind, cons, node_c) = (&self.node_kind, &self.constraints, &self.node_constraint);
@@ -1212,6 +1220,47 @@ impl Simulation {
         self.out[..self.n_out].iter().flat_map(|o| o.points.iter())
     }
 
+    /// Total contact force on `body` at the last step (N) and the number of its contact
+    /// points with other bodies and with obstacles.
+    pub fn body_contact_force(&self, body: usize) -> (Vec2, usize, usize) {
+        let m = &self.model;
+        let (mut f, mut with_bodies, mut with_obstacles) = (Vec2::zeros(), 0, 0);
+        for c in self.contacts() {
+            let on_a = m.elem_body[c.a as usize] as usize == body;
+            let obstacle = c.b & OBSTACLE_BIT != 0;
+            let on_b = !obstacle && m.elem_body[c.b as usize] as usize == body;
+            if on_a {
+                f += c.force();
+            } else if on_b {
+                f -= c.force();
+            } else {
+                continue;
+            }
+            if obstacle {
+                with_obstacles += 1;
+            } else {
+                with_bodies += 1;
+            }
+        }
+        (f, with_bodies, with_obstacles)
+    }
+
+    /// Mass-weighted velocity (m/s) and spin about the centroid (rad/s) of `body`, from its
+    /// nodes: `omega = sum m r x v / sum m |r|^2` (exact for a rigid motion).
+    pub fn body_motion(&self, body: usize) -> (Vec2, f64) {
+        let m = &self.model;
+        let b = &m.bodies[body];
+        let c = self.body_centroid(body);
+        let (mut p, mut l, mut j) = (Vec2::zeros(), 0.0, 0.0);
+        for &n in &b.nodes {
+            let (mass, r, v) = (m.mass[n as usize], self.x[n as usize] - c, self.v[n as usize]);
+            p += mass * v;
+            l += mass * cross(r, v);
+            j += mass * r.norm_squared();
+        }
+        (p / b.mass, if j > 0.0 { l / j } else { 0.0 })
+    }
+
     /// Force exerted by the bodies on each obstacle at the last step, N.
     pub fn reactions(&self) -> &[Vec2] {
         &self.reactions
@@ -1292,6 +1341,18 @@ impl Simulation {
         self.acc = r.acc;
         self.last = r.last;
         self.stats.max_depth_fraction_run = r.max_depth_fraction_run;
+        if r.extension {
+            // A different (larger) model starts a new run from the restored positions:
+            // clock, step count, ledger and stable increment of its own.
+            self.time = 0.0;
+            self.step = 0;
+            self.acc = Accumulators::new();
+            self.last = Energies::default();
+            self.history.clear();
+            self.stable0 = 0.0;
+            self.prepared = false;
+            let _ = self.prepare();
+        }
         // A fresh list at the restored positions, then the history merged in.
         self.update_shapes();
         self.broad.builds = 0;
@@ -1339,6 +1400,8 @@ pub(crate) struct RestoredState {
     pub last: Energies,
     pub pairs: Vec<Pair>,
     pub max_depth_fraction_run: f64,
+    /// Restored into a model that extends the saved one.
+    pub extension: bool,
 }
 
 /// What the narrow phase needs of a contact shape, packed for locality.

@@ -13,7 +13,7 @@ use crate::model::Model;
 use crate::solver::{RestoredState, RigidState, Simulation};
 
 const MAGIC: &[u8; 8] = b"DFEMSTAT";
-const VERSION: u32 = 1;
+const VERSION: u32 = 3;
 
 /// FNV-1a hash of the first `n_nodes` reference nodes and `n_elements` element connectivities.
 fn fingerprint(m: &Model, n_nodes: usize, n_elements: usize) -> u64 {
@@ -31,6 +31,19 @@ fn fingerprint(m: &Model, n_nodes: usize, n_elements: usize) -> u64 {
     for en in &m.elem_nodes[..n_elements] {
         for n in en {
             eat(&n.to_le_bytes());
+        }
+    }
+    h
+}
+
+/// FNV-1a hash of the first `n_nodes` lumped masses: a state from the same mesh with
+/// other masses (e.g. a bed settled with mass scaling) restores as a different model.
+fn mass_fingerprint(m: &Model, n_nodes: usize) -> u64 {
+    let mut h: u64 = 0xcbf29ce484222325;
+    for x in &m.mass[..n_nodes] {
+        for b in x.to_le_bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x100000001b3);
         }
     }
     h
@@ -100,6 +113,7 @@ impl Simulation {
         w.u64(m.n_elements() as u64);
         w.u64(m.contact_elements.len() as u64);
         w.u64(fingerprint(m, s.x.len(), m.n_elements()));
+        w.u64(mass_fingerprint(m, s.x.len()));
         w.f64(s.time);
         w.u64(s.step);
         w.f64(s.dt);
@@ -143,7 +157,9 @@ impl Simulation {
 
     /// Restores a state saved by [`Simulation::save_state`]. With `allow_extension`,
     /// the saved model may be a prefix of this one (same first nodes and elements;
-    /// later bodies keep their current state).
+    /// later bodies keep their current state); the extended model then starts a new
+    /// run: time and step count from zero, its own energy ledger, its own stable
+    /// increment (its masses may differ, e.g. a bed settled with mass scaling).
     pub fn load_state(&mut self, bytes: &[u8], allow_extension: bool) -> Result<(), InputError> {
         let mut r = Reader { b: bytes, at: 0 };
         if r.take(8)? != MAGIC {
@@ -167,6 +183,7 @@ impl Simulation {
         if fp != fingerprint(m, nn, ne) {
             return Err(InputError::new("state was saved from a different model (its nodes or elements differ)"));
         }
+        let same_masses = r.u64()? == mass_fingerprint(m, nn);
         let n_rigid_model = self.rigid_states().len();
         let time = r.f64()?;
         let step = r.u64()?;
@@ -193,7 +210,7 @@ impl Simulation {
         for _ in 0..nr {
             rigid.push(RigidState { centre: r.vec2()?, velocity: r.vec2()?, angle: r.f64()?, spin: r.f64()? });
         }
-        let mut acc = [0.0; 8];
+        let mut acc = [0.0; 9];
         for a in acc.iter_mut() {
             *a = r.f64()?;
         }
@@ -229,6 +246,7 @@ impl Simulation {
             last: Energies::from_array(&last),
             pairs,
             max_depth_fraction_run,
+            extension: !(same && same_masses),
         });
         Ok(())
     }

@@ -18,7 +18,7 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 
-create_exception!(_core, SimulationError, PyRuntimeError, "A run failure: attributes kind, step, time, element, body, node, quantity, value, limit.");
+create_exception!(dfem._core, SimulationError, PyRuntimeError, "A run failure: attributes kind, step, time, element, body, node, quantity, value, limit.");
 
 fn input_err(e: InputError) -> PyErr {
     PyValueError::new_err(e.message)
@@ -37,6 +37,14 @@ fn sim_err(py: Python<'_>, e: SimError) -> PyErr {
     let _ = v.setattr("value", e.value);
     let _ = v.setattr("limit", e.limit);
     err
+}
+
+/// A non-negative index from Python (negative values are refused with the range).
+fn index(value: i64, name: &str, n: usize) -> PyResult<usize> {
+    if value < 0 || value as u64 >= n as u64 {
+        return Err(PyValueError::new_err(format!("{name} = {value}: must be in [0, {n})")));
+    }
+    Ok(value as usize)
 }
 
 /// `obj` as a numpy array via `numpy.asarray`, with its dtype kind and shape.
@@ -93,6 +101,9 @@ fn index_rows(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str, cols: usize) -
     }
     if shape.len() != 2 || shape[1] != cols {
         return Err(PyValueError::new_err(format!("{name}: shape {shape:?} is not allowed; expected (n, {cols})")));
+    }
+    if kind == "u" && shape[0] > 0 && arr.call_method0("max")?.extract::<u64>()? > i64::MAX as u64 {
+        return Err(PyValueError::new_err(format!("{name}: an index exceeds 2^63 - 1")));
     }
     let arr = arr.call_method1("astype", ("int64",))?;
     let a: PyReadonlyArray2<i64> = arr.extract()?;
@@ -178,9 +189,10 @@ fn config_from(d: Option<&Bound<'_, PyDict>>) -> PyResult<Config> {
     for (k, v) in d.iter() {
         let key: String = k.extract().map_err(|_| PyValueError::new_err("config keys must be strings"))?;
         let bad = |what: &str| PyValueError::new_err(format!("config.{key} = {v}: must be {what}"));
-        let f = || v.extract::<f64>().map_err(|_| bad("a number"));
-        let b = || v.extract::<bool>().map_err(|_| bad("a boolean"));
-        let u = || v.extract::<u32>().map_err(|_| bad("a non-negative integer"));
+        let is_bool = v.is_instance_of::<pyo3::types::PyBool>();
+        let f = || if is_bool { Err(bad("a number")) } else { v.extract::<f64>().map_err(|_| bad("a number")) };
+        let b = || if is_bool { Ok(v.extract::<bool>()?) } else { Err(bad("a boolean")) };
+        let u = || if is_bool { Err(bad("a non-negative integer")) } else { v.extract::<u32>().map_err(|_| bad("a non-negative integer")) };
         match key.as_str() {
             "thickness" => c.thickness = f()?,
             "dt_safety" => c.dt_safety = f()?,
@@ -421,11 +433,12 @@ impl Simulation {
     }
 
     /// Prescribes the velocity of obstacle `index` as a piecewise-linear table: times (k,) s, velocities (k, 2) m/s.
-    fn set_obstacle_velocity(&mut self, py: Python<'_>, index: usize, times: &Bound<'_, PyAny>, velocities: &Bound<'_, PyAny>) -> PyResult<()> {
+    fn set_obstacle_velocity(&mut self, py: Python<'_>, index: i64, times: &Bound<'_, PyAny>, velocities: &Bound<'_, PyAny>) -> PyResult<()> {
         let t = real_vector(py, times, "times")?;
         let v = real_rows(py, velocities, "velocities", 2)?;
         let s = Schedule::new("obstacle velocity", t, v).map_err(input_err)?;
-        self.inner.set_obstacle_velocity(index, s).map_err(input_err)
+        let i = self::index(index, "obstacle index", self.inner.obstacles().len())?;
+        self.inner.set_obstacle_velocity(i, s).map_err(input_err)
     }
 
     /// Sets gravity as a piecewise-linear table: times (k,) s, accelerations (k, 2) m/s² (constant outside).
@@ -437,19 +450,22 @@ impl Simulation {
     }
 
     /// Adds a uniform acceleration (m/s²) on every node of `body` during [start, end) s.
-    fn add_body_load(&mut self, body: u32, acceleration: (f64, f64), start: f64, end: f64) -> PyResult<()> {
+    fn add_body_load(&mut self, body: i64, acceleration: (f64, f64), start: f64, end: f64) -> PyResult<()> {
+        let body = index(body, "body_load.body", self.inner.model().bodies.len())? as u32;
         self.inner.add_body_load(BodyLoad { body, acceleration: Vec2::new(acceleration.0, acceleration.1), start, end }).map_err(input_err)
     }
 
     /// Prescribes the x and/or y velocity (m/s) of a node.
     #[pyo3(signature = (node, fix_x, fix_y, velocity=(0.0, 0.0)))]
-    fn add_constraint(&mut self, node: u32, fix_x: bool, fix_y: bool, velocity: (f64, f64)) -> PyResult<()> {
+    fn add_constraint(&mut self, node: i64, fix_x: bool, fix_y: bool, velocity: (f64, f64)) -> PyResult<()> {
+        let node = index(node, "constraint.node", self.inner.positions().len())? as u32;
         self.inner.add_constraint(NodeConstraint { node, fix_x, fix_y, velocity: Vec2::new(velocity.0, velocity.1) }).map_err(input_err)
     }
 
     /// Gives `body` a rigid motion: centroid velocity (m/s) and spin `omega` (rad/s, counter-clockwise).
     #[pyo3(signature = (body, velocity, omega=0.0))]
-    fn set_body_velocity(&mut self, body: usize, velocity: (f64, f64), omega: f64) -> PyResult<()> {
+    fn set_body_velocity(&mut self, body: i64, velocity: (f64, f64), omega: f64) -> PyResult<()> {
+        let body = index(body, "body", self.inner.model().bodies.len())?;
         self.inner.set_body_velocity(body, Vec2::new(velocity.0, velocity.1), omega).map_err(input_err)
     }
 
@@ -468,17 +484,22 @@ impl Simulation {
     /// Advances `n` steps with the GIL released; calls `progress(step, time, dt)` every
     /// `every` steps; Ctrl-C stops at the next chunk boundary (state consistent).
     #[pyo3(signature = (n, progress=None, every=1000))]
-    fn step(mut slf: PyRefMut<'_, Self>, py: Python<'_>, n: u64, progress: Option<&Bound<'_, PyAny>>, every: u64) -> PyResult<()> {
+    fn step(mut slf: PyRefMut<'_, Self>, py: Python<'_>, n: i64, progress: Option<&Bound<'_, PyAny>>, every: i64) -> PyResult<()> {
+        if n < 0 || every < 1 {
+            return Err(PyValueError::new_err(format!("step(n = {n}, every = {every}): n must be >= 0 and every >= 1")));
+        }
+        let (n, every) = (n as u64, every as u64);
         let target = slf.inner.step_count() + n;
         Self::run_chunks(&mut slf, py, progress, every, |s| target - s.step_count())
     }
 
     /// Advances until the time reaches `t` (s); same options as `step`.
     #[pyo3(signature = (t, progress=None, every=1000))]
-    fn run_until(mut slf: PyRefMut<'_, Self>, py: Python<'_>, t: f64, progress: Option<&Bound<'_, PyAny>>, every: u64) -> PyResult<()> {
-        if !t.is_finite() {
-            return Err(PyValueError::new_err(format!("t = {t}: must be finite")));
+    fn run_until(mut slf: PyRefMut<'_, Self>, py: Python<'_>, t: f64, progress: Option<&Bound<'_, PyAny>>, every: i64) -> PyResult<()> {
+        if !t.is_finite() || every < 1 {
+            return Err(PyValueError::new_err(format!("run_until(t = {t}, every = {every}): t must be finite and every >= 1")));
         }
+        let every = every as u64;
         // Steps left at the current dt (re-estimated as the run goes).
         Self::run_chunks(&mut slf, py, progress, every, |s| if s.time() >= t { 0 } else { ((t - s.time()) / s.dt()).ceil().max(1.0) as u64 })
     }
@@ -520,18 +541,34 @@ impl Simulation {
     }
 
     /// Node indices of body `b` (ascending).
-    fn body_nodes<'py>(&self, py: Python<'py>, body: usize) -> PyResult<Bound<'py, PyArray1<u32>>> {
+    fn body_nodes<'py>(&self, py: Python<'py>, body: i64) -> PyResult<Bound<'py, PyArray1<u32>>> {
         let m = self.inner.model();
-        let b = m.bodies.get(body).ok_or_else(|| PyValueError::new_err(format!("body = {body}: must be in [0, {})", m.bodies.len())))?;
+        let b = &m.bodies[index(body, "body", m.bodies.len())?];
         Ok(PyArray1::from_slice(py, &b.nodes))
     }
 
     /// Mass (kg), polar moment of inertia (kg m²) and current centroid (m) of body `b`.
-    fn body_properties(&self, body: usize) -> PyResult<(f64, f64, (f64, f64))> {
+    fn body_properties(&self, body: i64) -> PyResult<(f64, f64, (f64, f64))> {
         let m = self.inner.model();
-        let b = m.bodies.get(body).ok_or_else(|| PyValueError::new_err(format!("body = {body}: must be in [0, {})", m.bodies.len())))?;
+        let body = index(body, "body", m.bodies.len())?;
+        let b = &m.bodies[body];
         let c = self.inner.body_centroid(body);
         Ok((b.mass, b.inertia, (c.x, c.y)))
+    }
+
+    /// Mass-weighted velocity (vx, vy) m/s and spin rad/s (counter-clockwise) of body `b`.
+    fn body_motion(&self, body: i64) -> PyResult<((f64, f64), f64)> {
+        let body = index(body, "body", self.inner.model().bodies.len())?;
+        let (v, w) = self.inner.body_motion(body);
+        Ok(((v.x, v.y), w))
+    }
+
+    /// Total contact force (fx, fy) N on body `b` at the last step, and its numbers of
+    /// contact points with other bodies and with obstacles.
+    fn body_contact_force(&self, body: i64) -> PyResult<((f64, f64), usize, usize)> {
+        let body = index(body, "body", self.inner.model().bodies.len())?;
+        let (f, nb, no) = self.inner.body_contact_force(body);
+        Ok(((f.x, f.y), nb, no))
     }
 
     /// Number of nodes.

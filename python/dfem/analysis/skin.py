@@ -1,0 +1,141 @@
+"""The skin zone: bed strained beyond the quasi-static flow strain, connected to the surface.
+
+Paper sec. 3.2.2. How dfem measures it (a raster, labelled with scipy.ndimage):
+
+1. the free surface of the current frame is the upper envelope of the grains,
+   binned in x at ``pitch`` (:func:`dfem.analysis.geometry.free_surface_profile`);
+   the bins are the raster's columns; this is the upper skin-zone line and
+   includes ejecta resting on the bed, as in the paper;
+2. raster pixels (square, side ``pitch``) between the floor and the surface take
+   the distortion of the nearest grain centroid (grains with an
+   ill-conditioned strain fit are skipped);
+3. the skin mask is the pixels above ``threshold`` that belong to an
+   8-connected component touching the surface (a component containing the top
+   bed pixel of some column);
+4. the lower line in each column is the bottom edge of the lowest skin pixel
+   (the surface itself where the column has none), and the skin depth is
+   surface - lower;
+5. depth(x) is smoothed with a moving average of ``window`` metres;
+6. the mean skin depth is the mean raw depth over the columns where the depth
+   is positive (the skin's horizontal extent); the mean over every column of
+   the bed is reported too.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+from . import defaults
+from .geometry import as_vertices, free_surface_profile, grain_centroids, grain_size
+
+
+class SkinZone(NamedTuple):
+    """Skin zone of one frame. Lengths in metres.
+
+    x : (n_cols,) column centres; surface : (n_cols,) upper line; lower :
+    (n_cols,) lower line; depth : (n_cols,) surface - lower; depth_smoothed :
+    (n_cols,) moving average of depth; mean_depth : float, mean depth where
+    depth > 0 (NaN if the zone is empty); mean_depth_all : float, mean over all
+    columns; max_depth : float; width : float, horizontal extent (columns with
+    depth > 0 times pitch); area : float, m^2, skin pixels times pitch^2;
+    grid_y : (n_rows,) row centres; distortion_grid : (n_rows, n_cols), NaN
+    above the surface; mask : (n_rows, n_cols) bool skin pixels;
+    threshold, pitch, window : floats used.
+    """
+
+    x: np.ndarray
+    surface: np.ndarray
+    lower: np.ndarray
+    depth: np.ndarray
+    depth_smoothed: np.ndarray
+    mean_depth: float
+    mean_depth_all: float
+    max_depth: float
+    width: float
+    area: float
+    grid_y: np.ndarray
+    distortion_grid: np.ndarray
+    mask: np.ndarray
+    threshold: float
+    pitch: float
+    window: float
+
+
+def moving_average(values, size):
+    """Centred moving average of ``values`` (n,) over ``size`` samples (edges repeat the end value)."""
+    size = max(1, int(size))
+    return ndimage.uniform_filter1d(np.asarray(values, dtype=float), size, mode="nearest")
+
+
+def skin_zone(vertices, distortion, bin_bounds, threshold=defaults.SKIN_STRAIN_THRESHOLD,
+              pitch=None, window=None):
+    """Skin zone, skin depth versus x and mean skin depth of one frame (module doc).
+
+    vertices : (n_grains, 3, 2) float64, metres, the frame whose strain is given
+        (normally the final frame).
+    distortion : (n_grains,) float64, von Mises distortion of each grain (NaN = no fit).
+    bin_bounds : (x_min, x_max, y_floor), metres.
+    threshold : float, distortion threshold (paper: 3e-4).
+    pitch : float, metres, raster pitch (default ``SKIN_GRID_FACTOR`` x grain size).
+    window : float, metres, moving-average width (default ``SKIN_SMOOTHING_FACTOR`` x grain size).
+    Returns SkinZone.
+    """
+    v = as_vertices(vertices)
+    eps = np.asarray(distortion, dtype=float)
+    size = grain_size(v)
+    pitch = defaults.SKIN_GRID_FACTOR * size if pitch is None else float(pitch)
+    window = defaults.SKIN_SMOOTHING_FACTOR * size if window is None else float(window)
+    x_min, x_max, y_floor = map(float, bin_bounds)
+    c = grain_centroids(v)
+    inside = (c[:, 0] >= x_min) & (c[:, 0] <= x_max) & (c[:, 1] >= y_floor)
+    profile = free_surface_profile(v[inside], x_min, x_max, dx=pitch)
+    x = profile.x
+    dx = x[1] - x[0] if x.size > 1 else pitch
+    n_rows = max(1, int(np.ceil((profile.y.max() - y_floor) / dx)))
+    grid_y = y_floor + (np.arange(n_rows) + 0.5) * dx
+    bed = grid_y[:, None] <= profile.y[None, :]
+
+    good = inside & np.isfinite(eps)
+    grid = np.full(bed.shape, np.nan)
+    if good.any():
+        tree = cKDTree(c[good])
+        gx, gy = np.meshgrid(x, grid_y)
+        _, nearest = tree.query(np.column_stack([gx[bed], gy[bed]]))
+        grid[bed] = eps[good][nearest]
+
+    strained = bed & (grid > threshold)
+    labels, _ = ndimage.label(strained, structure=np.ones((3, 3), dtype=bool))
+    n_bed = bed.sum(axis=0)
+    cols = np.nonzero(n_bed > 0)[0]
+    top_labels = labels[n_bed[cols] - 1, cols]
+    surface_labels = np.unique(top_labels[top_labels > 0])
+    mask = np.isin(labels, surface_labels) & strained
+
+    has = mask.any(axis=0)
+    lowest = np.argmax(mask, axis=0)  # first True from the floor up
+    lower = np.where(has, grid_y[lowest] - 0.5 * dx, profile.y)
+    depth = profile.y - lower
+    smooth = moving_average(depth, round(window / dx))
+    positive = depth > 0
+    return SkinZone(
+        x=x,
+        surface=profile.y,
+        lower=lower,
+        depth=depth,
+        depth_smoothed=smooth,
+        mean_depth=float(depth[positive].mean()) if positive.any() else float("nan"),
+        mean_depth_all=float(depth.mean()),
+        max_depth=float(depth.max()),
+        width=float(positive.sum() * dx),
+        area=float(mask.sum() * dx * dx),
+        grid_y=grid_y,
+        distortion_grid=np.where(bed, grid, np.nan),
+        mask=mask,
+        threshold=float(threshold),
+        pitch=float(dx),
+        window=float(window),
+    )

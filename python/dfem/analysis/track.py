@@ -1,0 +1,86 @@
+"""The projectile track of one impact, and how to read a surface profile.
+
+A :class:`Track` is what the classifier, the crater depth and the energy plot
+need from a run: the disk centre's motion and its contact state, sampled at the
+output times.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry import SurfaceProfile
+
+
+@dataclass(frozen=True)
+class Track:
+    """Projectile track, SI units, y up.
+
+    time : (n,) float64, s, increasing.
+    position : (n, 2) float64, m, disk centre.
+    velocity : (n, 2) float64, m/s, disk centre.
+    spin : (n,) float64, rad/s, counter-clockwise positive.
+    in_contact : (n,) bool, the projectile touches at least one grain.
+    contact_force : (n, 2) float64, N (per metre of thickness), total force of the grains on it.
+    radius : float, m.
+    """
+
+    time: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    spin: np.ndarray
+    in_contact: np.ndarray
+    contact_force: np.ndarray
+    radius: float
+
+    def __post_init__(self):
+        n = np.asarray(self.time).shape[0]
+        shapes = {
+            "time": (n,),
+            "position": (n, 2),
+            "velocity": (n, 2),
+            "spin": (n,),
+            "in_contact": (n,),
+            "contact_force": (n, 2),
+        }
+        for name, shape in shapes.items():
+            arr = np.asarray(getattr(self, name), dtype=bool if name == "in_contact" else float)
+            if arr.shape != shape:
+                raise ValueError(f"Track.{name} must have shape {shape}, got {arr.shape}")
+            object.__setattr__(self, name, arr)
+        if not self.radius > 0:
+            raise ValueError(f"Track.radius must be positive, got {self.radius}")
+        object.__setattr__(self, "radius", float(self.radius))
+
+    @property
+    def speed(self):
+        """(n,) float64, m/s, |velocity|."""
+        return np.hypot(self.velocity[:, 0], self.velocity[:, 1])
+
+    @property
+    def bottom(self):
+        """(n,) float64, m, height of the lowest point of the disk (centre y - radius)."""
+        return self.position[:, 1] - self.radius
+
+
+def as_surface(surface):
+    """Turn a surface description into a callable ``h(x)`` (metres -> metres).
+
+    surface : SurfaceProfile, a callable, or a pair (x (k,), y (k,)) of arrays
+        interpolated linearly (constant beyond the ends).
+    """
+    if isinstance(surface, SurfaceProfile) or callable(surface):
+        return surface
+    sx, sy = (np.asarray(a, dtype=float) for a in surface)
+    return lambda x: np.interp(x, sx, sy)
+
+
+def penetration(track, surface):
+    """Depth of the disk bottom below the surface under its centre, (n,) metres.
+
+    Positive below the surface, negative above: ``h(x_c) - (y_c - r)``.
+    """
+    h = as_surface(surface)
+    return np.asarray(h(track.position[:, 0]), dtype=float) - track.bottom

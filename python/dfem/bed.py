@@ -1,0 +1,85 @@
+"""Bed preparation: grains poured on a lattice above the bin, and the settled
+bed's free surface and packing.
+
+The reference study places one randomly shifted and randomly turned grain in
+each cell of a lattice above the bin; they then fall and settle under gravity
+and the shake schedule (:mod:`dfem.settle`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .scene import Scene
+
+
+def pour(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """Grains of `scene` on the pouring lattice, reproducible from ``scene.bed.seed``.
+
+    Cells of ``bed.spacing()`` fill the bin width (centred) and are filled row by
+    row from the floor up; each grain is turned by a uniform random angle and its
+    centroid shifted uniformly within the room the cell leaves (so grains never
+    overlap each other, the floor or the walls).
+
+    Returns ``nodes : (3 n, 2) float64, metres`` and ``triangles : (n, 3) int64``
+    (grain ``k`` owns nodes ``3k .. 3k+2``, counter-clockwise).
+    """
+    bed = scene.bed
+    n = bed.grain_count()
+    a = bed.spacing()
+    cols = int(math.floor(bed.width / a))
+    x0 = 0.5 * (bed.width - cols * a)
+    corners = np.array(bed.grain.corners())  # (3, 2), centroid at the origin
+    room = 0.5 * a - bed.grain.radius()
+    rng = np.random.default_rng(bed.seed)
+    k = np.arange(n)
+    centre = np.stack([x0 + (k % cols + 0.5) * a, (k // cols + 0.5) * a], axis=1)
+    centre += rng.uniform(-room, room, size=(n, 2))
+    theta = rng.uniform(0.0, 2.0 * math.pi, size=n)
+    c, s = np.cos(theta), np.sin(theta)
+    rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (n, 2, 2)
+    vertices = centre[:, None, :] + np.einsum("nij,kj->nki", rot, corners)
+    return vertices.reshape(-1, 2), k[:, None] * 3 + np.arange(3)[None, :]
+
+
+def lattice_top(scene: Scene) -> float:
+    """Height of the top of the pouring lattice, m."""
+    bed = scene.bed
+    cols = int(math.floor(bed.width / bed.spacing()))
+    return math.ceil(bed.grain_count() / cols) * bed.spacing()
+
+
+def surface_profile(vertices: np.ndarray, width: float, bin_size: float) -> tuple[np.ndarray, np.ndarray]:
+    """Free-surface height of a bed: the highest grain vertex in each x bin.
+
+    vertices : (n_grains, 3, 2) float64, metres. Returns bin centres ``x (k,)`` and
+    heights ``y (k,)`` in metres (NaN for an empty bin); grains outside [0, width] are ignored.
+    """
+    edges = np.arange(0.0, width + 0.5 * bin_size, bin_size)
+    if edges[-1] < width:
+        edges = np.append(edges, width)
+    v = vertices.reshape(-1, 2)
+    idx = np.digitize(v[:, 0], edges) - 1
+    ok = (idx >= 0) & (idx < len(edges) - 1)
+    y = np.full(len(edges) - 1, -np.inf)
+    np.maximum.at(y, idx[ok], v[ok, 1])
+    y[~np.isfinite(y)] = np.nan
+    return 0.5 * (edges[1:] + edges[:-1]), y
+
+
+def surface_height(vertices: np.ndarray, x: float, half_width: float) -> float:
+    """Highest grain vertex within ``[x - half_width, x + half_width]``, m (NaN if none)."""
+    v = vertices.reshape(-1, 2)
+    near = np.abs(v[:, 0] - x) <= half_width
+    return float(v[near, 1].max()) if near.any() else float("nan")
+
+
+def bulk_packing(vertices: np.ndarray, width: float, bin_size: float) -> float:
+    """Grain area over the bin area under the mean free surface (a bulk packing fraction)."""
+    e1 = vertices[:, 1] - vertices[:, 0]
+    e2 = vertices[:, 2] - vertices[:, 0]
+    area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum()
+    _, y = surface_profile(vertices, width, bin_size)
+    return float(area / (width * np.nanmean(y)))

@@ -1,0 +1,282 @@
+"""The ``dfem`` command: demo, scene, settle, impact, analyze, export, info.
+
+Every long run shows a progress line (``--quiet`` for scripts). Failures print
+one clear message and exit non-zero, leaving the output file readable:
+2 for bad input, 3 for a run failure, 130 when interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import shutil
+import sys
+import time
+from importlib import resources
+from pathlib import Path
+
+from . import __version__
+
+EXIT_INPUT, EXIT_RUN, EXIT_INTERRUPT = 2, 3, 130
+
+
+def _scene_with(args, base):
+    """`base` with the command-line overrides of the impact options applied."""
+    from .scene import from_dict, load
+
+    scene = load(args.scene) if getattr(args, "scene", None) else base
+    over: dict = {"projectile": {}, "run": {}, "numerics": {}}
+    for key, section, name in [
+        ("angle", "projectile", "angle_deg"), ("speed", "projectile", "speed"), ("aim_x", "projectile", "aim_x"),
+        ("launch", "projectile", "launch"), ("duration", "run", "duration"), ("threads", "numerics", "threads"),
+    ]:
+        value = getattr(args, key, None)
+        if value is not None:
+            over[section][name] = value
+    return from_dict({k: v for k, v in over.items() if v}, base=scene)
+
+
+def cmd_scene(args) -> int:
+    from .scene import load, to_toml
+
+    sys.stdout.write(to_toml(load(args.preset)))
+    return 0
+
+
+def cmd_settle(args) -> int:
+    from .scene import from_dict, load
+    from .settle import settle
+
+    if args.resume:
+        summary = settle(load("paper"), args.output, quiet=args.quiet, resume=True)
+    else:
+        over: dict = {}
+        if args.seed is not None:
+            over.setdefault("bed", {})["seed"] = args.seed
+        if args.mass_scaling is not None:
+            over.setdefault("settle", {})["mass_scaling"] = args.mass_scaling
+        if args.frame_interval is not None:
+            over.setdefault("settle", {})["frame_interval"] = args.frame_interval
+        if args.no_stress:
+            over.setdefault("effects", {})["stress_output"] = False
+        if args.threads is not None:
+            over.setdefault("numerics", {})["threads"] = args.threads
+        scene = from_dict(over, base=load(args.scene))
+        summary = settle(scene, args.output, quiet=args.quiet)
+    _print_summary(args, summary, ["grains", "stop_reason", "bulk_packing", "simulated_time_s", "steps", "wall_time_s"])
+    return 0
+
+
+def cmd_impact(args) -> int:
+    from .impact import impact
+    from .io import open_run
+    from .scene import from_toml
+
+    if args.resume:
+        summary = impact(args.bed, args.output, quiet=args.quiet, resume=True)
+    else:
+        with open_run(args.bed) as bed:
+            base = from_toml(bed.scene_text)
+        summary = impact(args.bed, args.output, _scene_with(args, base), quiet=args.quiet)
+    _print_summary(args, summary, ["stop_reason", "impact_angle_deg", "final_velocity_m_s", "deepest_bottom_below_surface_m", "steps", "wall_time_s"])
+    return 0
+
+
+def cmd_analyze(args) -> int:
+    from .analysis import analyze
+    from .records import impact_record
+
+    only = [s.strip() for s in args.only.split(",")] if args.only else None
+    metrics = analyze(impact_record(args.run), args.output, only=only)
+    if not args.quiet:
+        cls = (metrics.get("class") or {}).get("label")
+        print(f"analysis written to {args.output}: class {cls}, {len(metrics['figures'])} figures, metrics.json")
+    return 0
+
+
+def cmd_export(args) -> int:
+    from .export import export_movie, export_vtk
+    from .io import open_run
+
+    if not (args.vtk or args.movie):
+        raise ValueError("export: give --vtk DIR and/or --movie FILE")
+    with open_run(args.run) as run:
+        if args.vtk:
+            pvd = export_vtk(run, args.vtk)
+            if not args.quiet:
+                print(f"ParaView collection: {pvd}")
+        if args.movie:
+            movie = export_movie(run, args.movie, field=args.field, fps=args.fps)
+            if not args.quiet:
+                print(f"movie: {movie}")
+    return 0
+
+
+def cmd_info(args) -> int:
+    from .io import describe
+
+    print(describe(args.file))
+    return 0
+
+
+def packaged_small_bed() -> Path:
+    """The settled ``small`` bed shipped with the package."""
+    return Path(str(resources.files("dfem") / "data" / "small_bed.h5"))
+
+
+def cmd_demo(args) -> int:
+    """Settled small bed (shipped, or settled now) -> one 30 deg, 5 m/s impact -> movie,
+    snapshot, energy plot, analysis and a JSON summary in one folder."""
+    from .analysis import analyze
+    from .export import energy_figure, export_movie, snapshot_figure
+    from .impact import impact
+    from .io import open_run
+    from .records import impact_record
+    from .scene import from_dict, preset
+    from .settle import settle
+
+    wall0 = time.monotonic()
+    out = Path(args.output or "dfem-demo")
+    out.mkdir(parents=True, exist_ok=True)
+    bed = packaged_small_bed()
+    reused = bed.exists() and not args.resettle
+    if reused:
+        note = f"reused the shipped settled bed {bed} (regenerate: dfem settle small --frame-interval 10 --no-stress -o {bed})"
+    else:
+        bed = out / "bed.h5"
+        settle(preset("small"), bed, quiet=args.quiet)
+        note = f"settled the small bed now: {bed}"
+    if not args.quiet:
+        print(note, file=sys.stderr)
+    scene = from_dict({"projectile": {"angle_deg": 30.0, "speed": 5.0}, "effects": {"stress_output": True}}, base=preset("small"))
+    if args.threads is not None:
+        scene.numerics.threads = args.threads
+    run_path = out / "impact.h5"
+    summary = impact(bed, run_path, scene, quiet=args.quiet)
+    metrics = analyze(impact_record(run_path), out / "analysis")
+    with open_run(run_path) as run:
+        movie = export_movie(run, out / "impact.mp4", field="speed")
+        snapshot_figure(run, -1, field="von_mises" if run.frame(-1).stress is not None else "speed").savefig(out / "snapshot.png", dpi=120)
+        energy_figure(run).savefig(out / "energy.png", dpi=120)
+    result = {
+        "dfem_version": __version__,
+        "bed": str(bed),
+        "bed_reused": reused,
+        "impact": summary,
+        "class": (metrics.get("class") or {}).get("label"),
+        "transient_crater_depth_m": (metrics.get("crater") or {}).get("transient_depth_m"),
+        "mean_skin_depth_m": (metrics.get("skin") or {}).get("mean_depth_m"),
+        "files": sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file()),
+        "movie": str(movie),
+        "wall_time_s": time.monotonic() - wall0,
+    }
+    (out / "summary.json").write_text(json.dumps(result, indent=2, default=float))
+    if not args.quiet:
+        print(
+            f"demo done in {result['wall_time_s']:.0f} s -> {out}/ : class {result['class']}, "
+            f"crater depth {_mm(result['transient_crater_depth_m'])}, mean skin depth {_mm(result['mean_skin_depth_m'])}; "
+            f"movie {Path(movie).name}, snapshot.png, energy.png, analysis/, summary.json"
+        )
+    return 0
+
+
+def _mm(x) -> str:
+    return "n/a" if x is None else f"{1e3 * x:.2f} mm"
+
+
+def _print_summary(args, summary: dict, keys: list[str]) -> None:
+    if args.quiet:
+        return
+    for k in keys:
+        print(f"{k}: {summary.get(k)}")
+    print(f"written: {args.output}")
+
+
+def parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``dfem`` command."""
+    p = argparse.ArgumentParser(prog="dfem", description="Discrete finite element impacts into beds of angular grains.")
+    p.add_argument("--version", action="version", version=f"dfem {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    d = sub.add_parser("demo", help="settled small bed, one 30 deg 5 m/s impact, movie, figures and summary")
+    d.add_argument("-o", "--output", help="output folder (default: dfem-demo)")
+    d.add_argument("--resettle", action="store_true", help="settle the small bed instead of reusing the shipped one")
+    d.add_argument("--threads", type=int)
+    d.add_argument("--quiet", action="store_true")
+    d.set_defaults(func=cmd_demo)
+
+    s = sub.add_parser("scene", help="print a preset scene as TOML (a starting point for a scene file)")
+    s.add_argument("preset", choices=["paper", "small"])
+    s.set_defaults(func=cmd_scene)
+
+    st = sub.add_parser("settle", help="pour and settle a bed, write a bed file")
+    st.add_argument("scene", help="scene TOML file or preset name (paper, small)")
+    st.add_argument("-o", "--output", required=True)
+    st.add_argument("--seed", type=int, help="seed of the pouring (a second seed gives the study's bed BB)")
+    st.add_argument("--mass-scaling", type=float, help="grain density multiplier while settling (faster, less faithful)")
+    st.add_argument("--frame-interval", type=float, help="s between frames")
+    st.add_argument("--no-stress", action="store_true", help="do not write stress and strain with the frames")
+    st.add_argument("--threads", type=int)
+    st.add_argument("--resume", action="store_true", help="continue an interrupted settling from its last checkpoint")
+    st.add_argument("--quiet", action="store_true")
+    st.set_defaults(func=cmd_settle)
+
+    im = sub.add_parser("impact", help="fire the projectile into a settled bed, write an impact file")
+    im.add_argument("bed", help="bed file from dfem settle")
+    im.add_argument("-o", "--output", required=True)
+    im.add_argument("--angle", type=float, help="degrees from the horizontal")
+    im.add_argument("--speed", type=float, help="m/s")
+    im.add_argument("--aim-x", type=float, dest="aim_x", help="m, where the straight path meets the surface")
+    im.add_argument("--launch", choices=["velocity", "impulse"])
+    im.add_argument("--duration", type=float, help="s")
+    im.add_argument("--scene", help="scene file or preset whose projectile/run/numerics to use")
+    im.add_argument("--threads", type=int)
+    im.add_argument("--resume", action="store_true", help="continue an interrupted impact from its last checkpoint")
+    im.add_argument("--quiet", action="store_true")
+    im.set_defaults(func=cmd_impact)
+
+    an = sub.add_parser("analyze", help="figures and metrics.json of an impact")
+    an.add_argument("run")
+    an.add_argument("-o", "--output", required=True)
+    an.add_argument("--only", help="comma-separated sections: packing,strain,crater,class,stress,energy")
+    an.add_argument("--quiet", action="store_true")
+    an.set_defaults(func=cmd_analyze)
+
+    ex = sub.add_parser("export", help="ParaView files and/or a movie of a run")
+    ex.add_argument("run")
+    ex.add_argument("--vtk", help="folder for VTU frames and the PVD collection")
+    ex.add_argument("--movie", help="MP4 (with ffmpeg) or GIF file")
+    ex.add_argument("--field", default="speed", choices=["speed", "body", "von_mises", "displacement"])
+    ex.add_argument("--fps", type=int, default=20)
+    ex.add_argument("--quiet", action="store_true")
+    ex.set_defaults(func=cmd_export)
+
+    inf = sub.add_parser("info", help="what is in a dfem file")
+    inf.add_argument("file")
+    inf.set_defaults(func=cmd_info)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``dfem`` command; returns the exit status."""
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s: %(message)s")
+    args = parser().parse_args(argv)
+    from . import _core
+
+    try:
+        return args.func(args)
+    except _core.SimulationError as e:
+        out = getattr(args, "output", None)
+        print(f"dfem: run failed: {e}" + (f"\n(the output {out} is left readable up to the failure)" if out else ""), file=sys.stderr)
+        return EXIT_RUN
+    except KeyboardInterrupt:
+        print("\ndfem: interrupted; the output file is left readable (resume with --resume)", file=sys.stderr)
+        return EXIT_INTERRUPT
+    except (ValueError, OSError) as e:
+        print(f"dfem: {e}", file=sys.stderr)
+        return EXIT_INPUT
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

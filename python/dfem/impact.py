@@ -1,0 +1,242 @@
+"""One impact into a settled bed.
+
+Loads the bed's settled state (never re-settles it), finds the free surface under
+the aim point, places the projectile at the start height on its straight path,
+launches it (initial velocity, or a body impulse over ``launch_duration``) under
+constant gravity, and runs for ``run.duration`` or until the projectile has come
+to rest or left the bin. The projectile track is recorded densely
+(``outputs.track_interval``), frames at ``outputs.frame_interval``; frame 0 is
+the bed before the impact.
+
+"At rest" here is the analysis' rule (``dfem.analysis.classify``): speed and
+spin times radius below 0.05 sqrt(g r), held for ``run.rest_time`` after the
+first contact. "Left" means the disk is entirely outside the bin's width, or
+more than ten diameters above its walls.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import _core
+from .bed import surface_height, surface_profile
+from .io import ModelInfo, RunWriter, open_run
+from .progress import Progress
+from .projectile import launch, mesh
+from .scene import Scene, from_toml, to_toml
+from .simulation import bin_obstacles, make_simulation
+
+REST_FACTOR = 0.05  # of sqrt(g r): the analysis' "at rest"
+
+
+def impact_model(bed_model: ModelInfo, scene: Scene, start: tuple[float, float], wall_height: float) -> ModelInfo:
+    """The bed's topology plus the projectile (its nodes and quads appended, one body)."""
+    nodes, quads = mesh(scene, start)
+    nb = bed_model.nodes0.shape[0]
+    n_bodies = len(bed_model.body_role)
+    names, ov, on, op = bin_obstacles(scene, wall_height)
+    return ModelInfo(
+        nodes0=np.vstack([bed_model.nodes0, nodes]),
+        triangles=bed_model.triangles,
+        quads=np.asarray(quads, dtype=np.int64) + nb,
+        triangle_body=bed_model.triangle_body,
+        quad_body=np.full(len(quads), n_bodies, dtype=np.int64),
+        body_material=np.append(bed_model.body_material, 1),
+        body_role=np.append(bed_model.body_role, 1).astype(np.int8),
+        materials=bed_model.materials,
+        obstacle_names=names,
+        obstacle_vertices=ov,
+        obstacle_normal=on,
+        obstacle_point=op,
+        thickness=bed_model.thickness,
+        bin_width=bed_model.bin_width,
+        bin_depth=bed_model.bin_depth,
+        projectile_body=n_bodies,
+        projectile_radius=0.5 * scene.projectile.diameter,
+    )
+
+
+def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *, quiet: bool = False, resume: bool = False) -> dict:
+    """Fires the projectile of `scene` (default: the bed's own scene) into the
+    settled bed of `bed_path` and writes the impact file `path`; returns its summary.
+
+    With ``resume``, continues an interrupted impact from its last checkpoint.
+    """
+    wall0 = time.monotonic()
+    path = Path(path)
+    if resume:
+        with open_run(path) as old:
+            scene = from_toml(old.scene_text)
+            model = old.model
+            state, cp = old.checkpoint or (None, None)
+            track_attrs = dict(old.track.attrs) if old.track is not None else {}
+        if state is None:
+            raise ValueError(f"{path}: no checkpoint to resume from")
+        writer = RunWriter.append(path)
+        writer.truncate_after_step(int(cp["step"]))
+        first_contact = float(cp.get("first_contact", math.nan))
+        rest_since = float(cp.get("rest_since", math.nan))
+        surface_y, top = float(track_attrs["surface_y"]), float(cp["surface_top"])
+        start, velocity = None, None
+    else:
+        with open_run(bed_path) as bed:
+            if bed.kind != "bed":
+                raise ValueError(f"{bed_path}: is a {bed.kind!r} file, expected a settled bed")
+            if bed.checkpoint is None or not str(bed.attrs.get("status", "")).startswith("complete"):
+                raise ValueError(f"{bed_path}: the bed is not settled (status {bed.attrs.get('status')!r}); run `dfem settle` to the end")
+            bed_scene = from_toml(bed.scene_text)
+            state, _ = bed.checkpoint
+            bed_model = bed.model
+            vertices = bed.grain_vertices(-1)
+            seed = int(bed.attrs.get("seed", 0))
+        scene = (scene or bed_scene).copy()
+        scene.bed = bed_scene.bed  # the bed is what it is
+        scene.validate()
+        r = 0.5 * scene.projectile.diameter
+        aim_x = scene.projectile.aim_x if scene.projectile.aim_x is not None else 0.5 * scene.bed.width
+        surface_y = surface_height(vertices, aim_x, r)
+        _, prof = surface_profile(vertices, scene.bed.width, scene.bed.grain.size)
+        top = float(np.nanmax(prof))
+        plan = launch(scene, surface_y)
+        start, velocity = plan.start, plan.velocity
+        model = impact_model(bed_model, scene, start, top + scene.bed.wall_margin)
+        writer = RunWriter(
+            path, "impact", to_toml(scene), model, seed,
+            attrs={"bed_source": str(bed_path)},
+            stress=scene.effects.stress_output, strain=scene.effects.stress_output, contacts=scene.effects.contact_output,
+        )
+        track_attrs = dict(radius=r, angle_deg=scene.projectile.angle_deg, speed=scene.projectile.speed, aim_x=aim_x,
+                           surface_y=surface_y, launch=scene.projectile.launch)
+        writer.set_track_attrs(**track_attrs)
+        first_contact, rest_since = math.nan, math.nan
+    sim = make_simulation(model, scene)
+    p = scene.projectile
+    pb = int(model.projectile_body)
+    r = 0.5 * p.diameter
+    g = scene.gravity.g if scene.effects.gravity else 0.0
+    sim.set_gravity([0.0], [[0.0, -g]])
+    if resume:
+        if velocity is None and p.launch == "impulse":
+            _add_impulse(sim, pb, scene)
+        sim.load_state(state)
+    else:
+        sim.load_state(state, allow_extension=True)
+        if p.launch == "velocity":
+            sim.set_body_velocity(pb, velocity)
+        else:
+            _add_impulse(sim, pb, scene)
+    o, run = scene.outputs, scene.run
+    v_rest = REST_FACTOR * math.sqrt(max(g, 1e-12) * r)
+    rows: dict[str, list] = {k: [] for k in ("time", "position", "velocity", "spin", "in_contact", "contact_force")}
+
+    def sample() -> tuple[bool, float, float]:
+        _, _, c = sim.body_properties(pb)
+        v, w = sim.body_motion(pb)
+        f, n_grains, n_walls = sim.body_contact_force(pb)
+        rows["time"].append(sim.time)
+        rows["position"].append(c)
+        rows["velocity"].append(v)
+        rows["spin"].append(w)
+        rows["in_contact"].append(n_grains > 0)
+        rows["contact_force"].append(f)
+        return n_grains > 0, math.hypot(*v), abs(w) * r
+
+    def flush_track() -> None:
+        if rows["time"]:
+            writer.append_track({k: np.asarray(v) for k, v in rows.items()})
+            for v in rows.values():
+                v.clear()
+
+    def write_frame() -> None:
+        stress = strain = contacts = None
+        if scene.effects.stress_output:
+            stress, strain = sim.element_stress_strain()
+        if scene.effects.contact_output:
+            contacts = sim.contacts()
+        k = writer.write_frame(sim.time, sim.step_count, sim.positions, sim.velocities, stress=stress, strain=strain, contacts=contacts)
+        flush_track()
+        writer.append_energies(sim.energy_history(clear=True))
+        writer.write_checkpoint(sim.save_state(), sim.time, sim.step_count, k, first_contact=first_contact, rest_since=rest_since, surface_top=top)
+
+    if not resume:
+        sample()
+        write_frame()
+    progress = Progress(f"impact {p.angle_deg:g} deg {p.speed:g} m/s", run.duration, quiet)
+    next_frame = (math.floor(sim.time / o.frame_interval + 1e-9) + 1) * o.frame_interval
+    reason = None
+    try:
+        while reason is None:
+            sim.run_until(sim.time + o.track_interval, progress=lambda st, t, dt: progress.update(st, t, dt), every=500)
+            touching, speed, spin = sample()
+            t = sim.time
+            if touching and first_contact != first_contact:
+                first_contact = t
+            resting = first_contact == first_contact and speed < v_rest and spin < v_rest
+            rest_since = (rest_since if rest_since == rest_since else t) if resting else math.nan
+            cx, cy = rows["position"][-1]
+            if t >= run.duration:
+                reason = f"duration {run.duration:g} s reached"
+            elif run.stop_at_rest and resting and t - rest_since >= run.rest_time:
+                reason = f"projectile at rest (speed < {v_rest:.3g} m/s) for {run.rest_time:g} s"
+            elif run.stop_when_left and (cx - r > scene.bed.width or cx + r < 0.0 or cy - r > top + 10 * p.diameter):
+                reason = "projectile left the bin"
+            if t >= next_frame or reason is not None:
+                write_frame()
+                next_frame += o.frame_interval
+    except (_core.SimulationError, KeyboardInterrupt) as e:
+        write_frame()
+        writer.set_status(f"failed: {e}" if isinstance(e, _core.SimulationError) else "interrupted", "see status")
+        writer.close()
+        raise
+    with open_run(path) as done:
+        tr = done.track
+    summary = _impact_summary(scene, sim, tr, surface_y, first_contact, reason, time.monotonic() - wall0)
+    writer.write_summary(summary)
+    writer.set_status("complete", reason)
+    writer.close()
+    progress.done(reason)
+    return summary
+
+
+def _add_impulse(sim: _core.Simulation, body: int, scene: Scene) -> None:
+    p = scene.projectile
+    theta = math.radians(p.angle_deg)
+    a = p.speed / p.launch_duration
+    sim.add_body_load(body, (a * math.cos(theta), -a * math.sin(theta)), 0.0, p.launch_duration)
+
+
+def _impact_summary(scene: Scene, sim: _core.Simulation, track: dict, surface_y: float, first_contact: float, reason: str, wall: float) -> dict:
+    r = 0.5 * scene.projectile.diameter
+    pos = np.asarray(track["position"])
+    vel = np.asarray(track["velocity"])
+    contact = np.asarray(track["in_contact"], dtype=bool)
+    hit = np.flatnonzero(contact)
+    v_in = vel[hit[0]] if hit.size else vel[-1]
+    history_balance = float(sim.energies.get("balance_relative", float("nan")))
+    return {
+        "kind": "impact",
+        "angle_deg": scene.projectile.angle_deg,
+        "speed_m_s": scene.projectile.speed,
+        "launch": scene.projectile.launch,
+        "froude": scene.projectile.speed / math.sqrt(scene.gravity.g * r),
+        "surface_y_m": surface_y,
+        "first_contact_s": None if first_contact != first_contact else first_contact,
+        "impact_velocity_m_s": [float(v_in[0]), float(v_in[1])],
+        "impact_angle_deg": float(math.degrees(math.atan2(-v_in[1], v_in[0]))),
+        "final_velocity_m_s": [float(vel[-1, 0]), float(vel[-1, 1])],
+        "final_position_m": [float(pos[-1, 0]), float(pos[-1, 1])],
+        "deepest_bottom_below_surface_m": float(surface_y - (pos[:, 1].min() - r)),
+        "stop_reason": reason,
+        "simulated_time_s": sim.time,
+        "steps": sim.step_count,
+        "wall_time_s": wall,
+        "dt_s": sim.dt,
+        "stable_step": dict(sim.stable_step),
+        "energy_balance_relative": history_balance,
+        "max_overlap_fraction": float(sim.stats["max_depth_fraction_run"]),
+        "energies": dict(sim.energies),
+    }

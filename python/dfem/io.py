@@ -1,0 +1,1026 @@
+"""HDF5 run files: the writer a simulation appends to and the reader analysis opens.
+
+The layout is the contract in ``docs/file-format.md``; this module is its only
+implementation. SI units throughout, y up. Element ids are triangles first,
+then quads (element ``t + k`` is quad ``k``).
+
+Writing is incremental and flushed after every call, so an interrupted run
+leaves a readable file (status ``"running"``) holding every frame written so
+far and the last checkpoint. Frame datasets are extended in a fixed order with
+``/frames/time`` last, so ``len(/frames/time)`` is the number of complete frames.
+
+Writers open files without HDF5 file locking (``locking=False``) so that
+``dfem info`` or an analysis can read a file while a run is still writing it.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from . import __version__
+
+log = logging.getLogger(__name__)
+
+FORMAT = "dfem-run"
+FORMAT_VERSION = 1
+KINDS = ("bed", "impact")
+ROLE_GRAIN = 0
+ROLE_PROJECTILE = 1
+
+CONTACT_FIELDS = {  # name: (trailing shape, dtype); what /frames/contacts stores per row
+    "element_a": ((), np.int64),
+    "element_b": ((), np.int64),
+    "point": ((2,), np.float64),
+    "normal": ((2,), np.float64),
+    "normal_force": ((), np.float64),
+    "tangential_force": ((), np.float64),
+}
+TRACK_FIELDS = {  # name: (trailing shape, dtype); the columns of /track
+    "time": ((), np.float64),
+    "position": ((2,), np.float64),
+    "velocity": ((2,), np.float64),
+    "spin": ((), np.float64),
+    "in_contact": ((), np.bool_),
+    "contact_force": ((2,), np.float64),
+}
+_ROOT_ATTRS = ("format", "format_version", "kind", "dfem_version", "created", "seed", "status", "stop_reason")
+_FRAME_DATASETS = ("positions", "velocities", "stress", "strain", "step", "time")  # the order frames are written
+_ROWS_CHUNK = 4096  # rows per chunk of the 1D-appended datasets (contacts, energies, track)
+_STATE_CHUNK = 1 << 16  # bytes per chunk of /checkpoint/state
+
+
+# --------------------------------------------------------------------------- model
+
+
+def _array(value, dtype, shape, name):
+    """``value`` as a C-contiguous array of ``dtype``, checked against ``shape`` (None = any)."""
+    a = np.ascontiguousarray(value, dtype=dtype)
+    if a.ndim != len(shape) or any(s is not None and s != d for s, d in zip(shape, a.shape)):
+        want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
+        raise ValueError(f"{name} must have shape {want}, got {a.shape}")
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class ModelInfo:
+    """Topology and reference configuration of a run (``/model``), SI units.
+
+    nodes0 : (n, 2) float64, m, reference node coordinates.
+    triangles : (t, 3) int64, node indices (counter-clockwise); element ids 0..t.
+    quads : (q, 4) int64, node indices; element ids t..t+q.
+    triangle_body : (t,) int64, quad_body : (q,) int64, body of each element.
+    body_material : (b,) int64, material of each body.
+    body_role : (b,) int8, 0 grain, 1 projectile.
+    materials : (m, 3) float64, rows (density kg/m^3, Young's modulus Pa, Poisson's ratio).
+    obstacle_names : list of str, (o,).
+    obstacle_vertices : (o, 4, 2) float64, m, polygon obstacles at t = 0 (NaN-padded; all NaN for half-planes).
+    obstacle_normal : (o, 2) float64, half-plane normal, towards the free side (NaN for polygons).
+    obstacle_point : (o, 2) float64, m, half-plane point / polygon position at t = 0.
+    thickness : m. bin_width, bin_depth : m (bin x in [0, bin_width], floor at y = 0).
+    projectile_body : int, the projectile's body (-1: none). projectile_radius : m (NaN: none).
+    """
+
+    nodes0: np.ndarray
+    triangles: np.ndarray
+    quads: np.ndarray
+    triangle_body: np.ndarray
+    quad_body: np.ndarray
+    body_material: np.ndarray
+    body_role: np.ndarray
+    materials: np.ndarray
+    obstacle_names: list
+    obstacle_vertices: np.ndarray
+    obstacle_normal: np.ndarray
+    obstacle_point: np.ndarray
+    thickness: float
+    bin_width: float
+    bin_depth: float
+    projectile_body: int = -1
+    projectile_radius: float = float("nan")
+
+    def __post_init__(self):
+        def put(name, value):
+            object.__setattr__(self, name, value)
+
+        put("nodes0", _array(self.nodes0, np.float64, (None, 2), "nodes0"))
+        put("triangles", _array(np.reshape(self.triangles, (-1, 3)), np.int64, (None, 3), "triangles"))
+        put("quads", _array(np.reshape(self.quads, (-1, 4)), np.int64, (None, 4), "quads"))
+        t, q = len(self.triangles), len(self.quads)
+        put("triangle_body", _array(np.reshape(self.triangle_body, (-1,)), np.int64, (t,), "triangle_body"))
+        put("quad_body", _array(np.reshape(self.quad_body, (-1,)), np.int64, (q,), "quad_body"))
+        put("body_material", _array(self.body_material, np.int64, (None,), "body_material"))
+        b = len(self.body_material)
+        put("body_role", _array(self.body_role, np.int8, (b,), "body_role"))
+        put("materials", _array(np.reshape(self.materials, (-1, 3)), np.float64, (None, 3), "materials"))
+        names = [str(s) for s in self.obstacle_names]
+        put("obstacle_names", names)
+        o = len(names)
+        put("obstacle_vertices", _array(np.reshape(self.obstacle_vertices, (-1, 4, 2)), np.float64, (o, 4, 2),
+                                        "obstacle_vertices"))
+        put("obstacle_normal", _array(np.reshape(self.obstacle_normal, (-1, 2)), np.float64, (o, 2), "obstacle_normal"))
+        put("obstacle_point", _array(np.reshape(self.obstacle_point, (-1, 2)), np.float64, (o, 2), "obstacle_point"))
+        for name in ("thickness", "bin_width", "bin_depth", "projectile_radius"):
+            put(name, float(getattr(self, name)))
+        put("projectile_body", int(self.projectile_body))
+        n = len(self.nodes0)
+        for name in ("triangles", "quads"):
+            a = getattr(self, name)
+            if a.size and (a.min() < 0 or a.max() >= n):
+                raise ValueError(f"{name}: node indices must be in [0, {n}), got [{a.min()}, {a.max()}]")
+        for name in ("triangle_body", "quad_body"):
+            a = getattr(self, name)
+            if a.size and (a.min() < 0 or a.max() >= b):
+                raise ValueError(f"{name}: body indices must be in [0, {b}), got [{a.min()}, {a.max()}]")
+        m = len(self.materials)
+        if b and (self.body_material.min() < 0 or self.body_material.max() >= m):
+            raise ValueError(f"body_material: material indices must be in [0, {m})")
+        if not np.isin(self.body_role, (ROLE_GRAIN, ROLE_PROJECTILE)).all():
+            raise ValueError("body_role: every role must be 0 (grain) or 1 (projectile)")
+        if not -1 <= self.projectile_body < b:
+            raise ValueError(f"projectile_body = {self.projectile_body}: must be -1 (none) or a body in [0, {b})")
+
+    def __repr__(self):
+        return (f"ModelInfo({self.n_nodes} nodes, {len(self.triangles)} triangles, {len(self.quads)} quads, "
+                f"{self.n_bodies} bodies, {self.n_grains} grains, projectile_body={self.projectile_body}, "
+                f"obstacles={self.obstacle_names})")
+
+    @property
+    def n_nodes(self) -> int:
+        """Number of nodes."""
+        return len(self.nodes0)
+
+    @property
+    def n_elements(self) -> int:
+        """Number of elements, triangles plus quads."""
+        return len(self.triangles) + len(self.quads)
+
+    @property
+    def n_bodies(self) -> int:
+        """Number of bodies."""
+        return len(self.body_material)
+
+    @property
+    def element_body(self) -> np.ndarray:
+        """Body of every element, (e,) int64, triangles then quads."""
+        return np.concatenate([self.triangle_body, self.quad_body])
+
+    @property
+    def element_material(self) -> np.ndarray:
+        """Material of every element, (e,) int64."""
+        return self.body_material[self.element_body]
+
+    @property
+    def element_role(self) -> np.ndarray:
+        """Role of every element's body, (e,) int8: 0 grain, 1 projectile."""
+        return self.body_role[self.element_body]
+
+    @property
+    def grain_elements(self) -> np.ndarray:
+        """Indices of the triangles whose body is a grain, (n_grains,) int64 (grain i is row i of the analysis)."""
+        return np.flatnonzero(self.body_role[self.triangle_body] == ROLE_GRAIN)
+
+    @property
+    def n_grains(self) -> int:
+        """Number of grain triangles."""
+        return len(self.grain_elements)
+
+    @property
+    def projectile_elements(self) -> np.ndarray:
+        """Element ids (triangles then quads) of the projectile body, (k,) int64; empty if none."""
+        if self.projectile_body < 0:
+            return np.zeros(0, dtype=np.int64)
+        return np.flatnonzero(self.element_body == self.projectile_body)
+
+    @property
+    def projectile_nodes(self) -> np.ndarray:
+        """Node indices of the projectile, ascending, (k,) int64; empty if none."""
+        e = self.projectile_elements
+        t = len(self.triangles)
+        nodes = [self.triangles[e[e < t]].ravel(), self.quads[e[e >= t] - t].ravel()]
+        return np.unique(np.concatenate(nodes)).astype(np.int64)
+
+
+def _write_model(group, model: ModelInfo):
+    str_dt = h5py.string_dtype()
+    for name in ("nodes0", "triangles", "quads", "triangle_body", "quad_body", "body_material", "body_role",
+                 "materials", "obstacle_vertices", "obstacle_normal", "obstacle_point"):
+        group.create_dataset(name, data=getattr(model, name))
+    group.create_dataset("obstacle_names", data=np.array(model.obstacle_names, dtype=object).reshape(-1),
+                         dtype=str_dt)
+    group.attrs["thickness"] = model.thickness
+    group.attrs["bin_width"] = model.bin_width
+    group.attrs["bin_depth"] = model.bin_depth
+    group.attrs["n_grains"] = model.n_grains
+    group.attrs["projectile_body"] = model.projectile_body
+    group.attrs["projectile_radius"] = model.projectile_radius
+
+
+def _read_model(group) -> ModelInfo:
+    a = group.attrs
+    return ModelInfo(
+        **{name: group[name][()] for name in ("nodes0", "triangles", "quads", "triangle_body", "quad_body",
+                                              "body_material", "body_role", "materials", "obstacle_vertices",
+                                              "obstacle_normal", "obstacle_point")},
+        obstacle_names=list(group["obstacle_names"].asstr()[()]),
+        thickness=a["thickness"], bin_width=a["bin_width"], bin_depth=a["bin_depth"],
+        projectile_body=a["projectile_body"], projectile_radius=a["projectile_radius"],
+    )
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _plain(value):
+    """An HDF5 attribute value as a plain Python value."""
+    if isinstance(value, bytes):
+        return value.decode()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _open_h5(path, mode):
+    """Open ``path`` with h5py. Writers ("w", "a") never lock the file, so that readers elsewhere
+    are not blocked; readers lock (shared) when they can, and read unlocked when a writer holds
+    the file (HDF5 refuses mixed locking flags within one process)."""
+    path = Path(path)
+    if mode == "w":
+        return h5py.File(path, mode, locking=False)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such file")
+    if not h5py.is_hdf5(path):
+        raise ValueError(f"{path}: not a dfem run file (not an HDF5 file)")
+    if mode != "r":
+        return h5py.File(path, mode, locking=False)
+    try:
+        return h5py.File(path, "r")
+    except OSError:
+        return h5py.File(path, "r", locking=False)
+
+
+def _check_format(f, path):
+    """Raise ValueError unless ``f`` is a dfem run file this version can read."""
+    fmt = _plain(f.attrs.get("format"))
+    if fmt != FORMAT:
+        what = "no 'format' attribute" if fmt is None else f"format = {fmt!r}"
+        raise ValueError(f"{path}: not a dfem run file ({what}; expected format = {FORMAT!r})")
+    version = _plain(f.attrs.get("format_version"))
+    if version is None:
+        raise ValueError(f"{path}: dfem run file without a 'format_version' attribute")
+    if int(version) > FORMAT_VERSION:
+        raise ValueError(f"{path}: format_version {version} is newer than this dfem reads ({FORMAT_VERSION}); "
+                         "upgrade dfem")
+    missing = [name for name in ("kind", "status") if name not in f.attrs]
+    missing += [name for name in ("scene", "model", "frames") if name not in f]
+    if missing:
+        raise ValueError(f"{path}: dfem run file is missing {', '.join(missing)}")
+
+
+def _n_frames(frames) -> int:
+    """Number of complete frames: the shortest of the per-frame datasets."""
+    lengths = [frames[name].shape[0] for name in ("time", "step", "positions", "velocities", "stress", "strain")
+               if name in frames]
+    if "contacts" in frames:
+        lengths.append(frames["contacts/offsets"].shape[0] - 1)
+    return int(min(lengths))
+
+
+def _write_at(ds, n, rows):
+    """Set the length of ``ds`` to ``n + len(rows)`` and write ``rows`` at ``n`` (h5py low-level
+    calls: about 3x faster than slicing for the small appends of a running simulation)."""
+    rows = np.ascontiguousarray(rows, dtype=ds.dtype)
+    trailing = ds.shape[1:]
+    ds.id.set_extent((n + len(rows),) + trailing)
+    if rows.size:
+        space = ds.id.get_space()
+        space.select_hyperslab((n,) + (0,) * len(trailing), rows.shape)
+        ds.id.write(h5py.h5s.create_simple(rows.shape), space, rows)
+
+
+def _append_rows(ds, rows):
+    """Extend ``ds`` along axis 0 by ``rows``."""
+    _write_at(ds, ds.shape[0], rows)
+
+
+def _set_length(ds, n):
+    ds.id.set_extent((int(n),) + ds.shape[1:])
+
+
+def _resizable(group, name, trailing, dtype, chunk_rows, compression):
+    """An empty dataset (0, *trailing) extensible along axis 0."""
+    chunk = (max(1, chunk_rows),) + tuple(max(1, d) for d in trailing)
+    return group.create_dataset(name, shape=(0,) + tuple(trailing), maxshape=(None,) + tuple(trailing),
+                                dtype=dtype, chunks=chunk, compression=compression,
+                                shuffle=compression is not None)
+
+
+def _first_after(values, limit) -> int:
+    """Number of leading entries of the (non-decreasing) ``values`` that are <= ``limit``."""
+    above = np.flatnonzero(np.asarray(values) > limit)
+    return int(above[0]) if len(above) else len(values)
+
+
+# --------------------------------------------------------------------------- writer
+
+
+class RunWriter:
+    """Writes a run file incrementally (context manager); every method flushes.
+
+    path : file to create (overwritten). kind : "bed" or "impact".
+    scene_text : the validated scene as TOML. model : ModelInfo. seed : int, the bed's seed.
+    attrs : extra root attributes (str, numbers or arrays; not the reserved names).
+    stress, strain, contacts : whether frames carry element stress, strain and contacts.
+    gzip : compress the frame datasets (smaller, slower; off by default).
+
+    On an exception inside ``with``, the status becomes ``"failed: <message>"``;
+    after KeyboardInterrupt it stays ``"running"`` (resumable) with stop_reason
+    ``"interrupted"``. Leaving ``with`` normally does not mark the run complete:
+    call ``set_status("complete", reason)``.
+    """
+
+    def __init__(self, path, kind, scene_text, model: ModelInfo, seed, attrs=None, *, stress=False,
+                 strain=False, contacts=False, gzip=False):
+        if kind not in KINDS:
+            raise ValueError(f"kind = {kind!r}: must be one of {', '.join(KINDS)}")
+        if not isinstance(model, ModelInfo):
+            raise TypeError(f"model must be a ModelInfo, got {type(model).__name__}")
+        attrs = dict(attrs or {})
+        reserved = sorted(set(attrs) & set(_ROOT_ATTRS))
+        if reserved:
+            raise ValueError(f"attrs: {', '.join(reserved)} are set by RunWriter and cannot be given")
+        self.path = Path(path)
+        self.model = model
+        self._h = None
+        compression = "gzip" if gzip else None
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        f = self._f = _open_h5(self.path, "w")
+        try:
+            f.attrs["format"] = FORMAT
+            f.attrs["format_version"] = FORMAT_VERSION
+            f.attrs["kind"] = kind
+            f.attrs["dfem_version"] = __version__
+            f.attrs["created"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
+            f.attrs["seed"] = int(seed)
+            f.attrs["status"] = "running"
+            f.attrs["stop_reason"] = ""
+            for key, value in attrs.items():
+                f.attrs[key] = value
+            f.create_dataset("scene", data=str(scene_text), dtype=h5py.string_dtype())
+            _write_model(f.create_group("model"), model)
+            fr = f.create_group("frames", track_order=True)
+            n, e = model.n_nodes, model.n_elements
+            _resizable(fr, "time", (), np.float64, 1024, None)
+            _resizable(fr, "step", (), np.int64, 1024, None)
+            _resizable(fr, "positions", (n, 2), np.float64, 1, compression)
+            _resizable(fr, "velocities", (n, 2), np.float64, 1, compression)
+            if stress:
+                _resizable(fr, "stress", (e, 4), np.float64, 1, compression)
+            if strain:
+                _resizable(fr, "strain", (e, 4), np.float64, 1, compression)
+            if contacts:
+                c = fr.create_group("contacts", track_order=True)
+                offsets = _resizable(c, "offsets", (), np.int64, 1024, None)
+                _append_rows(offsets, np.zeros(1, dtype=np.int64))
+                for name, (trailing, dtype) in CONTACT_FIELDS.items():
+                    _resizable(c, name, trailing, dtype, _ROWS_CHUNK, compression)
+            f.flush()
+        except BaseException:
+            f.close()
+            raise
+
+    @classmethod
+    def append(cls, path) -> "RunWriter":
+        """Reopen an existing run file to continue it (mode "a"); its status becomes "running" again.
+
+        Typically followed by ``truncate_after_step(checkpoint_step)`` and more frames.
+        """
+        self = cls.__new__(cls)
+        self.path = Path(path)
+        self._h = None
+        if not self.path.exists():
+            raise FileNotFoundError(f"{self.path}: no such file")
+        f = self._f = _open_h5(self.path, "a")
+        try:
+            _check_format(f, self.path)
+            self.model = _read_model(f["model"])
+            f.attrs["status"] = "running"
+            f.attrs["stop_reason"] = ""
+            f.flush()
+        except BaseException:
+            f.close()
+            raise
+        return self
+
+    # -- context manager -------------------------------------------------------------
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if self._f and exc_type is not None and self._f.attrs.get("status") == "running":
+            try:
+                if issubclass(exc_type, Exception):
+                    self.set_status(f"failed: {exc_type.__name__}: {exc}", stop_reason=str(exc))
+                elif issubclass(exc_type, KeyboardInterrupt):
+                    self.set_status("running", stop_reason="interrupted")
+            except Exception:  # the file is unusable; keep the original error
+                log.exception("could not record the failure in %s", self.path)
+        self.close()
+        return False
+
+    def close(self):
+        """Flush and close the file (idempotent)."""
+        if self._f:
+            self._f.flush()
+            self._f.close()
+            self._f = None
+
+    def __del__(self):  # an unreferenced writer still releases the HDF5 handle
+        try:
+            if getattr(self, "_f", None):
+                self._f.close()
+        except Exception:
+            pass
+
+    # -- properties ------------------------------------------------------------------
+
+    @property
+    def file(self) -> h5py.File:
+        """The open h5py file (raises if closed)."""
+        if not self._f:
+            raise ValueError(f"{self.path}: RunWriter is closed")
+        return self._f
+
+    @property
+    def n_frames(self) -> int:
+        """Number of frames written."""
+        h = self._handles()
+        lengths = [h[name].shape[0] for name in _FRAME_DATASETS if name in h]
+        if "offsets" in h:
+            lengths.append(h["offsets"].shape[0] - 1)
+        return int(min(lengths))
+
+    def _handles(self) -> dict:
+        """Cached handles of the appended datasets: frame datasets by name, contacts as
+        "offsets" and "contacts/<field>", energies as "energies/<term>", track as "track/<column>"."""
+        if self._h is None:
+            f = self.file
+            fr = f["frames"]
+            h = {name: fr[name] for name in _FRAME_DATASETS if name in fr}
+            if "contacts" in fr:
+                h["offsets"] = fr["contacts/offsets"]
+                h.update({"contacts/" + name: fr["contacts"][name] for name in CONTACT_FIELDS})
+            for group in ("energies", "track"):
+                if group in f:
+                    h.update({f"{group}/{name}": ds for name, ds in f[group].items() if isinstance(ds, h5py.Dataset)})
+            self._h = h
+        return self._h
+
+    def _columns(self, group) -> dict:
+        """Handles of the datasets of ``group`` ("energies" or "track"), by column name."""
+        prefix = group + "/"
+        return {name[len(prefix):]: ds for name, ds in self._handles().items() if name.startswith(prefix)}
+
+    @property
+    def has_stress(self) -> bool:
+        """Frames carry element stress."""
+        return "stress" in self.file["frames"]
+
+    @property
+    def has_strain(self) -> bool:
+        """Frames carry element strain."""
+        return "strain" in self.file["frames"]
+
+    @property
+    def has_contacts(self) -> bool:
+        """Frames carry contacts."""
+        return "contacts" in self.file["frames"]
+
+    # -- writing ---------------------------------------------------------------------
+
+    def write_frame(self, time, step, positions, velocities, stress=None, strain=None, contacts=None) -> int:
+        """Append one frame; returns its index.
+
+        time : s. step : step number. positions : (n_nodes, 2) float64, m.
+        velocities : (n_nodes, 2) float64, m/s.
+        stress, strain : (n_elements, 4) float64 (Pa; Almansi), columns xx, yy, xy, zz;
+            required exactly when the file was created with stress / strain.
+        contacts : dict of arrays as from ``Simulation.contacts()`` (element_a, element_b,
+            point, normal, normal_force, tangential_force; other keys ignored);
+            required exactly when the file was created with contacts.
+        """
+        f = self.file
+        h = self._handles()
+        n, e = self.model.n_nodes, self.model.n_elements
+        pos = _array(positions, np.float64, (n, 2), "positions")
+        vel = _array(velocities, np.float64, (n, 2), "velocities")
+        per_frame = {"positions": pos, "velocities": vel}
+        for name, value in (("stress", stress), ("strain", strain)):
+            if (name in h) != (value is not None):
+                why = "is required: the file records it" if name in h else "given, but the file was created without it"
+                raise ValueError(f"{name} {why}")
+            if value is not None:
+                per_frame[name] = _array(value, np.float64, (e, 4), name)
+        if ("offsets" in h) != (contacts is not None):
+            raise ValueError("contacts " + ("are required: the file records them" if "offsets" in h
+                                            else "given, but the file was created without them"))
+        rows = None
+        if contacts is not None:
+            missing = [k for k in CONTACT_FIELDS if k not in contacts]
+            if missing:
+                raise ValueError(f"contacts: missing {', '.join(missing)}")
+            m = len(np.reshape(contacts["element_a"], (-1,)))
+            rows = {k: _array(np.reshape(contacts[k], (m,) + trailing), dtype, (m,) + trailing, f"contacts[{k!r}]")
+                    for k, (trailing, dtype) in CONTACT_FIELDS.items()}
+        k = self.n_frames
+        for name, value in per_frame.items():  # overwrites what an interrupted write left beyond frame k
+            _write_at(h[name], k, value[None])
+        if rows is not None:
+            start = int(h["offsets"][k])
+            for name, value in rows.items():
+                _write_at(h["contacts/" + name], start, value)
+            _write_at(h["offsets"], k + 1, np.array([start + len(rows["element_a"])], dtype=np.int64))
+        _write_at(h["step"], k, np.array([int(step)], dtype=np.int64))
+        _write_at(h["time"], k, np.array([float(time)]))  # last: the frame is complete
+        f.flush()
+        return k
+
+    def append_energies(self, history: dict):
+        """Append energy ledger records.
+
+        history : dict of (k,) arrays, as from ``Simulation.energy_history()``: ``step``,
+            ``time`` (s) and the ledger terms (J; ``balance_relative`` a fraction). The
+            first call fixes the set of terms; later calls must give the same keys.
+        """
+        f = self.file
+        if "step" not in history or "time" not in history:
+            raise ValueError("energies: history must contain 'step' and 'time'")
+        k = len(np.reshape(history["step"], (-1,)))
+        cols = {name: _array(np.reshape(v, (-1,)), np.int64 if name == "step" else np.float64, (k,),
+                             f"energies[{name!r}]") for name, v in history.items()}
+        if "energies" not in f:
+            g = f.create_group("energies", track_order=True)
+            for name, v in cols.items():
+                _resizable(g, name, (), v.dtype, _ROWS_CHUNK, None)
+            self._h = None
+        table = self._columns("energies")
+        if set(cols) != set(table):
+            raise ValueError(f"energies: keys {sorted(cols)} differ from the file's {sorted(table)}")
+        n = min(ds.shape[0] for ds in table.values())
+        for name, v in cols.items():
+            _write_at(table[name], n, v)
+        f.flush()
+
+    def append_track(self, rows: dict):
+        """Append projectile track samples (``/track``).
+
+        rows : dict of arrays with exactly the keys time (k,) s, position (k, 2) m,
+            velocity (k, 2) m/s, spin (k,) rad/s, in_contact (k,) bool, contact_force (k, 2) N.
+        Each call costs about 1 ms (six small HDF5 writes and a flush): append many
+        samples per call (e.g. those gathered between two frames) when sampling densely.
+        """
+        f = self.file
+        if set(rows) != set(TRACK_FIELDS):
+            raise ValueError(f"track: keys must be {', '.join(TRACK_FIELDS)}; got {', '.join(rows)}")
+        k = len(np.reshape(rows["time"], (-1,)))
+        cols = {name: _array(np.reshape(rows[name], (k,) + trailing), dtype, (k,) + trailing, f"track[{name!r}]")
+                for name, (trailing, dtype) in TRACK_FIELDS.items()}
+        table = self._track_table()
+        n = min(ds.shape[0] for ds in table.values())
+        for name, v in cols.items():
+            _write_at(table[name], n, v)
+        f.flush()
+
+    def _track_table(self) -> dict:
+        """The /track column datasets, created on first use."""
+        f = self.file
+        if "track" not in f:
+            g = f.create_group("track", track_order=True)
+            for name, (trailing, dtype) in TRACK_FIELDS.items():
+                _resizable(g, name, trailing, dtype, _ROWS_CHUNK, None)
+            self._h = None
+        return self._columns("track")
+
+    def set_track_attrs(self, **attrs):
+        """Set attributes of ``/track``: radius (m), angle_deg, speed (m/s), aim_x (m), surface_y (m), launch."""
+        self._track_table()
+        g = self.file["track"]
+        for key, value in attrs.items():
+            g.attrs[key] = value
+        self.file.flush()
+
+    def write_checkpoint(self, state: bytes, time, step, frame, **extra):
+        """Replace ``/checkpoint``: the engine state (``Simulation.save_state()``) at ``frame``.
+
+        time : s. step : step number. frame : index of the frame the state belongs to.
+        extra : numbers or strings the run driver needs to resume (its own clocks), stored
+        as attributes. While the state is being rewritten step = frame = -1 (not valid).
+        """
+        f = self.file
+        data = np.frombuffer(bytes(state), dtype=np.uint8)
+        g = f.require_group("checkpoint")
+        if "state" not in g:
+            g.create_dataset("state", shape=(0,), maxshape=(None,), dtype=np.uint8,
+                             chunks=(_STATE_CHUNK,))
+        g.attrs["time"] = float("nan")
+        g.attrs["step"] = -1
+        g.attrs["frame"] = -1
+        f.flush()
+        ds = g["state"]
+        ds.resize(len(data), axis=0)  # overwrite in place: the file does not grow per checkpoint
+        if len(data):
+            ds[:] = data
+        for k, v in extra.items():
+            g.attrs[k] = v
+        g.attrs["time"] = float(time)
+        g.attrs["step"] = int(step)
+        g.attrs["frame"] = int(frame)
+        f.flush()
+
+    def write_summary(self, summary: dict):
+        """Replace ``/summary`` with ``summary`` as JSON (numpy scalars and arrays converted)."""
+        f = self.file
+        text = json.dumps(summary, default=_json_default, indent=1)
+        if "summary" in f:
+            del f["summary"]
+        f.create_dataset("summary", data=text, dtype=h5py.string_dtype())
+        f.flush()
+
+    def set_status(self, status, stop_reason=None):
+        """Set the root ``status`` ("running", "complete" or "failed: <message>") and optionally ``stop_reason``."""
+        status = str(status)
+        if status not in ("running", "complete") and not status.startswith("failed"):
+            raise ValueError(f"status = {status!r}: must be 'running', 'complete' or 'failed: <message>'")
+        self.file.attrs["status"] = status
+        if stop_reason is not None:
+            self.file.attrs["stop_reason"] = str(stop_reason)
+        self.file.flush()
+
+    def truncate_after_step(self, step, time=None):
+        """Drop everything recorded after ``step``, to resume from a checkpoint taken at ``step``.
+
+        Kept: frames (and their contact rows) with step <= ``step``; track samples with
+        time <= ``time``; energy records with step < ``step``, because the engine writes
+        the record of state k during the step k -> k+1, so a simulation restored at
+        ``step`` emits that record again. Track samples have no step column: they are cut
+        at ``time`` (s), by default the time of the frame (or energy record, or
+        checkpoint) at ``step``. A checkpoint later than ``step`` is removed.
+        """
+        f = self.file
+        step = int(step)
+        fr = f["frames"]
+        k_all = _n_frames(fr)
+        steps = fr["step"][:k_all]
+        k = _first_after(steps, step)
+        if time is None:
+            time = self._time_of_step(step)
+        if time is None and "track" in f and f["track/time"].shape[0]:
+            raise ValueError(f"truncate_after_step({step}): no frame, energy record or checkpoint at this "
+                             "step gives the time to cut /track at; pass time=")
+        for name in ("time", "step", "positions", "velocities", "stress", "strain"):
+            if name in fr:
+                fr[name].resize(k, axis=0)
+        if "contacts" in fr:
+            c = fr["contacts"]
+            c["offsets"].resize(k + 1, axis=0)
+            rows = int(c["offsets"][k])
+            for name in CONTACT_FIELDS:
+                c[name].resize(rows, axis=0)
+        if "energies" in f:
+            g = f["energies"]
+            n = min(g[name].shape[0] for name in g)
+            keep = _first_after(g["step"][:n], step - 1)  # the restored engine re-emits record `step`
+            for name in g:
+                g[name].resize(keep, axis=0)
+        if "track" in f and f["track/time"].shape[0]:
+            g = f["track"]
+            n = min(g[name].shape[0] for name in TRACK_FIELDS)
+            keep = _first_after(g["time"][:n], float(time))
+            for name in TRACK_FIELDS:
+                g[name].resize(keep, axis=0)
+        if "checkpoint" in f and int(f["checkpoint"].attrs.get("step", -1)) > step:
+            del f["checkpoint"]
+        f.flush()
+
+    def _time_of_step(self, step):
+        """Time (s) recorded at ``step`` by a frame, an energy record or the checkpoint; None if unknown."""
+        f = self.file
+        fr = f["frames"]
+        k = _n_frames(fr)
+        hit = np.flatnonzero(fr["step"][:k] == step)
+        if len(hit):
+            return float(fr["time"][hit[0]])
+        if "energies" in f:
+            g = f["energies"]
+            n = min(g["step"].shape[0], g["time"].shape[0])
+            hit = np.flatnonzero(g["step"][:n] == step)
+            if len(hit):
+                return float(g["time"][hit[0]])
+        if "checkpoint" in f and int(f["checkpoint"].attrs.get("step", -1)) == step:
+            return float(f["checkpoint"].attrs["time"])
+        return None
+
+
+def _json_default(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"summary: {type(value).__name__} is not JSON serialisable")
+
+
+# --------------------------------------------------------------------------- reader
+
+
+@dataclass(frozen=True, eq=False)
+class Frame:
+    """One output frame of a run, SI units.
+
+    index : frame number. time : s. step : step number.
+    positions : (n_nodes, 2) float64, m. velocities : (n_nodes, 2) float64, m/s.
+    stress : (n_elements, 4) float64, Pa, Cauchy xx, yy, xy, zz, or None.
+    strain : (n_elements, 4) float64, Almansi xx, yy, xy, zz, or None.
+    contacts : dict of (c,)/(c, 2) arrays (element_a, element_b, point m, normal,
+        normal_force N, tangential_force N), or None.
+    """
+
+    index: int
+    time: float
+    step: int
+    positions: np.ndarray
+    velocities: np.ndarray
+    stress: np.ndarray | None = None
+    strain: np.ndarray | None = None
+    contacts: dict | None = None
+
+
+class TrackData(dict):
+    """The projectile track: a dict of arrays (``/track`` columns) with its attributes in ``.attrs``."""
+
+    def __init__(self, columns, attrs):
+        super().__init__(columns)
+        self.attrs = dict(attrs)
+
+
+class Run:
+    """A run file opened for reading (see ``open_run``); a context manager.
+
+    The file stays open until ``close()``; frames are read on demand.
+    """
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self._f = _open_h5(self.path, "r")
+        try:
+            _check_format(self._f, self.path)
+            self.model = _read_model(self._f["model"])
+        except BaseException:
+            self._f.close()
+            raise
+        self._n = _n_frames(self._f["frames"])
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def close(self):
+        """Close the file (idempotent)."""
+        if self._f:
+            self._f.close()
+            self._f = None
+
+    @property
+    def file(self) -> h5py.File:
+        """The open h5py file."""
+        if not self._f:
+            raise ValueError(f"{self.path}: run is closed")
+        return self._f
+
+    @property
+    def kind(self) -> str:
+        """"bed" or "impact"."""
+        return _plain(self.file.attrs["kind"])
+
+    @property
+    def attrs(self) -> dict:
+        """Root attributes (format, kind, seed, status, stop_reason, …) as plain Python values."""
+        return {k: _plain(v) for k, v in self.file.attrs.items()}
+
+    @property
+    def status(self) -> str:
+        """"running", "complete" or "failed: <message>"."""
+        return _plain(self.file.attrs["status"])
+
+    @property
+    def scene_text(self) -> str:
+        """The scene, TOML."""
+        return self.file["scene"].asstr()[()]
+
+    @property
+    def n_frames(self) -> int:
+        """Number of complete frames (when the file was opened)."""
+        return self._n
+
+    def __len__(self):
+        return self._n
+
+    @property
+    def times(self) -> np.ndarray:
+        """Frame times, (n_frames,) float64, s."""
+        return self.file["frames/time"][: self._n]
+
+    @property
+    def steps(self) -> np.ndarray:
+        """Frame step numbers, (n_frames,) int64."""
+        return self.file["frames/step"][: self._n]
+
+    @property
+    def has_stress(self) -> bool:
+        """Frames carry element stress."""
+        return "stress" in self.file["frames"]
+
+    @property
+    def has_strain(self) -> bool:
+        """Frames carry element strain."""
+        return "strain" in self.file["frames"]
+
+    @property
+    def has_contacts(self) -> bool:
+        """Frames carry contacts."""
+        return "contacts" in self.file["frames"]
+
+    def _index(self, i) -> int:
+        i = int(i)
+        j = i + self._n if i < 0 else i
+        if not 0 <= j < self._n:
+            raise IndexError(f"frame {i} out of range: {self.path} has {self._n} frames")
+        return j
+
+    def positions(self, i) -> np.ndarray:
+        """Node positions of frame ``i``, (n_nodes, 2) float64, m (negative indices allowed)."""
+        return self.file["frames/positions"][self._index(i)]
+
+    def frame(self, i) -> Frame:
+        """Frame ``i`` (negative indices count from the end)."""
+        j = self._index(i)
+        fr = self.file["frames"]
+        contacts = None
+        if "contacts" in fr:
+            c = fr["contacts"]
+            a, b = (int(x) for x in c["offsets"][j: j + 2])
+            contacts = {name: c[name][a:b] for name in CONTACT_FIELDS}
+        return Frame(
+            index=j, time=float(fr["time"][j]), step=int(fr["step"][j]),
+            positions=fr["positions"][j], velocities=fr["velocities"][j],
+            stress=fr["stress"][j] if "stress" in fr else None,
+            strain=fr["strain"][j] if "strain" in fr else None,
+            contacts=contacts,
+        )
+
+    def __iter__(self):
+        for i in range(self._n):
+            yield self.frame(i)
+
+    def grain_vertices(self, i) -> np.ndarray:
+        """Vertices of every grain at frame ``i``, (n_grains, 3, 2) float64, m.
+
+        Grain order is ``model.grain_elements``; negative ``i`` counts from the end.
+        """
+        return self.positions(i)[self.model.triangles[self.model.grain_elements]]
+
+    @property
+    def energies(self) -> dict:
+        """Energy ledger records: step (k,) int64, time (k,) s and each term (k,) J; {} if none."""
+        if "energies" not in self.file:
+            return {}
+        g = self.file["energies"]
+        n = min((g[name].shape[0] for name in g), default=0)
+        return {name: g[name][:n] for name in g}
+
+    @property
+    def track(self) -> TrackData | None:
+        """Projectile track (``/track`` columns as arrays, attributes in ``.attrs``), or None."""
+        if "track" not in self.file:
+            return None
+        g = self.file["track"]
+        names = [name for name in g if isinstance(g[name], h5py.Dataset)]
+        n = min((g[name].shape[0] for name in names), default=0)
+        return TrackData({name: g[name][:n] for name in names}, {k: _plain(v) for k, v in g.attrs.items()})
+
+    @property
+    def checkpoint(self):
+        """(state bytes, {"time": s, "step": int, "frame": int}) of the last checkpoint, or None."""
+        if "checkpoint" not in self.file:
+            return None
+        g = self.file["checkpoint"]
+        meta = {k: _plain(v) for k, v in g.attrs.items()}
+        if "state" not in g or meta.get("step", -1) < 0:
+            return None
+        return g["state"][()].tobytes(), meta
+
+    @property
+    def summary(self) -> dict | None:
+        """The JSON summary as a dict, or None."""
+        if "summary" not in self.file:
+            return None
+        return json.loads(self.file["summary"].asstr()[()])
+
+    def __repr__(self):
+        state = "closed" if not self._f else f"{self.kind}, {self._n} frames, status {self.status!r}"
+        return f"<dfem Run {self.path} ({state})>"
+
+
+def open_run(path) -> Run:
+    """Open a run file for reading; raises ValueError if it is not a dfem run file."""
+    return Run(path)
+
+
+# --------------------------------------------------------------------------- describe
+
+
+def _size(nbytes) -> str:
+    for unit in ("B", "kB", "MB", "GB"):
+        if nbytes < 1000 or unit == "GB":
+            return f"{nbytes:.0f} {unit}" if unit == "B" else f"{nbytes:.1f} {unit}"
+        nbytes /= 1000.0
+
+
+def describe(path) -> str:
+    """A human-readable summary of a run file (what ``dfem info FILE`` prints).
+
+    Kind, status and stop reason, model counts, frames and their time span, every
+    dataset with its shape, energies, track, checkpoint, summary keys, size on disk.
+    Works on files still being written or left by an interrupted run.
+    """
+    path = Path(path)
+    with Run(path) as run:
+        f = run.file
+        a = run.attrs
+        m = run.model
+        lines = [f"{path}: dfem {a['kind']} file (format {a['format_version']}, written by dfem "
+                 f"{a.get('dfem_version', '?')}, created {a.get('created', '?')})"]
+        lines.append(f"status: {a['status']}")
+        lines.append(f"stop reason: {a.get('stop_reason') or '-'}")
+        lines.append(f"seed: {a.get('seed', '?')}")
+        extra = {k: v for k, v in a.items() if k not in _ROOT_ATTRS}
+        for k, v in extra.items():
+            lines.append(f"{k}: {v}")
+        n_proj = len(m.projectile_elements)
+        proj = "no projectile" if m.projectile_body < 0 else (
+            f"projectile body {m.projectile_body} ({n_proj} elements, radius {m.projectile_radius * 1e3:.4g} mm)")
+        lines.append(f"model: {m.n_nodes} nodes, {m.n_elements} elements ({len(m.triangles)} triangles, "
+                     f"{len(m.quads)} quads), {m.n_bodies} bodies, {m.n_grains} grains, {proj}")
+        lines.append(f"bin: {m.bin_width:g} m x {m.bin_depth:g} m, thickness {m.thickness:g} m; obstacles: "
+                     f"{', '.join(m.obstacle_names) or 'none'}")
+        if run.n_frames:
+            t, s = run.times, run.steps
+            lines.append(f"frames: {run.n_frames}, t = {t[0]:.6g} .. {t[-1]:.6g} s, steps {s[0]} .. {s[-1]}")
+        else:
+            lines.append("frames: 0")
+        e = run.energies
+        if e and len(e["time"]):
+            tail = ""
+            if "balance_relative" in e:
+                tail = f", final balance_relative {e['balance_relative'][-1]:.3g}"
+            lines.append(f"energies: {len(e['time'])} records, t = {e['time'][0]:.6g} .. {e['time'][-1]:.6g} s{tail}")
+        tr = run.track
+        if tr is not None:
+            span = f", t = {tr['time'][0]:.6g} .. {tr['time'][-1]:.6g} s" if len(tr.get("time", ())) else ""
+            attrs = ", ".join(f"{k} = {v}" for k, v in tr.attrs.items())
+            lines.append(f"track: {len(tr.get('time', ()))} samples{span}" + (f"; {attrs}" if attrs else ""))
+        ck = run.checkpoint
+        if ck is not None:
+            state, meta = ck
+            lines.append(f"checkpoint: frame {meta['frame']}, step {meta['step']}, t = {meta['time']:.6g} s, "
+                         f"{_size(len(state))}")
+        elif "checkpoint" in f:
+            lines.append("checkpoint: invalid (interrupted while being written)")
+        summary = run.summary
+        if summary is not None:
+            lines.append(f"summary keys: {', '.join(summary) if isinstance(summary, dict) else type(summary).__name__}")
+        lines.append("datasets:")
+        items = []
+        f.visititems(lambda name, obj: items.append((name, obj)) if isinstance(obj, h5py.Dataset) else None)
+        width = max((len(name) for name, _ in items), default=0) + 1
+        for name, ds in items:
+            dtype = "str" if h5py.check_string_dtype(ds.dtype) else str(ds.dtype)
+            lines.append(f"  /{name:<{width}} {str(ds.shape):<18} {dtype}")
+    lines.append(f"size on disk: {_size(os.path.getsize(path))}")
+    return "\n".join(lines)
+
+
+__all__ = ["ModelInfo", "RunWriter", "Run", "Frame", "TrackData", "open_run", "describe", "FORMAT",
+           "FORMAT_VERSION", "CONTACT_FIELDS", "TRACK_FIELDS", "ROLE_GRAIN", "ROLE_PROJECTILE"]

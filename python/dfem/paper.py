@@ -1,0 +1,28 @@
+"""The reference study's numbers, in one place, with their source.
+
+Miklavčič, Sánchez, Wright, Quillen & Askari, *Sub-surface granular dynamics in
+the context of oblique, low-velocity impacts into angular granular media*
+(``shared/paper/000_3743a84830ca5f75.txt``). SI units.
+"""
+
+# Table 1: material properties.
+GRAIN_DENSITY = 2600.0  # kg/m^3
+GRAIN_YOUNGS_MODULUS = 7.0e9  # Pa
+GRAIN_POISSON_RATIO = 0.2
+DISK_DENSITY = 2500.0  # kg/m^3
+DISK_YOUNGS_MODULUS = 4.5e9  # Pa
+DISK_POISSON_RATIO = 0.2
+
+# Section 2: geometry and contact.
+GRAIN_LEG = 3.0e-3  # m, legs of the right-triangle grain
+PROJECTILE_DIAMETER = 16.15e-3  # m, the marble of Wright et al. (2020)
+PROJECTILE_QUADS = 32  # CPE4R elements in the disk
+BED_WIDTH = 0.32  # m ("approximately 0.32 m long")
+BED_DEPTH = 0.16  # m ("0.16 m deep")
+FRICTION = 0.84  # between all grains and the impactor (coarse gravel, Wright 2021)
+GRAVITY = 9.81  # m/s^2
+START_HEIGHT = 0.022  # m, projectile start "about 2.2 cm above the bed"
+LAUNCH_DURATION = 1.0e-3  # s, the "one millisecond impulse"
+
+# Table 2: the shake applied during settling, (time s, vertical gravity m/s^2).
+SHAKE_TABLE = ((0.0, -9.81), (0.3, -9.81), (0.55, 5.0), (0.8, -12.0), (1.1, -9.81), (1.4, -9.81))

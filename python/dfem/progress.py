@@ -1,0 +1,53 @@
+"""A progress line for long runs: simulated time, step, dt and ETA, on stderr."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+
+class Progress:
+    """Prints ``label  t = … / … s  step …  dt …  ETA …`` at most every `interval` seconds.
+
+    Silent when ``quiet``. Call :meth:`update` from the engine's progress callback
+    and :meth:`done` at the end.
+    """
+
+    def __init__(self, label: str, t_end: float, quiet: bool = False, interval: float = 0.5, stream=None):
+        self.label = label
+        self.t_end = t_end
+        self.quiet = quiet
+        self.interval = interval
+        self.stream = stream or sys.stderr
+        self.start = time.monotonic()
+        self.last = 0.0
+        self.t0: float | None = None
+
+    def update(self, step: int, t: float, dt: float, note: str = "") -> None:
+        """Report the engine at `step`, time `t` (s), increment `dt` (s)."""
+        if self.quiet:
+            return
+        now = time.monotonic()
+        if self.t0 is None:
+            self.t0 = t
+        if now - self.last < self.interval:
+            return
+        self.last = now
+        elapsed = now - self.start
+        frac = (t - self.t0) / max(self.t_end - self.t0, 1e-300)
+        eta = elapsed * (1.0 - frac) / frac if frac > 0 else float("nan")
+        width = 24
+        filled = int(width * min(max(frac, 0.0), 1.0))
+        bar = "#" * filled + "-" * (width - filled)
+        eta_s = f"{eta:6.0f} s" if eta == eta else "     ? s"
+        self.stream.write(
+            f"\r{self.label} [{bar}] t = {t:.4f}/{self.t_end:.4f} s  step {step}  dt {dt:.2e} s  ETA {eta_s} {note}   "
+        )
+        self.stream.flush()
+
+    def done(self, message: str = "") -> None:
+        """Ends the line (and prints `message`)."""
+        if self.quiet:
+            return
+        self.stream.write(f"\r{self.label}: {message} ({time.monotonic() - self.start:.1f} s wall){' ' * 30}\n")
+        self.stream.flush()

@@ -1,0 +1,527 @@
+"""Scenes: one schema, usable as a TOML file and as Python dataclasses.
+
+A scene describes everything a run needs: materials, the bed and its grains,
+the gravity schedule, how settling ends, the projectile and its launch, which
+physics terms are on, what is written, how long the impact runs, and the
+numerical knobs. Defaults reproduce the reference study (:mod:`dfem.paper`).
+
+Scene files are data only: TOML, read with :mod:`tomllib`; nothing in them is
+executed. Validation happens before anything runs and reports every problem at
+once, one line each, naming the field, the value and what is allowed::
+
+    projectile.angle_deg = 95: must be in (0, 90]
+
+Unknown keys are errors, not silently ignored.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass, field, fields
+from typing import Any, get_args, get_origin, get_type_hints
+
+from . import paper
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+
+class SceneError(ValueError):
+    """Invalid scene: ``problems`` lists one message per problem."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = list(problems)
+        super().__init__("invalid scene:\n  " + "\n  ".join(self.problems))
+
+
+@dataclass
+class Material:
+    """An isotropic linear elastic material."""
+
+    density: float  #: kg/m^3
+    youngs_modulus: float  #: Pa
+    poisson_ratio: float  #: dimensionless, in (-1, 0.5)
+
+
+@dataclass
+class Materials:
+    """Materials (Table 1) and contact properties of every pair."""
+
+    grain: Material = field(default_factory=lambda: Material(paper.GRAIN_DENSITY, paper.GRAIN_YOUNGS_MODULUS, paper.GRAIN_POISSON_RATIO))
+    disk: Material = field(default_factory=lambda: Material(paper.DISK_DENSITY, paper.DISK_YOUNGS_MODULUS, paper.DISK_POISSON_RATIO))
+    friction: float = paper.FRICTION  #: grain-grain and grain-disk Coulomb coefficient
+    restitution: float = 0.5  #: grain-grain and grain-disk normal restitution, (0, 1]
+    wall_friction: float = paper.FRICTION  #: against the bin
+    wall_restitution: float = 0.5  #: against the bin
+
+
+@dataclass
+class Grain:
+    """The shape of every grain (one triangle)."""
+
+    shape: str = "right"  #: "right" (isosceles, legs ``size``), "equilateral" (side ``size``) or "custom"
+    size: float = paper.GRAIN_LEG  #: m
+    vertices: list[list[float]] | None = None  #: custom: three (x, y) in m, counter-clockwise
+
+    def corners(self) -> list[tuple[float, float]]:
+        """The three vertices (m) in the grain's own frame, centroid at the origin, counter-clockwise."""
+        if self.shape == "right":
+            v = [(0.0, 0.0), (self.size, 0.0), (0.0, self.size)]
+        elif self.shape == "equilateral":
+            v = [(0.0, 0.0), (self.size, 0.0), (0.5 * self.size, 0.5 * math.sqrt(3.0) * self.size)]
+        else:
+            v = [(float(p[0]), float(p[1])) for p in (self.vertices or [])]
+        cx = sum(p[0] for p in v) / 3.0
+        cy = sum(p[1] for p in v) / 3.0
+        return [(x - cx, y - cy) for x, y in v]
+
+    def area(self) -> float:
+        """Area, m^2."""
+        (x0, y0), (x1, y1), (x2, y2) = self.corners()
+        return 0.5 * ((x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0))
+
+    def radius(self) -> float:
+        """Largest distance from the centroid to a vertex, m."""
+        return max(math.hypot(x, y) for x, y in self.corners())
+
+
+@dataclass
+class Bed:
+    """The bin and the grains poured into it."""
+
+    width: float = paper.BED_WIDTH  #: m, inner width of the bin
+    depth: float = paper.BED_DEPTH  #: m, target depth of the settled bed
+    grain: Grain = field(default_factory=Grain)
+    packing: float = 0.75  #: expected packing fraction of the settled bed: sets the grain count
+    lattice_spacing: float | None = None  #: m, cell of the pouring lattice (default 2.2 x grain radius)
+    seed: int = 1  #: seed of the random placement and orientation
+    wall_margin: float = 0.005  #: m, height of the walls above the settled surface during impacts
+
+    def grain_count(self) -> int:
+        """Number of grains: expected packing x bin area / grain area."""
+        return max(1, round(self.packing * self.width * self.depth / self.grain.area()))
+
+    def spacing(self) -> float:
+        """Lattice cell size, m."""
+        return self.lattice_spacing if self.lattice_spacing is not None else 2.2 * self.grain.radius()
+
+
+@dataclass
+class Gravity:
+    """Gravity during settling (impacts use constant ``g``)."""
+
+    schedule: str = "shake"  #: "constant", "shake" (Table 2) or "table"
+    g: float = paper.GRAVITY  #: m/s^2, magnitude for "constant" and for impacts
+    table: list[list[float]] | None = None  #: rows (time s, vertical acceleration m/s^2, negative down)
+
+    def rows(self) -> list[tuple[float, float]]:
+        """The schedule as (time, vertical acceleration) rows."""
+        if self.schedule == "shake":
+            return [tuple(r) for r in paper.SHAKE_TABLE]
+        if self.schedule == "table":
+            return [(float(t), float(a)) for t, a in (self.table or [])]
+        return [(0.0, -self.g)]
+
+    def end(self) -> float:
+        """Time of the last row, s."""
+        return self.rows()[-1][0]
+
+
+@dataclass
+class Settle:
+    """How settling ends."""
+
+    max_time: float = 3.0  #: s, hard limit
+    min_time: float | None = None  #: s, earliest end (default: end of the gravity schedule)
+    rest_speed: float = 2.0e-3  #: m/s, rms grain speed below which the bed counts as at rest
+    hold_time: float = 0.05  #: s, how long the bed must stay at rest
+    mass_scaling: float = 1.0  #: grain density multiplier while settling (>1 is faster, less faithful)
+    frame_interval: float = 0.05  #: s
+
+
+@dataclass
+class Projectile:
+    """The disk and its launch."""
+
+    diameter: float = paper.PROJECTILE_DIAMETER  #: m
+    refinement: int = 0  #: quad mesh level: 32 x 4^level quads
+    start_height: float = paper.START_HEIGHT  #: m, gap between the disk and the surface at the start
+    angle_deg: float = 30.0  #: degrees from the horizontal, in (0, 90]
+    speed: float = 5.0  #: m/s
+    aim_x: float | None = None  #: m, where the straight path meets the surface (default: mid-bin)
+    launch: str = "velocity"  #: "velocity" (initial velocity) or "impulse" (acceleration over launch_duration)
+    launch_duration: float = paper.LAUNCH_DURATION  #: s
+    rigid: bool = False  #: rigid disk instead of deformable quads
+
+
+@dataclass
+class Effects:
+    """Physics terms and outputs switched on (a term that is off costs nothing)."""
+
+    friction: bool = True
+    contact_damping: bool = True
+    bulk_viscosity: bool = True
+    hourglass: bool = True
+    gravity: bool = True
+    energy_ledger: bool = True
+    stress_output: bool = True  #: write element stress and strain with every frame
+    contact_output: bool = False  #: write the contact list with every frame
+
+
+@dataclass
+class Outputs:
+    """What is written during an impact."""
+
+    frame_interval: float = 0.005  #: s
+    track_interval: float = 1.0e-4  #: s, projectile track sampling
+    ledger_interval: int = 50  #: steps between energy ledger records
+
+
+@dataclass
+class Run:
+    """Length and stop conditions of an impact."""
+
+    duration: float = 0.2  #: s
+    stop_at_rest: bool = True  #: stop once the projectile has been at rest for rest_time
+    rest_time: float = 0.02  #: s
+    stop_when_left: bool = True  #: stop once the projectile has left the bin
+
+
+@dataclass
+class Numerics:
+    """Numerical knobs (see the engine's Config for their meaning)."""
+
+    dt_safety: float = 0.9  #: fraction of the stable increment, (0, 1]
+    penalty_scale: float = 1.0  #: contact stiffness over 0.1 E thickness
+    contact_resolution: float = 10.0  #: steps per contact duration (0: off)
+    element_law: str = "svk"  #: "svk" or "corotational"
+    threads: int = 0  #: worker threads (0: all cores)
+    max_penetration_fraction: float = 0.5  #: of the smaller element's inradius
+    bulk_viscosity_linear: float = 0.06
+    hourglass_coefficient: float = 0.05
+    hourglass_damping: float = 0.1
+    narrow_phase: str = "sat"  #: "sat" or "parry"
+
+
+@dataclass
+class Scene:
+    """A whole scene."""
+
+    name: str = "paper"
+    materials: Materials = field(default_factory=Materials)
+    bed: Bed = field(default_factory=Bed)
+    gravity: Gravity = field(default_factory=Gravity)
+    settle: Settle = field(default_factory=Settle)
+    projectile: Projectile = field(default_factory=Projectile)
+    effects: Effects = field(default_factory=Effects)
+    outputs: Outputs = field(default_factory=Outputs)
+    run: Run = field(default_factory=Run)
+    numerics: Numerics = field(default_factory=Numerics)
+
+    def copy(self) -> Scene:
+        """A deep copy."""
+        return from_dict(to_dict(self))
+
+    def validate(self) -> Scene:
+        """Raises :class:`SceneError` listing every problem; returns self when valid."""
+        problems = check(self)
+        if problems:
+            raise SceneError(problems)
+        return self
+
+
+# ----- presets -------------------------------------------------------------
+
+PRESETS = ("paper", "small")
+
+
+def preset(name: str) -> Scene:
+    """A named scene: ``paper`` (0.32 m x 0.16 m bed, about 8,500 grains) or
+    ``small`` (about 1,500 grains, same grain and projectile, for demos and tests)."""
+    if name == "paper":
+        return Scene(name="paper").validate()
+    if name == "small":
+        return Scene(name="small", bed=Bed(width=0.14, depth=0.065)).validate()
+    raise SceneError([f"preset = {name!r}: must be one of {', '.join(PRESETS)}"])
+
+
+# ----- validation ----------------------------------------------------------
+
+def _positive(v: Any) -> bool:
+    return isinstance(v, (int, float)) and math.isfinite(v) and v > 0
+
+
+def _nonneg(v: Any) -> bool:
+    return isinstance(v, (int, float)) and math.isfinite(v) and v >= 0
+
+
+_RULES: dict[str, tuple[str, Any]] = {
+    "materials.*.density": ("must be finite and > 0 (kg/m^3)", _positive),
+    "materials.*.youngs_modulus": ("must be finite and > 0 (Pa)", _positive),
+    "materials.*.poisson_ratio": ("must be in (-1, 0.5)", lambda v: -1 < v < 0.5),
+    "materials.friction": ("must be finite and >= 0", _nonneg),
+    "materials.wall_friction": ("must be finite and >= 0", _nonneg),
+    "materials.restitution": ("must be in (0, 1]", lambda v: 0 < v <= 1),
+    "materials.wall_restitution": ("must be in (0, 1]", lambda v: 0 < v <= 1),
+    "bed.width": ("must be finite and > 0 (m)", _positive),
+    "bed.depth": ("must be finite and > 0 (m)", _positive),
+    "bed.packing": ("must be in (0, 1)", lambda v: 0 < v < 1),
+    "bed.lattice_spacing": ("must be None or finite and > 0 (m)", lambda v: v is None or _positive(v)),
+    "bed.seed": ("must be an integer >= 0", lambda v: isinstance(v, int) and v >= 0),
+    "bed.wall_margin": ("must be finite and >= 0 (m)", _nonneg),
+    "bed.grain.shape": ("must be 'right', 'equilateral' or 'custom'", lambda v: v in ("right", "equilateral", "custom")),
+    "bed.grain.size": ("must be finite and > 0 (m)", _positive),
+    "gravity.schedule": ("must be 'constant', 'shake' or 'table'", lambda v: v in ("constant", "shake", "table")),
+    "gravity.g": ("must be finite and >= 0 (m/s^2)", _nonneg),
+    "settle.max_time": ("must be finite and > 0 (s)", _positive),
+    "settle.min_time": ("must be None or finite and >= 0 (s)", lambda v: v is None or _nonneg(v)),
+    "settle.rest_speed": ("must be finite and > 0 (m/s)", _positive),
+    "settle.hold_time": ("must be finite and >= 0 (s)", _nonneg),
+    "settle.mass_scaling": ("must be in [1, 1e4]", lambda v: _positive(v) and 1 <= v <= 1e4),
+    "settle.frame_interval": ("must be finite and > 0 (s)", _positive),
+    "projectile.diameter": ("must be finite and > 0 (m)", _positive),
+    "projectile.refinement": ("must be an integer in [0, 4]", lambda v: isinstance(v, int) and 0 <= v <= 4),
+    "projectile.start_height": ("must be finite and >= 0 (m)", _nonneg),
+    "projectile.angle_deg": ("must be in (0, 90]", lambda v: 0 < v <= 90),
+    "projectile.speed": ("must be finite and >= 0 (m/s)", _nonneg),
+    "projectile.aim_x": ("must be None or finite (m)", lambda v: v is None or math.isfinite(v)),
+    "projectile.launch": ("must be 'velocity' or 'impulse'", lambda v: v in ("velocity", "impulse")),
+    "projectile.launch_duration": ("must be finite and > 0 (s)", _positive),
+    "outputs.frame_interval": ("must be finite and > 0 (s)", _positive),
+    "outputs.track_interval": ("must be finite and > 0 (s)", _positive),
+    "outputs.ledger_interval": ("must be an integer >= 1", lambda v: isinstance(v, int) and v >= 1),
+    "run.duration": ("must be finite and > 0 (s)", _positive),
+    "run.rest_time": ("must be finite and >= 0 (s)", _nonneg),
+    "numerics.dt_safety": ("must be in (0, 1]", lambda v: 0 < v <= 1),
+    "numerics.penalty_scale": ("must be finite and > 0", _positive),
+    "numerics.contact_resolution": ("must be finite and >= 0", _nonneg),
+    "numerics.element_law": ("must be 'svk' or 'corotational'", lambda v: v in ("svk", "corotational")),
+    "numerics.threads": ("must be an integer in [0, 1024]", lambda v: isinstance(v, int) and 0 <= v <= 1024),
+    "numerics.max_penetration_fraction": ("must be finite and > 0", _positive),
+    "numerics.bulk_viscosity_linear": ("must be finite and >= 0", _nonneg),
+    "numerics.hourglass_coefficient": ("must be finite and >= 0", _nonneg),
+    "numerics.hourglass_damping": ("must be finite and >= 0", _nonneg),
+    "numerics.narrow_phase": ("must be 'sat' or 'parry'", lambda v: v in ("sat", "parry")),
+}
+
+
+def _walk(obj: Any, prefix: str = ""):
+    for f in fields(obj):
+        v = getattr(obj, f.name)
+        path = f"{prefix}{f.name}"
+        if dataclasses.is_dataclass(v):
+            yield from _walk(v, path + ".")
+        else:
+            yield path, v
+
+
+def _rule(path: str):
+    if path in _RULES:
+        return _RULES[path]
+    parts = path.split(".")
+    if len(parts) == 3 and parts[0] == "materials":
+        return _RULES.get(f"materials.*.{parts[2]}")
+    return None
+
+
+def check(scene: Scene) -> list[str]:
+    """Every problem of the scene, one message each (empty when valid)."""
+    problems = []
+    for path, v in _walk(scene):
+        rule = _rule(path)
+        if rule is None:
+            continue
+        text, ok = rule
+        try:
+            good = bool(ok(v))
+        except TypeError:
+            good = False
+        if not good:
+            problems.append(f"{path} = {v!r}: {text}")
+    if problems:
+        return problems
+    # Cross-field checks, once every field is of the right kind.
+    g = scene.bed.grain
+    if g.shape == "custom":
+        v = g.vertices
+        if not (isinstance(v, list) and len(v) == 3 and all(isinstance(p, list) and len(p) == 2 for p in v)):
+            problems.append(f"bed.grain.vertices = {v!r}: must be three [x, y] pairs (m) for a custom grain")
+        elif g.area() <= 0:
+            problems.append(f"bed.grain.vertices = {v!r}: must be counter-clockwise and not collinear (signed area {g.area():.3e} m^2)")
+    if not problems:
+        if scene.bed.spacing() < 2.0 * g.radius():
+            problems.append(
+                f"bed.lattice_spacing = {scene.bed.lattice_spacing!r}: must be >= {2 * g.radius():.4g} m "
+                "(twice the grain radius) so that randomly turned grains cannot overlap"
+            )
+        if scene.bed.width < 3 * scene.bed.spacing():
+            problems.append(f"bed.width = {scene.bed.width!r}: must hold at least 3 lattice cells ({3 * scene.bed.spacing():.4g} m)")
+        if scene.bed.depth < 3 * g.size:
+            problems.append(f"bed.depth = {scene.bed.depth!r}: must be at least 3 grain sizes ({3 * g.size:.4g} m)")
+    if scene.gravity.schedule == "table":
+        t = scene.gravity.table
+        if not (isinstance(t, list) and t and all(isinstance(r, list) and len(r) == 2 for r in t)):
+            problems.append(f"gravity.table = {t!r}: must be a list of [time s, acceleration m/s^2] rows")
+        else:
+            times = [r[0] for r in t]
+            if any(not (isinstance(x, (int, float)) and math.isfinite(x)) for r in t for x in r):
+                problems.append(f"gravity.table = {t!r}: all values must be finite numbers")
+            elif any(b <= a for a, b in zip(times, times[1:])):
+                problems.append(f"gravity.table times = {times!r}: must be strictly increasing")
+    s = scene.settle
+    if s.min_time is not None and s.min_time > s.max_time:
+        problems.append(f"settle.min_time = {s.min_time!r}: must not exceed settle.max_time = {s.max_time!r}")
+    p = scene.projectile
+    if p.aim_x is not None and not (0 < p.aim_x < scene.bed.width):
+        problems.append(f"projectile.aim_x = {p.aim_x!r}: must be inside the bin, in (0, {scene.bed.width!r})")
+    return problems
+
+
+# ----- dict / TOML ---------------------------------------------------------
+
+def to_dict(scene: Any) -> dict:
+    """The scene as nested dicts (None values left out)."""
+    out = {}
+    for f in fields(scene):
+        v = getattr(scene, f.name)
+        if dataclasses.is_dataclass(v):
+            out[f.name] = to_dict(v)
+        elif v is not None:
+            out[f.name] = v
+    return out
+
+
+def _convert(path: str, hint: Any, value: Any, problems: list[str]) -> Any:
+    """`value` as the field's type, or a problem recorded."""
+    origin = get_origin(hint)
+    args = get_args(hint)
+    if dataclasses.is_dataclass(hint):
+        if not isinstance(value, dict):
+            problems.append(f"{path} = {value!r}: must be a table")
+            return hint()
+        return _from_dict(hint, value, path + ".", problems)
+    if origin is not None and type(None) in args:  # Optional[X]
+        if value is None:
+            return None
+        inner = [a for a in args if a is not type(None)][0]
+        return _convert(path, inner, value, problems)
+    if hint is bool:
+        if not isinstance(value, bool):
+            problems.append(f"{path} = {value!r}: must be true or false")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            problems.append(f"{path} = {value!r}: must be an integer")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            problems.append(f"{path} = {value!r}: must be a number")
+            return value
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            problems.append(f"{path} = {value!r}: must be a string")
+        return value
+    if origin is list:
+        if not isinstance(value, list):
+            problems.append(f"{path} = {value!r}: must be a list")
+        return value
+    return value
+
+
+def _from_dict(cls: type, data: dict, prefix: str, problems: list[str]):
+    hints = get_type_hints(cls)
+    names = [f.name for f in fields(cls)]
+    for key in data:
+        if key not in names:
+            problems.append(f"{prefix}{key}: unknown key (allowed: {', '.join(names)})")
+    kwargs = {}
+    for f in fields(cls):
+        if f.name in data:
+            kwargs[f.name] = _convert(prefix + f.name, hints[f.name], data[f.name], problems)
+        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            problems.append(f"{prefix}{f.name}: missing (required)")
+    try:
+        return cls(**kwargs)
+    except TypeError:
+        return None
+
+
+def from_dict(data: dict, base: Scene | None = None) -> Scene:
+    """A validated scene from nested dicts; keys not given keep the values of `base`
+    (default: the ``paper`` scene). Raises :class:`SceneError` listing every problem."""
+    merged = _merge(to_dict(base) if base is not None else {}, data)
+    problems: list[str] = []
+    scene = _from_dict(Scene, merged, "", problems)
+    if scene is not None:
+        # Range checks too, except for the fields already reported.
+        reported = {p.split(" ")[0].rstrip(":") for p in problems}
+        problems += [p for p in check(scene) if p.split(" ")[0] not in reported]
+    if problems:
+        raise SceneError(problems)
+    return scene
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def from_toml(text: str, base: Scene | None = None) -> Scene:
+    """A validated scene from TOML text (see :func:`from_dict`)."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise SceneError([f"TOML syntax: {e}"]) from None
+    preset_name = data.pop("preset", None)
+    if preset_name is not None and base is None:
+        base = preset(preset_name)
+    return from_dict(data, base)
+
+
+def load(path_or_preset: str) -> Scene:
+    """A scene from a TOML file, or a preset name (``paper``, ``small``)."""
+    if path_or_preset in PRESETS:
+        return preset(path_or_preset)
+    try:
+        with open(path_or_preset, encoding="utf-8") as f:
+            text = f.read()
+    except OSError as e:
+        raise SceneError([f"scene {path_or_preset!r}: not a preset ({', '.join(PRESETS)}) and not a readable file ({e.strerror})"]) from None
+    return from_toml(text)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} to TOML")
+
+
+def to_toml(scene: Scene) -> str:
+    """The scene as TOML text that :func:`from_toml` reads back to an equal scene."""
+    lines: list[str] = []
+
+    def table(name: str, d: dict):
+        scalars = {k: v for k, v in d.items() if not isinstance(v, dict)}
+        subs = {k: v for k, v in d.items() if isinstance(v, dict)}
+        if name:
+            lines.append(f"\n[{name}]")
+        for k, v in scalars.items():
+            lines.append(f"{k} = {_toml_value(v)}")
+        for k, v in subs.items():
+            table(f"{name}.{k}" if name else k, v)
+
+    table("", to_dict(scene))
+    return "\n".join(lines).lstrip("\n") + "\n"

@@ -1,0 +1,199 @@
+"""Settling a bed: pour, fall, shake, rest; write the settled bed.
+
+The protocol follows the reference study: grains poured on a lattice fall and
+settle under gravity; then the shake of Table 2 (its rows from 0.3 s on, started
+once the poured bed has come to rest); then the run goes on until the bed stays
+at rest. "At rest" is measured, not assumed: the rms grain speed
+``sqrt(sum m v^2 / sum m)`` below ``settle.rest_speed`` for ``settle.hold_time``.
+The run ends at rest (after ``settle.min_time``, by default the end of the
+gravity schedule) or at ``settle.max_time``, and says which.
+
+With a constant gravity schedule there is no shake; with a table schedule the
+table runs from t = 0 and the rest test starts after its last row.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import _core
+from .bed import bulk_packing, lattice_top, pour, surface_profile
+from .io import ModelInfo, RunWriter, open_run
+from .progress import Progress
+from .scene import Scene, from_toml, to_toml
+from .simulation import bin_obstacles, gravity_rows, make_simulation, material_rows
+
+CHECK_INTERVAL = 1.0e-3  # s, how often the rest test looks at the bed
+
+
+def bed_model(scene: Scene) -> ModelInfo:
+    """Topology of the poured bed of `scene` (grains only, tall walls for pouring)."""
+    nodes, tris = pour(scene)
+    n = len(tris)
+    names, ov, on, op = bin_obstacles(scene, lattice_top(scene) + scene.bed.spacing())
+    return ModelInfo(
+        nodes0=nodes,
+        triangles=tris,
+        quads=np.zeros((0, 4), dtype=np.int64),
+        triangle_body=np.arange(n, dtype=np.int64),
+        quad_body=np.zeros(0, dtype=np.int64),
+        body_material=np.zeros(n, dtype=np.int64),
+        body_role=np.zeros(n, dtype=np.int8),
+        materials=material_rows(scene),
+        obstacle_names=names,
+        obstacle_vertices=ov,
+        obstacle_normal=on,
+        obstacle_point=op,
+        thickness=1.0,
+        bin_width=scene.bed.width,
+        bin_depth=scene.bed.depth,
+        projectile_body=-1,
+        projectile_radius=0.0,
+    )
+
+
+def rms_speed(sim: _core.Simulation, masses: np.ndarray) -> float:
+    """sqrt(sum m |v|^2 / sum m) over all nodes, m/s."""
+    v = sim.velocities
+    return math.sqrt(float((masses * (v * v).sum(axis=1)).sum() / masses.sum()))
+
+
+@dataclass
+class _Phase:
+    """Where the protocol is: "fall", "shake" or "final", and its clocks (s)."""
+
+    name: str
+    rest_since: float = math.nan
+    shake_start: float = math.nan
+    fall_end: float = math.nan
+
+
+def _gravity_plan(scene: Scene) -> tuple[str, list[tuple[float, float]]]:
+    g = scene.gravity
+    if g.schedule == "shake":
+        return "fall", [(0.0, g.rows()[0][1])]
+    return "final", g.rows()
+
+
+def _shake_rows(scene: Scene) -> list[tuple[float, float]]:
+    """The shake of Table 2 from its first change on, starting at 0."""
+    rows = scene.gravity.rows()
+    t0 = rows[1][0]
+    return [(t - t0, a) for t, a in rows[1:]]
+
+
+def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool = False) -> dict:
+    """Pours, settles and writes the bed of `scene` to `path` (an HDF5 bed file,
+    see docs/file-format.md); returns the summary that is also stored in the file.
+
+    With ``resume``, continues an interrupted settling from the file's last checkpoint.
+    """
+    scene.validate()
+    path = Path(path)
+    wall0 = time.monotonic()
+    if resume:
+        with open_run(path) as old:
+            scene = from_toml(old.scene_text)
+            state, cp = old.checkpoint or (None, None)
+            model = old.model
+        if state is None:
+            raise ValueError(f"{path}: no checkpoint to resume from")
+        writer = RunWriter.append(path)
+        writer.truncate_after_step(int(cp["step"]))
+        phase = _Phase(str(cp["phase"]), float(cp["rest_since"]), float(cp["shake_start"]), float(cp["fall_end"]))
+    else:
+        model = bed_model(scene)
+        writer = RunWriter(
+            path, "bed", to_toml(scene), model, scene.bed.seed,
+            stress=scene.effects.stress_output, strain=scene.effects.stress_output, contacts=scene.effects.contact_output,
+        )
+        phase = _Phase(_gravity_plan(scene)[0])
+    s = scene.settle
+    sim = make_simulation(model, scene, mass_scaling=s.mass_scaling)
+    kind, rows = _gravity_plan(scene)
+    fall_min = math.sqrt(2.0 * lattice_top(scene) / max(scene.gravity.g, 1e-9))
+    if phase.name == "shake" or (phase.name == "final" and kind == "fall"):
+        rows = [(t + phase.shake_start, a) for t, a in _shake_rows(scene)]
+    sim.set_gravity(*gravity_rows(rows))
+    if resume:
+        sim.load_state(state)
+    schedule_end = rows[-1][0]
+    min_time = s.min_time if s.min_time is not None else schedule_end
+    masses = sim.node_masses
+    progress = Progress(f"settle {scene.name} ({len(model.triangles)} grains)", s.max_time, quiet)
+
+    def write_frame() -> None:
+        stress = strain = contacts = None
+        if scene.effects.stress_output:
+            stress, strain = sim.element_stress_strain()
+        if scene.effects.contact_output:
+            contacts = sim.contacts()
+        k = writer.write_frame(sim.time, sim.step_count, sim.positions, sim.velocities, stress=stress, strain=strain, contacts=contacts)
+        writer.append_energies(sim.energy_history(clear=True))
+        writer.write_checkpoint(sim.save_state(), sim.time, sim.step_count, k, phase=phase.name, rest_since=phase.rest_since,
+                                shake_start=phase.shake_start, fall_end=phase.fall_end)
+
+    if not resume:
+        write_frame()
+    next_frame = (math.floor(sim.time / s.frame_interval + 1e-9) + 1) * s.frame_interval
+    reason = None
+    try:
+        while reason is None:
+            sim.run_until(sim.time + CHECK_INTERVAL, progress=lambda st, t, dt: progress.update(st, t, dt, phase.name), every=200)
+            t = sim.time
+            speed = rms_speed(sim, masses)
+            at_rest = speed < s.rest_speed
+            phase.rest_since = (phase.rest_since if phase.rest_since == phase.rest_since else t) if at_rest else math.nan
+            rested = at_rest and t - phase.rest_since >= s.hold_time
+            if phase.name == "fall" and ((rested and t >= fall_min) or t >= fall_min + 1.0):
+                phase = _Phase("shake", math.nan, t, t)
+                rows = [(r + t, a) for r, a in _shake_rows(scene)]
+                sim.set_gravity(*gravity_rows(rows))
+                schedule_end = rows[-1][0]
+                min_time = s.min_time if s.min_time is not None else schedule_end
+            elif phase.name == "shake" and t >= schedule_end:
+                phase.name = "final"
+            elif phase.name == "final" and rested and t >= min_time:
+                reason = f"bed at rest: rms grain speed {speed:.2e} m/s < {s.rest_speed:g} m/s for {s.hold_time:g} s"
+            if reason is None and t >= s.max_time:
+                reason = f"max_time {s.max_time:g} s reached (rms grain speed {speed:.2e} m/s)"
+            if t >= next_frame or reason is not None:
+                write_frame()
+                next_frame += s.frame_interval
+    except (_core.SimulationError, KeyboardInterrupt) as e:
+        write_frame()
+        writer.set_status(f"failed: {e}" if isinstance(e, _core.SimulationError) else "interrupted", "see status")
+        writer.close()
+        raise
+    vertices = sim.positions[model.triangles]
+    x, y = surface_profile(vertices, scene.bed.width, scene.bed.grain.size)
+    summary = {
+        "kind": "bed",
+        "scene": scene.name,
+        "seed": scene.bed.seed,
+        "grains": int(len(model.triangles)),
+        "stop_reason": reason,
+        "simulated_time_s": sim.time,
+        "steps": sim.step_count,
+        "wall_time_s": time.monotonic() - wall0,
+        "dt_s": sim.dt,
+        "stable_step": dict(sim.stable_step),
+        "mass_scaling": s.mass_scaling,
+        "phases": {"fall_end_s": phase.fall_end, "shake_start_s": phase.shake_start},
+        "bulk_packing": bulk_packing(vertices, scene.bed.width, scene.bed.grain.size),
+        "surface": {"x_m": x.tolist(), "y_m": y.tolist(), "mean_m": float(np.nanmean(y)), "min_m": float(np.nanmin(y)), "max_m": float(np.nanmax(y))},
+        "grains_outside_bin": int(((vertices[:, :, 0] < -1e-9) | (vertices[:, :, 0] > scene.bed.width + 1e-9)).any(axis=1).sum()),
+        "max_overlap_fraction": float(sim.stats["max_depth_fraction_run"]),
+        "energies": dict(sim.energies),
+        "rms_grain_speed_m_s": rms_speed(sim, masses),
+    }
+    writer.write_summary(summary)
+    writer.set_status("complete", reason)
+    writer.close()
+    progress.done(reason)
+    return summary

@@ -1,0 +1,107 @@
+"""From a scene and a topology to an engine :class:`dfem._core.Simulation`.
+
+One place decides how scene fields map to the engine: materials and their
+pairs, bodies and flags, the bin's obstacles (always in the order floor, left
+wall, right wall, so contact history keyed on obstacle indices survives from a
+settled bed to its impacts), and the numerical configuration.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from . import _core
+from .io import ModelInfo
+from .scene import Scene
+
+GRAIN_MATERIAL, DISK_MATERIAL, OBSTACLES = 0, 1, 2
+WALL_THICKNESS = 0.02  # m, bin walls are boxes this thick (far thicker than any overlap)
+
+
+def engine_config(scene: Scene) -> dict:
+    """The engine configuration dict of `scene` (see ``dfem._core.CONFIG_KEYS``)."""
+    n, e = scene.numerics, scene.effects
+    return {
+        "thickness": 1.0,
+        "dt_safety": n.dt_safety,
+        "penalty_scale": n.penalty_scale,
+        "contact_resolution": n.contact_resolution,
+        "element_law": n.element_law,
+        "threads": n.threads or os.cpu_count() or 1,
+        "max_penetration_fraction": n.max_penetration_fraction,
+        "bulk_viscosity_linear": n.bulk_viscosity_linear,
+        "hourglass_coefficient": n.hourglass_coefficient,
+        "hourglass_damping": n.hourglass_damping,
+        "narrow_phase": n.narrow_phase,
+        "ledger_interval": scene.outputs.ledger_interval,
+        "friction": e.friction,
+        "contact_damping": e.contact_damping,
+        "bulk_viscosity": e.bulk_viscosity,
+        "hourglass": e.hourglass,
+        "gravity": e.gravity,
+        "energy_ledger": e.energy_ledger,
+    }
+
+
+def material_rows(scene: Scene, mass_scaling: float = 1.0) -> np.ndarray:
+    """(2, 3) rows (density, E, nu) of the grain (density times `mass_scaling`) and the disk."""
+    g, d = scene.materials.grain, scene.materials.disk
+    return np.array([[g.density * mass_scaling, g.youngs_modulus, g.poisson_ratio], [d.density, d.youngs_modulus, d.poisson_ratio]])
+
+
+def bin_obstacles(scene: Scene, wall_height: float) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
+    """The bin as (names, vertices (3, 4, 2), normals (3, 2), points (3, 2)): a floor
+    half-plane at y = 0 and two wall boxes from the floor to `wall_height` (m)."""
+    w, t = scene.bed.width, WALL_THICKNESS
+    nan4 = np.full((4, 2), np.nan)
+    box = lambda x0, x1: np.array([[x0, -t], [x1, -t], [x1, wall_height], [x0, wall_height]])  # noqa: E731
+    vertices = np.stack([nan4, box(-t, 0.0), box(w, w + t)])
+    normals = np.array([[0.0, 1.0], [np.nan, np.nan], [np.nan, np.nan]])
+    points = np.array([[0.0, 0.0], [-t, -t], [w, -t]])
+    return ["floor", "left_wall", "right_wall"], vertices, normals, points
+
+
+def make_simulation(model: ModelInfo, scene: Scene, *, mass_scaling: float = 1.0) -> _core.Simulation:
+    """An engine simulation of `model` with the scene's materials, contact pairs,
+    bin, effects and numerics (gravity left at the engine default; set it after)."""
+    m = scene.materials
+    pairs = np.array(
+        [
+            [GRAIN_MATERIAL, GRAIN_MATERIAL, m.friction, m.restitution],
+            [GRAIN_MATERIAL, DISK_MATERIAL, m.friction, m.restitution],
+            [DISK_MATERIAL, DISK_MATERIAL, m.friction, m.restitution],
+            [GRAIN_MATERIAL, OBSTACLES, m.wall_friction, m.wall_restitution],
+            [DISK_MATERIAL, OBSTACLES, m.wall_friction, m.wall_restitution],
+        ]
+    )
+    body_material = np.where(model.body_role == 1, DISK_MATERIAL, GRAIN_MATERIAL)
+    rigid = (model.body_role == 1) & bool(scene.projectile.rigid)
+    sim = _core.Simulation(
+        model.nodes0,
+        materials=material_rows(scene, mass_scaling),
+        body_material=body_material,
+        triangles=model.triangles,
+        triangle_body=model.triangle_body,
+        quads=model.quads,
+        quad_body=model.quad_body,
+        body_rigid=rigid,
+        interactions=pairs,
+        friction=m.friction,
+        restitution=m.restitution,
+        config=engine_config(scene),
+    )
+    for k, name in enumerate(model.obstacle_names):
+        if np.isfinite(model.obstacle_normal[k]).all():
+            sim.add_half_plane(name, tuple(model.obstacle_point[k]), tuple(model.obstacle_normal[k]))
+        else:
+            sim.add_polygon(name, model.obstacle_vertices[k])
+    return sim
+
+
+def gravity_rows(rows: list[tuple[float, float]], shift: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(times (k,), accelerations (k, 2)) from (time, vertical) rows shifted by `shift` s."""
+    t = np.array([r[0] + shift for r in rows], dtype=float)
+    a = np.array([[0.0, r[1]] for r in rows], dtype=float)
+    return t, a
