@@ -25,7 +25,7 @@ import numpy as np
 from . import _core
 from .bed import surface_height, surface_profile
 from .io import ModelInfo, RunWriter, open_run
-from .progress import Progress
+from .progress import Interruptible, Progress
 from .projectile import launch, mesh
 from .scene import Scene, from_toml, to_toml
 from .simulation import bin_obstacles, make_simulation
@@ -151,50 +151,72 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
             for v in rows.values():
                 v.clear()
 
-    def write_frame() -> None:
+    def write_checkpoint(frame: int) -> None:
+        flush_track()
+        writer.append_energies(sim.energy_history(clear=True))
+        writer.write_checkpoint(sim.save_state(), sim.time, sim.step_count, frame, first_contact=first_contact,
+                                rest_since=rest_since, surface_top=top, sample_steps=sample_steps, next_frame=next_frame)
+
+    def write_frame() -> int:
         stress = strain = contacts = None
         if scene.effects.stress_output:
             stress, strain = sim.element_stress_strain()
         if scene.effects.contact_output:
             contacts = sim.contacts()
-        k = writer.write_frame(sim.time, sim.step_count, sim.positions, sim.velocities, stress=stress, strain=strain, contacts=contacts)
-        flush_track()
-        writer.append_energies(sim.energy_history(clear=True))
-        writer.write_checkpoint(sim.save_state(), sim.time, sim.step_count, k, first_contact=first_contact, rest_since=rest_since, surface_top=top)
+        return writer.write_frame(sim.time, sim.step_count, sim.positions, sim.velocities, stress=stress, strain=strain, contacts=contacts)
 
-    if not resume:
+    # Samples every `sample_steps` steps (fixed for the run, so a resumed run samples
+    # and writes frames at exactly the steps an uninterrupted one would).
+    if resume:
+        sample_steps, next_frame = int(cp["sample_steps"]), float(cp["next_frame"])
+    else:
+        sample_steps = max(1, round(o.track_interval / sim.dt))
+        next_frame = o.frame_interval
         sample()
-        write_frame()
+        write_checkpoint(write_frame())
     progress = Progress(f"impact {p.angle_deg:g} deg {p.speed:g} m/s", run.duration, quiet)
-    next_frame = (math.floor(sim.time / o.frame_interval + 1e-9) + 1) * o.frame_interval
     reason = None
     try:
-        while reason is None:
-            sim.run_until(sim.time + o.track_interval, progress=lambda st, t, dt: progress.update(st, t, dt), every=500)
-            touching, speed, spin = sample()
-            t = sim.time
-            if touching and first_contact != first_contact:
-                first_contact = t
-            resting = first_contact == first_contact and speed < v_rest and spin < v_rest
-            rest_since = (rest_since if rest_since == rest_since else t) if resting else math.nan
-            cx, cy = rows["position"][-1]
-            if t >= run.duration:
-                reason = f"duration {run.duration:g} s reached"
-            elif run.stop_at_rest and resting and t - rest_since >= run.rest_time:
-                reason = f"projectile at rest (speed < {v_rest:.3g} m/s) for {run.rest_time:g} s"
-            elif run.stop_when_left and (cx - r > scene.bed.width or cx + r < 0.0 or cy - r > top + 10 * p.diameter):
-                reason = "projectile left the bin"
-            if t >= next_frame or reason is not None:
-                write_frame()
-                next_frame += o.frame_interval
-    except (_core.SimulationError, KeyboardInterrupt) as e:
+        with Interruptible() as stop:
+            while reason is None:
+                stop.absorb(sim.step, sample_steps, progress=lambda st, t, dt: progress.update(st, t, dt), every=sample_steps)
+                touching, speed, spin = sample()
+                t = sim.time
+                if touching and first_contact != first_contact:
+                    first_contact = t
+                resting = first_contact == first_contact and speed < v_rest and spin < v_rest
+                rest_since = (rest_since if rest_since == rest_since else t) if resting else math.nan
+                cx, cy = rows["position"][-1]
+                if t >= run.duration:
+                    reason = f"duration {run.duration:g} s reached"
+                elif run.stop_at_rest and resting and t - rest_since >= run.rest_time:
+                    reason = f"projectile at rest (speed < {v_rest:.3g} m/s) for {run.rest_time:g} s"
+                elif run.stop_when_left and (cx - r > scene.bed.width or cx + r < 0.0 or cy - r > top + 10 * p.diameter):
+                    reason = "projectile left the bin"
+                if t >= next_frame or reason is not None:
+                    next_frame += o.frame_interval * max(1, math.floor((t - next_frame) / o.frame_interval) + 1)
+                    write_checkpoint(write_frame())
+                if stop.requested and reason is None:
+                    raise KeyboardInterrupt
+    except KeyboardInterrupt:
+        # Stopped at a sample boundary: keep everything, resumable from here.
+        write_checkpoint(max(writer.n_frames - 1, 0))
+        writer.set_status("running", f"interrupted at t = {sim.time:.6g} s (resume with --resume)")
+        writer.close()
+        raise
+    except _core.SimulationError as e:
+        # Keep the last good checkpoint; write the failing state as a last frame to look at.
+        flush_track()
+        writer.append_energies(sim.energy_history(clear=True))
         write_frame()
-        writer.set_status(f"failed: {e}" if isinstance(e, _core.SimulationError) else "interrupted", "see status")
+        writer.set_status(f"failed: {e}", f"run failure at step {e.step}")
         writer.close()
         raise
     with open_run(path) as done:
         tr = done.track
+        balance = done.energies.get("balance_relative")
     summary = _impact_summary(scene, sim, tr, surface_y, first_contact, reason, time.monotonic() - wall0)
+    summary["energy_balance_relative_max"] = float(np.nanmax(balance)) if balance is not None and len(balance) else None
     writer.write_summary(summary)
     writer.set_status("complete", reason)
     writer.close()
@@ -238,5 +260,6 @@ def _impact_summary(scene: Scene, sim: _core.Simulation, track: dict, surface_y:
         "stable_step": dict(sim.stable_step),
         "energy_balance_relative": history_balance,
         "max_overlap_fraction": float(sim.stats["max_depth_fraction_run"]),
+        "engine_time_s": dict(sim.stats["times"]),
         "energies": dict(sim.energies),
     }

@@ -51,3 +51,44 @@ class Progress:
             return
         self.stream.write(f"\r{self.label}: {message} ({time.monotonic() - self.start:.1f} s wall){' ' * 30}\n")
         self.stream.flush()
+
+
+class Interruptible:
+    """Turns Ctrl-C into a request honoured at the next safe point of a run loop.
+
+    Inside ``with Interruptible() as stop:`` a SIGINT only sets ``stop.requested``
+    (main thread only); the loop finishes the step it is in, writes its checkpoint
+    and then raises :class:`KeyboardInterrupt` itself, so the file can be resumed
+    exactly. A ``KeyboardInterrupt`` raised from inside the engine (by a progress
+    callback) is folded into the same request with :meth:`absorb`.
+    """
+
+    def __init__(self):
+        self.requested = False
+        self._old = None
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def _handler(self, signum, frame):
+        self.requested = True
+
+    def absorb(self, call, *args, **kwargs):
+        """Runs `call`, turning a KeyboardInterrupt into a request."""
+        try:
+            return call(*args, **kwargs)
+        except KeyboardInterrupt:
+            self.requested = True
+            return None
+
+    def __exit__(self, *exc):
+        import signal
+
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+        return False

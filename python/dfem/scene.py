@@ -454,7 +454,7 @@ def _from_dict(cls: type, data: dict, prefix: str, problems: list[str]):
 def from_dict(data: dict, base: Scene | None = None) -> Scene:
     """A validated scene from nested dicts; keys not given keep the values of `base`
     (default: the ``paper`` scene). Raises :class:`SceneError` listing every problem."""
-    merged = _merge(to_dict(base) if base is not None else {}, data)
+    merged = _merge(to_dict(base if base is not None else Scene()), data)
     problems: list[str] = []
     scene = _from_dict(Scene, merged, "", problems)
     if scene is not None:

@@ -24,7 +24,7 @@ import numpy as np
 from . import _core
 from .bed import bulk_packing, lattice_top, pour, surface_profile
 from .io import ModelInfo, RunWriter, open_run
-from .progress import Progress
+from .progress import Interruptible, Progress
 from .scene import Scene, from_toml, to_toml
 from .simulation import bin_obstacles, gravity_rows, make_simulation, material_rows
 
@@ -127,47 +127,63 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
     masses = sim.node_masses
     progress = Progress(f"settle {scene.name} ({len(model.triangles)} grains)", s.max_time, quiet)
 
-    def write_frame() -> None:
+    def write_checkpoint(frame: int) -> None:
+        writer.append_energies(sim.energy_history(clear=True))
+        writer.write_checkpoint(sim.save_state(), sim.time, sim.step_count, frame, phase=phase.name, rest_since=phase.rest_since,
+                                shake_start=phase.shake_start, fall_end=phase.fall_end, check_steps=check_steps, next_frame=next_frame)
+
+    def write_frame() -> int:
         stress = strain = contacts = None
         if scene.effects.stress_output:
             stress, strain = sim.element_stress_strain()
         if scene.effects.contact_output:
             contacts = sim.contacts()
-        k = writer.write_frame(sim.time, sim.step_count, sim.positions, sim.velocities, stress=stress, strain=strain, contacts=contacts)
-        writer.append_energies(sim.energy_history(clear=True))
-        writer.write_checkpoint(sim.save_state(), sim.time, sim.step_count, k, phase=phase.name, rest_since=phase.rest_since,
-                                shake_start=phase.shake_start, fall_end=phase.fall_end)
+        return writer.write_frame(sim.time, sim.step_count, sim.positions, sim.velocities, stress=stress, strain=strain, contacts=contacts)
 
-    if not resume:
-        write_frame()
-    next_frame = (math.floor(sim.time / s.frame_interval + 1e-9) + 1) * s.frame_interval
+    # The rest test runs every `check_steps` steps (fixed for the run: a resumed run
+    # checks and writes frames at exactly the steps an uninterrupted one would).
+    if resume:
+        check_steps, next_frame = int(cp["check_steps"]), float(cp["next_frame"])
+    else:
+        check_steps = max(1, round(CHECK_INTERVAL / sim.dt))
+        next_frame = s.frame_interval
+        write_checkpoint(write_frame())
     reason = None
     try:
-        while reason is None:
-            sim.run_until(sim.time + CHECK_INTERVAL, progress=lambda st, t, dt: progress.update(st, t, dt, phase.name), every=200)
-            t = sim.time
-            speed = rms_speed(sim, masses)
-            at_rest = speed < s.rest_speed
-            phase.rest_since = (phase.rest_since if phase.rest_since == phase.rest_since else t) if at_rest else math.nan
-            rested = at_rest and t - phase.rest_since >= s.hold_time
-            if phase.name == "fall" and ((rested and t >= fall_min) or t >= fall_min + 1.0):
-                phase = _Phase("shake", math.nan, t, t)
-                rows = [(r + t, a) for r, a in _shake_rows(scene)]
-                sim.set_gravity(*gravity_rows(rows))
-                schedule_end = rows[-1][0]
-                min_time = s.min_time if s.min_time is not None else schedule_end
-            elif phase.name == "shake" and t >= schedule_end:
-                phase.name = "final"
-            elif phase.name == "final" and rested and t >= min_time:
-                reason = f"bed at rest: rms grain speed {speed:.2e} m/s < {s.rest_speed:g} m/s for {s.hold_time:g} s"
-            if reason is None and t >= s.max_time:
-                reason = f"max_time {s.max_time:g} s reached (rms grain speed {speed:.2e} m/s)"
-            if t >= next_frame or reason is not None:
-                write_frame()
-                next_frame += s.frame_interval
-    except (_core.SimulationError, KeyboardInterrupt) as e:
+        with Interruptible() as stop:
+            while reason is None:
+                stop.absorb(sim.step, check_steps, progress=lambda st, t, dt: progress.update(st, t, dt, phase.name), every=check_steps)
+                t = sim.time
+                speed = rms_speed(sim, masses)
+                at_rest = speed < s.rest_speed
+                phase.rest_since = (phase.rest_since if phase.rest_since == phase.rest_since else t) if at_rest else math.nan
+                rested = at_rest and t - phase.rest_since >= s.hold_time
+                if phase.name == "fall" and ((rested and t >= fall_min) or t >= fall_min + 1.0):
+                    phase = _Phase("shake", math.nan, t, t)
+                    rows = [(r + t, a) for r, a in _shake_rows(scene)]
+                    sim.set_gravity(*gravity_rows(rows))
+                    schedule_end = rows[-1][0]
+                    min_time = s.min_time if s.min_time is not None else schedule_end
+                elif phase.name == "shake" and t >= schedule_end:
+                    phase.name = "final"
+                elif phase.name == "final" and rested and t >= min_time:
+                    reason = f"bed at rest: rms grain speed {speed:.2e} m/s < {s.rest_speed:g} m/s for {s.hold_time:g} s"
+                if reason is None and t >= s.max_time:
+                    reason = f"max_time {s.max_time:g} s reached (rms grain speed {speed:.2e} m/s)"
+                if t >= next_frame or reason is not None:
+                    next_frame += s.frame_interval * max(1, math.floor((t - next_frame) / s.frame_interval) + 1)
+                    write_checkpoint(write_frame())
+                if stop.requested and reason is None:
+                    raise KeyboardInterrupt
+    except KeyboardInterrupt:
+        write_checkpoint(max(writer.n_frames - 1, 0))
+        writer.set_status("running", f"interrupted at t = {sim.time:.6g} s (resume with --resume)")
+        writer.close()
+        raise
+    except _core.SimulationError as e:
+        writer.append_energies(sim.energy_history(clear=True))
         write_frame()
-        writer.set_status(f"failed: {e}" if isinstance(e, _core.SimulationError) else "interrupted", "see status")
+        writer.set_status(f"failed: {e}", f"run failure at step {e.step}")
         writer.close()
         raise
     vertices = sim.positions[model.triangles]
@@ -189,6 +205,8 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         "surface": {"x_m": x.tolist(), "y_m": y.tolist(), "mean_m": float(np.nanmean(y)), "min_m": float(np.nanmin(y)), "max_m": float(np.nanmax(y))},
         "grains_outside_bin": int(((vertices[:, :, 0] < -1e-9) | (vertices[:, :, 0] > scene.bed.width + 1e-9)).any(axis=1).sum()),
         "max_overlap_fraction": float(sim.stats["max_depth_fraction_run"]),
+        "engine_time_s": dict(sim.stats["times"]),
+        "ns_per_grain_step": 1e9 * sum(sim.stats["times"].values()) / max(1, len(model.triangles) * sim.step_count),
         "energies": dict(sim.energies),
         "rms_grain_speed_m_s": rms_speed(sim, masses),
     }

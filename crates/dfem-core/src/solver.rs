@@ -16,12 +16,11 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use crate::config::{Config, NarrowPhase};
+use crate::config::Config;
 use crate::contact::broad_phase::{BroadPhase, BuildInput};
-use crate::contact::law::{PairLaw, PointState, damping_ratio_for_restitution};
-use crate::contact::narrow_phase::{polygon_half_plane, polygon_polygon_cached, separated_along_cached};
-use crate::contact::parry_manifold::polygon_polygon_parry;
-use crate::contact::{ContactPoint, History, MAX_POINTS, Manifold, NodeWeights, OBSTACLE_BIT, Pair, Polygon};
+use crate::contact::law::{PairLaw, damping_ratio_for_restitution};
+use crate::contact::pipeline::{ChunkOut, NarrowContext, ObstacleNow, ShapeInfo};
+use crate::contact::{ContactPoint, NodeWeights, OBSTACLE_BIT, Pair, Polygon};
 use crate::element::quad4::Quad4;
 use crate::element::tri3::Tri3;
 use crate::element::{ElementOptions, bulk_viscosity_dt_factor};
@@ -106,20 +105,6 @@ struct NodeSum {
     failure: Option<Failure>,
 }
 
-#[derive(Debug, Default)]
-struct ChunkOut {
-    points: Vec<ContactPoint>,
-    failure: Option<Failure>,
-}
-
-#[derive(Clone, Copy, Debug)]
-struct ObstacleNow {
-    polygon: Option<Polygon>,
-    origin: Vec2,
-    normal: Vec2,
-    velocity: Vec2,
-}
-
 /// An explicit dynamic simulation of a [`Model`].
 pub struct Simulation {
     model: Model,
@@ -134,6 +119,7 @@ pub struct Simulation {
     laws: Vec<PairLaw>,
     obstacle_laws: Vec<PairLaw>,
     shape_body: Vec<u32>,
+    shape_mass: Vec<f64>,
     shape_info: Vec<ShapeInfo>,
     shapes: Vec<Polygon>,
     obstacle_now: Vec<ObstacleNow>,
@@ -218,7 +204,7 @@ impl Simulation {
         }
         let elem_deformable = (0..ne).map(|e| !model.bodies[model.elem_body[e] as usize].rigid).collect();
         let shape_body: Vec<u32> = model.contact_elements.iter().map(|&e| model.elem_body[e as usize]).collect();
-        let shape_info = model
+        let shape_info: Vec<ShapeInfo> = model
             .contact_elements
             .iter()
             .map(|&e| {
@@ -247,6 +233,7 @@ impl Simulation {
             obstacles: vec![],
             laws: vec![],
             obstacle_laws: vec![],
+            shape_mass: shape_info.iter().map(|s: &ShapeInfo| s.mass).collect(),
             shape_body,
             shape_info,
             shapes: vec![Polygon::default(); n_shapes],
@@ -831,7 +818,7 @@ impl Simulation {
     }
 
     fn rebuild(&mut self) {
-        let input = BuildInput { shapes: &self.shapes, body: &self.shape_body, obstacles: &self.obstacles, time: self.time };
+        let input = BuildInput { shapes: &self.shapes, body: &self.shape_body, mass: &self.shape_mass, obstacles: &self.obstacles, time: self.time };
         self.broad.rebuild(&input, &self.x, &self.pool);
         self.max_disp = 0.0;
         let n_chunks = self.broad.pairs.len().div_ceil(PAIR_CHUNK);
@@ -1404,155 +1391,3 @@ pub(crate) struct RestoredState {
     pub extension: bool,
 }
 
-/// What the narrow phase needs of a contact shape, packed for locality.
-#[derive(Clone, Copy, Debug)]
-struct ShapeInfo {
-    /// Mass of its body, kg.
-    mass: f64,
-    /// Inradius of its element, m.
-    inradius: f64,
-    /// Material index.
-    material: u32,
-    /// Element index.
-    element: u32,
-}
-
-/// Read-only context of the narrow phase.
-struct NarrowContext<'a> {
-    shapes: &'a [Polygon],
-    info: &'a [ShapeInfo],
-    obstacles: &'a [ObstacleNow],
-    laws: &'a [PairLaw],
-    obstacle_laws: &'a [PairLaw],
-    rows: usize,
-    n_materials: usize,
-    v: &'a [Vec2],
-    v_prev: &'a [Vec2],
-    dt: f64,
-    damping: bool,
-    friction: bool,
-    penetration: f64,
-    kind: NarrowPhase,
-}
-
-impl NarrowContext<'_> {
-    #[inline(always)]
-    fn weights(shape: &Polygon, w: &crate::contact::EdgeWeights) -> NodeWeights {
-        if w.i == w.j {
-            NodeWeights { nodes: [shape.nodes[w.i as usize], u32::MAX], w: [1.0, 0.0] }
-        } else {
-            NodeWeights { nodes: [shape.nodes[w.i as usize], shape.nodes[w.j as usize]], w: [1.0 - w.t, w.t] }
-        }
-    }
-
-    /// Velocity at the point at the last half step, and predicted at the current
-    /// time, `v_n ~ (3 v_{n-1/2} - v_{n-3/2}) / 2` (for the dashpot: second order).
-    #[inline(always)]
-    fn velocity(&self, w: &NodeWeights) -> (Vec2, Vec2) {
-        let (mut s, mut p) = (Vec2::zeros(), Vec2::zeros());
-        for k in 0..2 {
-            if w.w[k] != 0.0 {
-                let n = w.nodes[k] as usize;
-                s += w.w[k] * self.v[n];
-                p += w.w[k] * self.v_prev[n];
-            }
-        }
-        (s, 1.5 * s - 0.5 * p)
-    }
-
-    /// Manifold, law and history update of one candidate pair.
-    #[inline(always)]
-    fn pair(&self, p: &mut Pair, out: &mut ChunkOut) {
-        let a = p.a as usize;
-        let sa = &self.shapes[a];
-        let ia = self.info[a];
-        let obstacle = p.with_obstacle();
-        let manifold;
-        let (law, mass_b, inr_b, v_obstacle, sb);
-        if obstacle {
-            let o = (p.b & !OBSTACLE_BIT) as usize;
-            let on = &self.obstacles[o];
-            manifold = match &on.polygon {
-                Some(poly) if sa.aabb.overlaps(&poly.aabb) => polygon_polygon_cached(sa, poly, 1e-3 * ia.inradius, &mut p.axis),
-                Some(_) => Manifold::default(),
-                None => polygon_half_plane(sa, on.origin, on.normal),
-            };
-            (law, mass_b, inr_b, v_obstacle, sb) = (&self.obstacle_laws[o * self.n_materials + ia.material as usize], f64::INFINITY, ia.inradius, on.velocity, sa);
-        } else {
-            let b = p.b as usize;
-            sb = &self.shapes[b];
-            // Fast exits: boxes apart, or the cached separating axis still separates.
-            if !sa.aabb.overlaps(&sb.aabb) || separated_along_cached(sa, sb, p.axis) {
-                p.n_hist = 0;
-                return;
-            }
-            let ib = self.info[b];
-            manifold = match self.kind {
-                NarrowPhase::Sat => polygon_polygon_cached(sa, sb, 1e-3 * ia.inradius.min(ib.inradius), &mut p.axis),
-                NarrowPhase::Parry => polygon_polygon_parry(sa, sb),
-            };
-            (law, mass_b, inr_b, v_obstacle) = (&self.laws[ia.material as usize * self.rows + ib.material as usize], ib.mass, ib.inradius, Vec2::zeros());
-        }
-        if manifold.len == 0 {
-            p.n_hist = 0;
-            return;
-        }
-        let reduced = if mass_b.is_infinite() { ia.mass } else { ia.mass * mass_b / (ia.mass + mass_b) };
-        let dashpot = if self.damping && law.damping_ratio > 0.0 { law.dashpot(reduced / manifold.len as f64) } else { 0.0 };
-        let eb = if obstacle { p.b } else { self.info[p.b as usize].element };
-        let limit = self.penetration * ia.inradius.min(inr_b);
-        let friction = self.friction && law.friction > 0.0;
-        let inv_kt = if law.kt > 0.0 { 0.5 / law.kt } else { 0.0 };
-        let mut hist = [History::default(); MAX_POINTS];
-        let mut n_hist = 0;
-        for pt in manifold.as_slice() {
-            if pt.depth > limit && out.failure.is_none() {
-                out.failure = Some(Failure {
-                    kind: FailureKind::DeepPenetration,
-                    element: Some(ia.element as usize),
-                    node: None,
-                    quantity: "overlap depth (m)",
-                    value: pt.depth,
-                    limit,
-                });
-            }
-            let on_a = Self::weights(sa, &pt.on_a);
-            let (on_b, vb) = if obstacle {
-                (NodeWeights { nodes: [u32::MAX; 2], w: [0.0; 2] }, (v_obstacle, v_obstacle))
-            } else {
-                let w = Self::weights(sb, &pt.on_b);
-                (w, self.velocity(&w))
-            };
-            let va = self.velocity(&on_a);
-            let mut xi = Vec2::zeros();
-            for k in 0..p.n_hist as usize {
-                if p.hist[k].key == pt.key {
-                    xi = p.hist[k].xi;
-                }
-            }
-            let v_rel = va.0 - vb.0;
-            let state = PointState { depth: pt.depth, normal: pt.normal, v_rel, vn_now: (va.1 - vb.1).dot(&pt.normal), dashpot, xi };
-            let f = law.force(&state, self.dt, self.damping, friction);
-            if friction {
-                hist[n_hist] = History { key: pt.key, xi: f.xi };
-                n_hist += 1;
-            }
-            let vn = v_rel.dot(&pt.normal);
-            out.points.push(ContactPoint {
-                a: ia.element,
-                b: eb,
-                on_a,
-                on_b,
-                normal: pt.normal,
-                depth: pt.depth,
-                fn_elastic: f.fn_elastic,
-                fn_total: f.fn_total,
-                ft: f.ft,
-                spring_energy: f.ft.norm_squared() * inv_kt,
-                work_old: [-self.dt * (f.fn_total - f.fn_elastic) * vn, -self.dt * f.ft.dot(&(v_rel - vn * pt.normal))],
-            });
-        }
-        p.hist = hist;
-        p.n_hist = n_hist as u8;
-    }
-}

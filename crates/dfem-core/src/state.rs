@@ -221,7 +221,7 @@ impl Simulation {
         let np = r.u64()? as usize;
         let mut pairs = Vec::with_capacity(np);
         for _ in 0..np {
-            let mut p = Pair { a: r.u32()?, b: r.u32()?, n_hist: r.u8()?, hist: [History::default(); MAX_POINTS], axis: crate::contact::narrow_phase::NO_AXIS };
+            let mut p = Pair { a: r.u32()?, b: r.u32()?, n_hist: r.u8()?, hist: [History::default(); MAX_POINTS], axis: crate::contact::narrow_phase::NO_AXIS, sqrt_reduced_mass: 0.0 };
             if p.n_hist as usize > MAX_POINTS {
                 return Err(InputError::new("state: corrupt contact history"));
             }

@@ -165,16 +165,16 @@ fn separating_axis_and_parry_manifolds_agree() {
         let ds = sat.as_slice().iter().map(|p| p.depth).fold(0.0, f64::max);
         let dp = parry.as_slice().iter().map(|p| p.depth).fold(0.0, f64::max);
         // Overlap (or not) must agree except for grazing cases.
-        if (sat.len > 0) != (parry.len > 0) {
+        if !sat.is_empty() != !parry.is_empty() {
             assert!(ds.max(dp) < 1e-9, "one narrow phase sees an overlap of {:e} m, the other none", ds.max(dp));
             continue;
         }
-        if sat.len == 0 {
+        if sat.is_empty() {
             continue;
         }
         both += 1;
         // Same minimum-penetration normal (from B to A) and depth.
-        let (ns, np) = (sat.points[0].normal, parry.points[0].normal);
+        let (ns, np) = (sat.as_slice()[0].normal, parry.as_slice()[0].normal);
         if ns.dot(&np) > 1.0 - 1e-9 && (ds - dp).abs() < 1e-9 * 3e-3 {
             agree += 1;
         }

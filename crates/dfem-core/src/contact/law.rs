@@ -104,6 +104,12 @@ impl PairLaw {
         2.0 * self.damping_ratio * (self.kn * m_eff).sqrt()
     }
 
+    /// `2 zeta sqrt(k_n)`: the dashpot per sqrt(kg) of effective mass, N s/(m sqrt(kg)).
+    #[inline]
+    pub fn dashpot_factor(&self) -> f64 {
+        2.0 * self.damping_ratio * self.kn.sqrt()
+    }
+
     /// Forces at one point over a step `dt` (s), with damping and friction switched by the flags.
     #[inline(always)]
     pub fn force(&self, s: &PointState, dt: f64, damping: bool, friction: bool) -> PointForce {

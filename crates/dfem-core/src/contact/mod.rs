@@ -13,6 +13,7 @@ pub mod broad_phase;
 pub mod law;
 pub mod narrow_phase;
 pub mod parry_manifold;
+pub(crate) mod pipeline;
 
 use crate::math::Vec2;
 
@@ -115,8 +116,6 @@ pub struct EdgeWeights {
 pub struct ManifoldPoint {
     /// Unit normal from B to A.
     pub normal: Vec2,
-    /// Midpoint between the two surfaces, m.
-    pub point: Vec2,
     /// Overlap along the normal, m (> 0).
     pub depth: f64,
     /// Location on A's boundary.
@@ -127,28 +126,53 @@ pub struct ManifoldPoint {
     pub key: u8,
 }
 
-/// Up to [`MAX_POINTS`] points between two shapes.
-#[derive(Clone, Copy, Debug, Default)]
+/// Up to [`MAX_POINTS`] points between two shapes. Built once per candidate pair
+/// and step, so it is not zero-filled: only the points pushed are ever read.
+#[derive(Clone, Copy, Debug)]
 pub struct Manifold {
-    /// Number of points in use.
-    pub len: usize,
-    /// The points.
-    pub points: [ManifoldPoint; MAX_POINTS],
+    len: usize,
+    points: [std::mem::MaybeUninit<ManifoldPoint>; MAX_POINTS],
+}
+
+impl Default for Manifold {
+    fn default() -> Self {
+        Self::new()
+    }
 }
 
 impl Manifold {
+    /// The empty manifold.
+    #[inline(always)]
+    pub const fn new() -> Self {
+        Self { len: 0, points: [std::mem::MaybeUninit::uninit(); MAX_POINTS] }
+    }
+
     /// Appends a point (ignored when full).
-    #[inline]
+    #[inline(always)]
     pub fn push(&mut self, p: ManifoldPoint) {
         if self.len < MAX_POINTS {
-            self.points[self.len] = p;
+            self.points[self.len].write(p);
             self.len += 1;
         }
     }
 
+    /// Number of points.
+    #[inline(always)]
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether there is no point.
+    #[inline(always)]
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
     /// The points in use.
+    #[inline(always)]
     pub fn as_slice(&self) -> &[ManifoldPoint] {
-        &self.points[..self.len]
+        // SAFETY: the first `len` points were written by `push` (the only way `len` grows).
+        unsafe { std::slice::from_raw_parts(self.points.as_ptr() as *const ManifoldPoint, self.len) }
     }
 }
 
@@ -173,6 +197,9 @@ pub struct Pair {
     pub n_hist: u8,
     /// Last separating axis found (a speed-up only; see `narrow_phase`).
     pub axis: u8,
+    /// `sqrt` of the reduced mass of the two bodies (A's alone against an obstacle), sqrt(kg):
+    /// the dashpot of a point is `2 zeta sqrt(k_n) * this / sqrt(points)`. Set at list builds.
+    pub sqrt_reduced_mass: f32,
     /// History entries.
     pub hist: [History; MAX_POINTS],
 }

@@ -101,7 +101,7 @@ pub fn separated_along_cached(a: &Polygon, b: &Polygon, axis: u8) -> bool {
 /// apart are dismissed by one edge test. The result does not depend on the cache.
 #[inline(always)]
 pub fn polygon_polygon_cached(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8) -> Manifold {
-    let mut out = Manifold::default();
+    let mut out = Manifold::new();
     if separated_along_cached(a, b, *axis) {
         return out;
     }
@@ -168,7 +168,6 @@ pub fn polygon_polygon_cached(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8)
         if sep >= 0.0 {
             return;
         }
-        let p = v1 + lambda * (v2 - v1);
         let mu = ((s1 + lambda * ds) * inv_len).clamp(0.0, 1.0);
         let on_inc = EdgeWeights { i: ii as u8, j: ij as u8, t: lambda.clamp(0.0, 1.0) };
         let on_ref = EdgeWeights { i: ri as u8, j: rj as u8, t: mu };
@@ -176,7 +175,7 @@ pub fn polygon_polygon_cached(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8)
         let owner_is_b = if ref_vertex { flip } else { !flip };
         let key = ((owner_is_b as u8) << 3) | vertex as u8;
         let (normal, on_a, on_b) = if flip { (n, on_inc, on_ref) } else { (-n, on_ref, on_inc) };
-        out.push(ManifoldPoint { normal, point: p - 0.5 * sep * n, depth: -sep, on_a, on_b, key });
+        out.push(ManifoldPoint { normal, depth: -sep, on_a, on_b, key });
     };
     if count == 2 {
         push(ends[0].0, ends[0].1, ends[0].2, &mut out);
@@ -184,7 +183,7 @@ pub fn polygon_polygon_cached(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8)
             push(ends[1].0, ends[1].1, ends[1].2, &mut out);
         }
     }
-    if out.len == 0 {
+    if out.is_empty() {
         // Corner cases where the incident edge misses the reference face: the
         // deepest incident vertex, projected onto the face.
         let (mut k, mut d) = (0, f64::INFINITY);
@@ -202,7 +201,7 @@ pub fn polygon_polygon_cached(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8)
             let on_ref = EdgeWeights { i: ri as u8, j: rj as u8, t: mu };
             let key = (((!flip) as u8) << 3) | k as u8;
             let (normal, on_a, on_b) = if flip { (n, on_inc, on_ref) } else { (-n, on_ref, on_inc) };
-            out.push(ManifoldPoint { normal, point: p - 0.5 * d * n, depth: -d, on_a, on_b, key });
+            out.push(ManifoldPoint { normal, depth: -d, on_a, on_b, key });
         }
     }
     out
@@ -212,7 +211,7 @@ pub fn polygon_polygon_cached(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8)
 /// the (at most two) deepest vertices below the boundary.
 #[inline(always)]
 pub fn polygon_half_plane(a: &Polygon, origin: Vec2, normal: Vec2) -> Manifold {
-    let mut out = Manifold::default();
+    let mut out = Manifold::new();
     let mut deepest = [(0usize, 0.0f64); 2];
     let mut count = 0;
     for i in 0..a.n {
@@ -235,7 +234,6 @@ pub fn polygon_half_plane(a: &Polygon, origin: Vec2, normal: Vec2) -> Manifold {
     for &(i, s) in &deepest[..count] {
         out.push(ManifoldPoint {
             normal,
-            point: a.v[i] - 0.5 * s * normal,
             depth: -s,
             on_a: EdgeWeights { i: i as u8, j: i as u8, t: 0.0 },
             on_b: EdgeWeights::default(),
@@ -257,7 +255,7 @@ mod tests {
     fn separated_polygons_have_no_points() {
         let a = tri([(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)]);
         let b = tri([(1.1, 0.0), (2.0, 0.0), (1.1, 1.0)]);
-        assert_eq!(polygon_polygon(&a, &b, 1e-6).len, 0);
+        assert_eq!(polygon_polygon(&a, &b, 1e-6).len(), 0);
     }
 
     #[test]
@@ -268,7 +266,7 @@ mod tests {
         let a = Polygon::new(&[Vec2::new(0.0, -1.0), Vec2::new(2.0, -1.0), Vec2::new(2.0, 0.0), Vec2::new(0.0, 0.0)]);
         let b = tri([(0.5, -d), (1.5, -d), (1.0, 1.0)]);
         let m = polygon_polygon(&a, &b, 1e-9);
-        assert_eq!(m.len, 2);
+        assert_eq!(m.len(), 2);
         for p in m.as_slice() {
             assert!((p.depth - d).abs() < 1e-15);
             // normal from B to A points down.
@@ -284,7 +282,7 @@ mod tests {
     fn half_plane_takes_the_two_deepest_vertices() {
         let a = tri([(0.0, -0.1), (1.0, -0.3), (0.5, 1.0)]);
         let m = polygon_half_plane(&a, Vec2::zeros(), Vec2::new(0.0, 1.0));
-        assert_eq!(m.len, 2);
-        assert!((m.points[0].depth - 0.1).abs() < 1e-15 && (m.points[1].depth - 0.3).abs() < 1e-15);
+        assert_eq!(m.len(), 2);
+        assert!((m.as_slice()[0].depth - 0.1).abs() < 1e-15 && (m.as_slice()[1].depth - 0.3).abs() < 1e-15);
     }
 }

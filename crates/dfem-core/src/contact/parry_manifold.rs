@@ -97,7 +97,7 @@ pub fn polygon_polygon_parry(a: &Polygon, b: &Polygon) -> Manifold {
     let mut m = ContactManifold::<(), ()>::new();
     contact_manifold_pfm_pfm(&Pose::IDENTITY, &sb, 0.0, None, &sa, 0.0, None, 0.0, &mut m);
     let n1 = Vec2::new(m.local_n1.x, m.local_n1.y);
-    let mut out = Manifold::default();
+    let mut out = Manifold::new();
     for c in m.points.iter().filter(|c| c.dist < 0.0) {
         let p_b = Vec2::new(c.local_p1.x, c.local_p1.y) + origin;
         let p_a = Vec2::new(c.local_p2.x, c.local_p2.y) + origin;
@@ -106,7 +106,7 @@ pub fn polygon_polygon_parry(a: &Polygon, b: &Polygon) -> Manifold {
         let (va, da) = nearest_vertex(a, p_a);
         let (vb, db) = nearest_vertex(b, p_b);
         let key = if da <= db { va as u8 } else { (1 << 3) | vb as u8 };
-        out.push(ManifoldPoint { normal: n1, point: 0.5 * (p_a + p_b), depth: -c.dist, on_a, on_b, key });
+        out.push(ManifoldPoint { normal: n1, depth: -c.dist, on_a, on_b, key });
     }
     out
 }

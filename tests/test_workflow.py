@@ -1,0 +1,224 @@
+"""Beds and impacts end to end: settling, resuming, impacts, files, the command.
+
+A tiny bed (about 80 grains, settled for a few milliseconds only) keeps these
+fast; the shipped settled ``small`` bed is checked and used for the impact whose
+energy ledger must balance.
+"""
+
+import json
+import math
+
+import h5py
+import meshio
+import numpy as np
+import pytest
+
+from dfem import cli, io
+from dfem.impact import impact
+from dfem.scene import from_dict, from_toml, preset
+from dfem.settle import settle
+
+TINY = """
+preset = "small"
+[bed]
+width = 0.04
+depth = 0.012
+[gravity]
+schedule = "constant"
+[settle]
+max_time = 0.02
+frame_interval = 0.005
+[numerics]
+threads = 2
+"""
+
+SHOT = {"projectile": {"angle_deg": 70.0, "speed": 3.0, "aim_x": 0.03}, "run": {"duration": 0.012},
+        "outputs": {"frame_interval": 0.003}, "effects": {"contact_output": True}}
+
+
+@pytest.fixture(scope="module")
+def tiny_bed(tmp_path_factory):
+    path = tmp_path_factory.mktemp("bed") / "tiny_bed.h5"
+    summary = settle(from_toml(TINY), path, quiet=True)
+    return path, summary
+
+
+@pytest.fixture(scope="module")
+def tiny_impact(tiny_bed, tmp_path_factory):
+    bed_path, _ = tiny_bed
+    with io.open_run(bed_path) as b:
+        scene = from_dict(SHOT, base=from_toml(b.scene_text))
+    path = tmp_path_factory.mktemp("impact") / "tiny_impact.h5"
+    return path, impact(bed_path, path, scene, quiet=True)
+
+
+def _frames(path):
+    with h5py.File(path, "r") as f:
+        return {k: f[f"frames/{k}"][()] for k in ("time", "step", "positions", "velocities")}
+
+
+def _interrupt_after(monkeypatch, calls):
+    """Ctrl-C after `calls` progress updates (the engine stops at a sample boundary)."""
+    from dfem import progress
+
+    count = {"n": 0}
+    original = progress.Progress.update
+
+    def update(self, *a, **k):
+        count["n"] += 1
+        if count["n"] == calls:
+            raise KeyboardInterrupt
+        return original(self, *a, **k)
+
+    monkeypatch.setattr(progress.Progress, "update", update)
+
+
+def test_settling_is_reproducible_and_reports_why_it_ended(tiny_bed, tmp_path):
+    path, summary = tiny_bed
+    assert summary["stop_reason"].startswith("max_time")
+    again = tmp_path / "again.h5"
+    settle(from_toml(TINY), again, quiet=True)
+    a, b = _frames(path), _frames(again)
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+    with io.open_run(path) as run:
+        assert run.attrs["status"] == "complete" and run.attrs["stop_reason"] == summary["stop_reason"]
+        assert run.summary["grains"] == len(run.model.triangles) == from_toml(TINY).bed.grain_count()
+
+
+def test_interrupted_settling_resumes_to_the_same_frames(tiny_bed, tmp_path, monkeypatch):
+    path, _ = tiny_bed
+    cut = tmp_path / "cut.h5"
+    _interrupt_after(monkeypatch, 9)
+    with pytest.raises(KeyboardInterrupt):
+        settle(from_toml(TINY), cut, quiet=False)
+    monkeypatch.undo()
+    with io.open_run(cut) as run:
+        assert run.attrs["status"] == "running" and run.attrs["stop_reason"].startswith("interrupted") and run.checkpoint is not None
+        kept = run.n_frames
+    assert 1 <= kept < len(_frames(path)["time"])
+    settle(from_toml(TINY), cut, quiet=True, resume=True)
+    a, b = _frames(path), _frames(cut)
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+    with io.open_run(path) as x, io.open_run(cut) as y:
+        for k, v in x.energies.items():
+            assert np.array_equal(v, y.energies[k]), k
+
+
+def test_impact_writes_track_frames_and_a_readable_layout(tiny_impact):
+    path, summary = tiny_impact
+    with h5py.File(path, "r") as f:
+        assert f.attrs["format"] == "dfem-run" and f.attrs["kind"] == "impact"
+        n = f["model/nodes0"].shape[0]
+        assert f["frames/positions"].shape[1:] == (n, 2)
+        assert f["frames/stress"].shape[1:] == (f["model/triangles"].shape[0] + f["model/quads"].shape[0], 4)
+        assert f["model/quads"].shape == (32, 4) and int(f["model"].attrs["projectile_body"]) >= 0
+        for k in ("time", "position", "velocity", "spin", "in_contact", "contact_force"):
+            assert f[f"track/{k}"].shape[0] == f["track/time"].shape[0] > 10
+        assert f["track"].attrs["angle_deg"] == 70.0
+        assert "contacts/offsets" in f["frames"]
+        assert json.loads(f["summary"][()])["kind"] == "impact"
+    assert summary["first_contact_s"] is not None
+    # Frame 0 is the bed before the impact; the launch follows the aimed path.
+    with io.open_run(path) as run:
+        tr = run.track
+        v0 = tr["velocity"][0]
+        assert math.isclose(math.degrees(math.atan2(-v0[1], v0[0])), 70.0, abs_tol=1e-9)
+        assert math.isclose(np.hypot(*v0), 3.0, rel_tol=1e-12)
+        assert run.frame(0).time == 0.0
+
+
+def test_interrupted_impact_resumes_to_the_same_frames_and_track(tiny_bed, tiny_impact, tmp_path, monkeypatch):
+    bed_path, _ = tiny_bed
+    path, _ = tiny_impact
+    with io.open_run(bed_path) as b:
+        scene = from_dict(SHOT, base=from_toml(b.scene_text))
+    cut = tmp_path / "cut.h5"
+    _interrupt_after(monkeypatch, 40)
+    with pytest.raises(KeyboardInterrupt):
+        impact(bed_path, cut, scene, quiet=False)
+    monkeypatch.undo()
+    impact(bed_path, cut, quiet=True, resume=True)
+    a, b = _frames(path), _frames(cut)
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+    with io.open_run(path) as x, io.open_run(cut) as y:
+        for k in x.track:
+            assert np.array_equal(x.track[k], y.track[k]), k
+
+
+def test_vtu_files_are_readable_by_meshio(tiny_impact, tmp_path):
+    from dfem.export import export_vtk
+
+    path, _ = tiny_impact
+    with io.open_run(path) as run:
+        pvd = export_vtk(run, tmp_path / "vtk")
+        n_frames, n_tri = run.n_frames, len(run.model.triangles)
+    vtus = sorted((tmp_path / "vtk").glob("*.vtu"))
+    assert pvd.exists() and len(vtus) == n_frames
+    m = meshio.read(vtus[-1])
+    assert {c.type: len(c.data) for c in m.cells} == {"triangle": n_tri, "quad": 32}
+    assert "von_mises_stress" in m.cell_data and "velocity" in m.point_data
+
+
+SHIPPED = cli.packaged_small_bed()
+
+
+@pytest.mark.skipif(not SHIPPED.exists(), reason="the settled small bed is not shipped in this checkout")
+def test_shipped_small_bed_is_settled():
+    with io.open_run(SHIPPED) as run:
+        scene = from_toml(run.scene_text)
+        assert run.kind == "bed" and run.attrs["status"] == "complete" and run.attrs["stop_reason"].startswith("bed at rest")
+        assert abs(len(run.model.triangles) - preset("small").bed.grain_count()) == 0
+        f = run.frame(-1)
+        v = f.positions[run.model.triangles]
+        # Every grain inside the bin.
+        assert v[..., 0].min() >= -1e-6 and v[..., 0].max() <= scene.bed.width + 1e-6 and v[..., 1].min() >= -1e-6
+        # At rest: rms grain speed below the threshold that ended the run.
+        m = np.full(len(f.velocities), scene.materials.grain.density * 0.5 * scene.bed.grain.size**2 / 3)
+        rms = math.sqrt((m * (f.velocities**2).sum(1)).sum() / m.sum())
+        assert rms < scene.settle.rest_speed
+        # No overlap deeper than the allowed fraction of the grain's inradius.
+        assert run.summary["max_overlap_fraction"] < scene.numerics.max_penetration_fraction
+        # A settled bed of right triangles packs loosely-to-densely: between 0.6 and 0.9.
+        assert 0.6 < run.summary["bulk_packing"] < 0.9
+
+
+@pytest.mark.skipif(not SHIPPED.exists(), reason="the settled small bed is not shipped in this checkout")
+def test_impact_on_the_small_bed_balances_energy_and_slows_the_projectile(tmp_path):
+    scene = from_dict({"projectile": {"angle_deg": 30.0, "speed": 5.0}, "run": {"duration": 0.02}}, base=preset("small"))
+    out = tmp_path / "small_impact.h5"
+    summary = impact(SHIPPED, out, scene, quiet=True)
+    with io.open_run(out) as run:
+        e = run.energies
+        tr = run.track
+    # The ledger balances within 1 % of its largest term over the whole impact.
+    assert np.nanmax(e["balance_relative"]) < 0.01
+    # The bed took energy: the projectile ends slower than it was launched.
+    assert summary["first_contact_s"] is not None
+    assert np.hypot(*tr["velocity"][-1]) < 5.0
+    assert e["friction_dissipation"][-1] > 0 and e["contact_damping_dissipation"][-1] > 0
+
+
+def test_command_line(tiny_bed, tiny_impact, tmp_path, capsys):
+    bed_path, _ = tiny_bed
+    run_path, _ = tiny_impact
+    assert cli.main(["info", str(run_path)]) == 0
+    assert "impact" in capsys.readouterr().out
+    scene_file = tmp_path / "tiny.toml"
+    scene_file.write_text(TINY.replace("max_time = 0.02", "max_time = 0.005"))
+    assert cli.main(["settle", str(scene_file), "-o", str(tmp_path / "b.h5"), "--quiet"]) == 0
+    assert (tmp_path / "b.h5").exists()
+    assert cli.main(["impact", str(bed_path), "-o", str(tmp_path / "i.h5"), "--angle", "70", "--speed", "3", "--aim-x", "0.03",
+                     "--duration", "0.004", "--quiet"]) == 0
+    assert cli.main(["export", str(run_path), "--vtk", str(tmp_path / "vtk"), "--movie", str(tmp_path / "m.gif"), "--quiet"]) == 0
+    assert (tmp_path / "vtk" / "run.pvd").exists() and (tmp_path / "m.gif").exists()
+    assert cli.main(["scene", "small"]) == 0
+    assert from_toml(capsys.readouterr().out) == preset("small")
+    # Bad input: one clear message and a non-zero exit.
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[projectile]\nangle_deg = 95\n")
+    assert cli.main(["settle", str(bad), "-o", str(tmp_path / "x.h5"), "--quiet"]) == cli.EXIT_INPUT
+    assert "projectile.angle_deg = 95" in capsys.readouterr().err
+    assert cli.main(["impact", str(tmp_path / "missing.h5"), "-o", str(tmp_path / "y.h5")]) == cli.EXIT_INPUT
