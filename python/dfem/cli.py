@@ -7,16 +7,21 @@ one clear message and exit non-zero, leaving the output file readable:
 
 from __future__ import annotations
 
-import argparse
-import json
-import logging
-import shutil
-import sys
-import time
-from importlib import resources
-from pathlib import Path
+import os
 
-from . import __version__
+# numpy's OpenBLAS threads busy-wait between calls and steal the engine's cores;
+# nothing here needs threaded BLAS (set before numpy is first imported).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import logging  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from importlib import resources  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from . import __version__  # noqa: E402
 
 EXIT_INPUT, EXIT_RUN, EXIT_INTERRUPT = 2, 3, 130
 

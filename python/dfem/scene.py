@@ -141,6 +141,7 @@ class Settle:
     hold_time: float = 0.05  #: s, how long the bed must stay at rest
     mass_scaling: float = 1.0  #: grain density multiplier while settling (>1 is faster, less faithful)
     frame_interval: float = 0.05  #: s
+    ledger_interval: int = 1000  #: steps between energy ledger records
 
 
 @dataclass
@@ -283,6 +284,7 @@ _RULES: dict[str, tuple[str, Any]] = {
     "settle.hold_time": ("must be finite and >= 0 (s)", _nonneg),
     "settle.mass_scaling": ("must be in [1, 1e4]", lambda v: _positive(v) and 1 <= v <= 1e4),
     "settle.frame_interval": ("must be finite and > 0 (s)", _positive),
+    "settle.ledger_interval": ("must be an integer >= 1", lambda v: isinstance(v, int) and v >= 1),
     "projectile.diameter": ("must be finite and > 0 (m)", _positive),
     "projectile.refinement": ("must be an integer in [0, 4]", lambda v: isinstance(v, int) and 0 <= v <= 4),
     "projectile.start_height": ("must be finite and >= 0 (m)", _nonneg),

@@ -114,7 +114,7 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         )
         phase = _Phase(_gravity_plan(scene)[0])
     s = scene.settle
-    sim = make_simulation(model, scene, mass_scaling=s.mass_scaling)
+    sim = make_simulation(model, scene, mass_scaling=s.mass_scaling, ledger_interval=s.ledger_interval)
     kind, rows = _gravity_plan(scene)
     fall_min = math.sqrt(2.0 * lattice_top(scene) / max(scene.gravity.g, 1e-9))
     if phase.name == "shake" or (phase.name == "final" and kind == "fall"):

@@ -20,8 +20,9 @@ GRAIN_MATERIAL, DISK_MATERIAL, OBSTACLES = 0, 1, 2
 WALL_THICKNESS = 0.02  # m, bin walls are boxes this thick (far thicker than any overlap)
 
 
-def engine_config(scene: Scene) -> dict:
-    """The engine configuration dict of `scene` (see ``dfem._core.CONFIG_KEYS``)."""
+def engine_config(scene: Scene, ledger_interval: int | None = None) -> dict:
+    """The engine configuration dict of `scene` (see ``dfem._core.CONFIG_KEYS``); the ledger
+    records every `ledger_interval` steps (default: the scene's impact outputs)."""
     n, e = scene.numerics, scene.effects
     return {
         "thickness": 1.0,
@@ -35,7 +36,7 @@ def engine_config(scene: Scene) -> dict:
         "hourglass_coefficient": n.hourglass_coefficient,
         "hourglass_damping": n.hourglass_damping,
         "narrow_phase": n.narrow_phase,
-        "ledger_interval": scene.outputs.ledger_interval,
+        "ledger_interval": ledger_interval or scene.outputs.ledger_interval,
         "friction": e.friction,
         "contact_damping": e.contact_damping,
         "bulk_viscosity": e.bulk_viscosity,
@@ -63,7 +64,7 @@ def bin_obstacles(scene: Scene, wall_height: float) -> tuple[list[str], np.ndarr
     return ["floor", "left_wall", "right_wall"], vertices, normals, points
 
 
-def make_simulation(model: ModelInfo, scene: Scene, *, mass_scaling: float = 1.0) -> _core.Simulation:
+def make_simulation(model: ModelInfo, scene: Scene, *, mass_scaling: float = 1.0, ledger_interval: int | None = None) -> _core.Simulation:
     """An engine simulation of `model` with the scene's materials, contact pairs,
     bin, effects and numerics (gravity left at the engine default; set it after)."""
     m = scene.materials
@@ -90,7 +91,7 @@ def make_simulation(model: ModelInfo, scene: Scene, *, mass_scaling: float = 1.0
         interactions=pairs,
         friction=m.friction,
         restitution=m.restitution,
-        config=engine_config(scene),
+        config=engine_config(scene, ledger_interval),
     )
     for k, name in enumerate(model.obstacle_names):
         if np.isfinite(model.obstacle_normal[k]).all():

@@ -101,7 +101,7 @@ struct NodeSum {
     kinetic: f64,
     gravity: [f64; 2],
     external: [f64; 2],
-    max_d2: f64,
+    v2max: f64,
     failure: Option<Failure>,
 }
 
@@ -151,6 +151,7 @@ pub struct Simulation {
     last: Energies,
     history: Vec<EnergyRecord>,
     reactions: Vec<Vec2>,
+    /// Upper bound of any node's displacement since the last list build, m.
     max_disp: f64,
     spring_energy: f64,
     contact_work_old: [f64; 2],
@@ -819,7 +820,7 @@ impl Simulation {
 
     fn rebuild(&mut self) {
         let input = BuildInput { shapes: &self.shapes, body: &self.shape_body, mass: &self.shape_mass, obstacles: &self.obstacles, time: self.time };
-        self.broad.rebuild(&input, &self.x, &self.pool);
+        self.broad.rebuild(&input, &self.pool);
         self.max_disp = 0.0;
         let n_chunks = self.broad.pairs.len().div_ceil(PAIR_CHUNK);
         if self.out.len() < n_chunks {
@@ -853,6 +854,7 @@ impl Simulation {
             pairs.par_chunks_mut(PAIR_CHUNK).zip(out.par_iter_mut()).for_each(|(ps, o)| {
                 o.points.clear();
                 o.failure = None;
+                o.max_depth_fraction = 0.0;
                 for p in ps.iter_mut() {
                     ctx.pair(p, o);
                 }
@@ -890,21 +892,14 @@ impl Simulation {
                 }
                 elastic += c.normal_energy() + c.spring_energy;
                 springs += c.spring_energy;
-                work_old[0] += c.work_old[0];
-                work_old[1] += c.work_old[1];
+                work_old[0] += c.work[0];
+                work_old[1] += c.work[1];
                 max_depth = max_depth.max(c.depth);
                 count += 1;
             }
         }
-        if count > 0 {
-            for o in &self.out[..self.n_out] {
-                for c in &o.points {
-                    let ea = c.a as usize;
-                    let ra = self.model.elem_inradius[ea];
-                    let rb = if c.b & OBSTACLE_BIT != 0 { ra } else { self.model.elem_inradius[c.b as usize] };
-                    max_frac = max_frac.max(c.depth / ra.min(rb));
-                }
-            }
+        for o in &self.out[..self.n_out] {
+            max_frac = max_frac.max(o.max_depth_fraction);
         }
         self.spring_energy = springs;
         self.contact_work_old = work_old;
@@ -932,7 +927,6 @@ impl Simulation {
         let (x, v, f) = (&self.x, &self.v, &self.node_force);
         let (kind, cons, node_c) = (&self.node_kind, &self.constraints, &self.node_constraint);
         let body_accel = &self.body_accel;
-        let x_build = &self.broad.x_at_build;
         let (x_next, v_next, sums) = (&mut self.x_next, &mut self.v_next, &mut self.node_sums);
         self.pool.install(|| {
             x_next.par_chunks_mut(NODE_CHUNK).zip(v_next.par_chunks_mut(NODE_CHUNK)).zip(sums.par_iter_mut()).enumerate().for_each(
@@ -940,10 +934,10 @@ impl Simulation {
                     *s = NodeSum::default();
                     let lo = ci * NODE_CHUNK;
                     let hi = lo + xs.len();
-                    let nodes = x[lo..hi].iter().zip(&v[lo..hi]).zip(&f[lo..hi]).zip(&m.mass[lo..hi]).zip(&kind[lo..hi]).zip(&x_build[lo..hi]);
+                    let nodes = x[lo..hi].iter().zip(&v[lo..hi]).zip(&f[lo..hi]).zip(&m.mass[lo..hi]).zip(&kind[lo..hi]);
                     let mut bad = usize::MAX;
                     let mut v2max = 0.0f64;
-                    for (k, (((((xi, vi), fi), &mass), &kd), xb)) in nodes.enumerate() {
+                    for (k, ((((xi, vi), fi), &mass), &kd)) in nodes.enumerate() {
                         if kd == RIGID {
                             continue;
                         }
@@ -974,10 +968,10 @@ impl Simulation {
                                 s.external[1] += dt * mass * load.dot(&vn);
                             }
                         }
-                        s.max_d2 = s.max_d2.max((xn - xb).norm_squared());
                         xs[k] = xn;
                         vs[k] = vn;
                     }
+                    s.v2max = v2max;
                     if bad != usize::MAX {
                         s.failure = Some(Failure {
                             kind: FailureKind::NonFinite,
@@ -1001,7 +995,7 @@ impl Simulation {
                 },
             );
         });
-        let (mut kinetic, mut max_d2) = (0.0, 0.0f64);
+        let (mut kinetic, mut v2max) = (0.0, 0.0f64);
         for s in &self.node_sums {
             if let Some(fl) = s.failure {
                 return Err(fl);
@@ -1011,7 +1005,7 @@ impl Simulation {
             work[1].gravity_work += s.gravity[1];
             work[0].external += s.external[0];
             work[1].external += s.external[1];
-            max_d2 = max_d2.max(s.max_d2);
+            v2max = v2max.max(s.v2max);
         }
         // Rigid bodies.
         for (k, &b) in self.rigid_bodies.iter().enumerate() {
@@ -1034,7 +1028,7 @@ impl Simulation {
                 let n = n as usize;
                 self.x_next[n] = centre + off;
                 self.v_next[n] = vel + spin * Vec2::new(-off.y, off.x);
-                max_d2 = max_d2.max((self.x_next[n] - x_build[n]).norm_squared());
+                v2max = v2max.max(self.v_next[n].norm_squared());
             }
             if !(centre.x.is_finite() && centre.y.is_finite() && spin.is_finite()) {
                 return Err(Failure {
@@ -1068,33 +1062,43 @@ impl Simulation {
                 }
             }
         }
-        self.max_disp = max_d2.sqrt();
+        // Bound on how far any node has moved since the list was built (no positions kept).
+        self.max_disp += dt * v2max.sqrt();
         Ok(kinetic)
     }
 
     fn ledger_pass(&mut self, dt: f64, work: &mut [Accumulators; 2]) {
-        // Contacts: the old-velocity half was computed with the forces; the new half here.
+        // Contacts: the old-velocity half was computed with the forces; the new half here,
+        // per point in parallel (into the point), then summed in point order (reproducible).
         let vel = &self.v_next;
-        let at = |nw: &NodeWeights| {
-            let mut s = Vec2::zeros();
-            for k in 0..2 {
-                if nw.w[k] != 0.0 {
-                    s += nw.w[k] * vel[nw.nodes[k] as usize];
+        let obstacles = &self.obstacle_now;
+        let n_out = self.n_out;
+        self.pool.install(|| {
+            self.out[..n_out].par_iter_mut().for_each(|o| {
+                for c in o.points.iter_mut() {
+                    let at = |nw: &NodeWeights| {
+                        let mut s = Vec2::zeros();
+                        for k in 0..2 {
+                            if nw.w[k] != 0.0 {
+                                s += nw.w[k] * vel[nw.nodes[k] as usize];
+                            }
+                        }
+                        s
+                    };
+                    let vb = if c.b & OBSTACLE_BIT != 0 { obstacles[(c.b & !OBSTACLE_BIT) as usize].velocity } else { at(&c.on_b) };
+                    let rel = at(&c.on_a) - vb;
+                    let vn = rel.dot(&c.normal);
+                    c.work = [-dt * (c.fn_total - c.fn_elastic) * vn, -dt * c.ft.dot(&(rel - vn * c.normal))];
                 }
-            }
-            s
-        };
+            });
+        });
         let (mut damping, mut friction, mut boundary) = (0.0, 0.0, 0.0);
-        for o in &self.out[..self.n_out] {
+        for o in &self.out[..n_out] {
             for c in &o.points {
-                let obstacle = c.b & OBSTACLE_BIT != 0;
-                let vb = if obstacle { self.obstacle_now[(c.b & !OBSTACLE_BIT) as usize].velocity } else { at(&c.on_b) };
-                let rel = at(&c.on_a) - vb;
-                let vn = rel.dot(&c.normal);
-                damping -= dt * (c.fn_total - c.fn_elastic) * vn;
-                friction -= dt * c.ft.dot(&(rel - vn * c.normal));
-                if obstacle {
-                    boundary += dt * c.force().dot(&vb);
+                damping += c.work[0];
+                friction += c.work[1];
+                if c.b & OBSTACLE_BIT != 0 {
+                    boundary += dt * c.force().dot(&obstacles[(c.b & !OBSTACLE_BIT) as usize].velocity);
                 }
             }
         }

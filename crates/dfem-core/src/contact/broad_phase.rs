@@ -5,7 +5,8 @@
 //! lie in the same or adjacent cells. The list holds every pair whose boxes,
 //! grown by half the skin, overlap; it stays valid (a superset of the touching
 //! pairs) until some node or obstacle has moved more than half the skin since
-//! the build. Boxes are only the first filter: a pair whose polygons an edge
+//! the build (the solver bounds that displacement by the sum over steps of the
+//! largest node speed times the step, so no positions need keeping). Boxes are only the first filter: a pair whose polygons an edge
 //! normal separates by more than the skin is left out as well (along that axis
 //! neither can reach the other in time), which halves the list in a dense bed.
 //! The list is kept sorted by (a, b) and the friction history of the
@@ -33,8 +34,6 @@ pub struct BroadPhase {
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
     cell_of: Vec<u32>,
-    /// Node positions at the last build, m.
-    pub x_at_build: Vec<Vec2>,
     /// Obstacle positions at the last build, m.
     pub obstacle_at_build: Vec<Vec2>,
     /// Number of builds so far.
@@ -68,9 +67,8 @@ impl BroadPhase {
         self.builds == 0 || max_node + max_obstacle > 0.5 * self.skin
     }
 
-    /// Rebuilds the list from the current shapes; `x` are the current node
-    /// positions, recorded as the new reference for the displacement test.
-    pub fn rebuild(&mut self, input: &BuildInput, x: &[Vec2], pool: &rayon::ThreadPool) {
+    /// Rebuilds the list from the current shapes.
+    pub fn rebuild(&mut self, input: &BuildInput, pool: &rayon::ThreadPool) {
         let half = 0.5 * self.skin;
         let n = input.shapes.len();
         // Grid over the inflated boxes.
@@ -202,8 +200,6 @@ impl BroadPhase {
                 p.hist = self.old[k].hist;
             }
         }
-        self.x_at_build.clear();
-        self.x_at_build.extend_from_slice(x);
         self.obstacle_at_build.clear();
         self.obstacle_at_build.extend(input.obstacles.iter().map(|o| o.position(input.time)));
         self.builds += 1;

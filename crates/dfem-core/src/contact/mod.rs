@@ -245,9 +245,10 @@ pub struct ContactPoint {
     pub ft: Vec2,
     /// Energy of the tangential spring `|f_t|^2 / (2 k_t)` after this step's update, J.
     pub spring_energy: f64,
-    /// Work of the dashpot and of friction over this step with the old half-step
-    /// velocity (`-dt F . v_rel`, J): the first half of the trapezoid of the ledger.
-    pub work_old: [f64; 2],
+    /// Work of the dashpot and of friction over this step, `-dt F . v_rel` (J), with the
+    /// old half-step velocity after the narrow phase and with the new one after the
+    /// ledger pass: the two halves of the trapezoid of the energy ledger.
+    pub work: [f64; 2],
 }
 
 impl ContactPoint {

@@ -15,6 +15,8 @@ use crate::math::Vec2;
 pub(crate) struct ChunkOut {
     pub(crate) points: Vec<ContactPoint>,
     pub(crate) failure: Option<Failure>,
+    /// Deepest overlap over the smaller inradius among these points.
+    pub(crate) max_depth_fraction: f64,
 }
 
 /// An obstacle's geometry and velocity at the current time.
@@ -142,12 +144,14 @@ impl NarrowContext<'_> {
         // m_eff = reduced mass / points: the dashpot 2 zeta sqrt(k_n m_eff).
         let dashpot = if self.damping { law.dashpot_factor() * p.sqrt_reduced_mass as f64 * INV_SQRT[manifold.len()] } else { 0.0 };
         let eb = if obstacle { p.b } else { self.info[p.b as usize].element };
-        let limit = self.penetration * ia.inradius.min(inr_b);
+        let inr = ia.inradius.min(inr_b);
+        let limit = self.penetration * inr;
         let friction = self.friction && law.friction > 0.0;
         let inv_kt = if law.kt > 0.0 { 0.5 / law.kt } else { 0.0 };
         let mut hist = [History::default(); MAX_POINTS];
         let mut n_hist = 0;
         for pt in manifold.as_slice() {
+            out.max_depth_fraction = out.max_depth_fraction.max(pt.depth / inr);
             if pt.depth > limit && out.failure.is_none() {
                 out.failure = Some(Failure {
                     kind: FailureKind::DeepPenetration,
@@ -191,7 +195,7 @@ impl NarrowContext<'_> {
                 fn_total: f.fn_total,
                 ft: f.ft,
                 spring_energy: f.ft.norm_squared() * inv_kt,
-                work_old: [-self.dt * (f.fn_total - f.fn_elastic) * vn, -self.dt * f.ft.dot(&(v_rel - vn * pt.normal))],
+                work: [-self.dt * (f.fn_total - f.fn_elastic) * vn, -self.dt * f.ft.dot(&(v_rel - vn * pt.normal))],
             });
         }
         p.hist = hist;
