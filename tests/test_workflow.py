@@ -7,6 +7,7 @@ energy ledger must balance.
 
 import json
 import math
+from pathlib import Path
 
 import h5py
 import meshio
@@ -214,6 +215,10 @@ def test_command_line(tiny_bed, tiny_impact, tmp_path, capsys):
                      "--duration", "0.004", "--quiet"]) == 0
     assert cli.main(["export", str(run_path), "--vtk", str(tmp_path / "vtk"), "--movie", str(tmp_path / "m.gif"), "--quiet"]) == 0
     assert (tmp_path / "vtk" / "run.pvd").exists() and (tmp_path / "m.gif").exists()
+    assert cli.main(["analyze", str(run_path), "-o", str(tmp_path / "ana"), "--quiet"]) == 0
+    metrics = json.loads((tmp_path / "ana" / "metrics.json").read_text())
+    assert metrics["impact"]["angle_deg"] == 70.0 and metrics["figures"]
+    assert all((tmp_path / "ana" / f).exists() for f in metrics["figures"])
     assert cli.main(["scene", "small"]) == 0
     assert from_toml(capsys.readouterr().out) == preset("small")
     # Bad input: one clear message and a non-zero exit.
@@ -222,3 +227,15 @@ def test_command_line(tiny_bed, tiny_impact, tmp_path, capsys):
     assert cli.main(["settle", str(bad), "-o", str(tmp_path / "x.h5"), "--quiet"]) == cli.EXIT_INPUT
     assert "projectile.angle_deg = 95" in capsys.readouterr().err
     assert cli.main(["impact", str(tmp_path / "missing.h5"), "-o", str(tmp_path / "y.h5")]) == cli.EXIT_INPUT
+
+
+@pytest.mark.skipif(not SHIPPED.exists(), reason="the settled small bed is not shipped in this checkout")
+def test_demo_writes_what_it_says(tmp_path):
+    out = tmp_path / "demo"
+    assert cli.main(["demo", "-o", str(out), "--duration", "0.012", "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["bed_reused"] is True
+    for f in ("impact.h5", "snapshot.png", "energy.png", "summary.json", "analysis/metrics.json"):
+        assert (out / f).exists(), f
+    assert (out / Path(summary["movie"]).name).exists()
+    assert set(summary["files"]) >= {"impact.h5", "snapshot.png", "energy.png"}

@@ -154,7 +154,10 @@ def cmd_demo(args) -> int:
         note = f"settled the small bed now: {bed}"
     if not args.quiet:
         print(note, file=sys.stderr)
-    scene = from_dict({"projectile": {"angle_deg": 30.0, "speed": 5.0}, "effects": {"stress_output": True}}, base=preset("small"))
+    over = {"projectile": {"angle_deg": 30.0, "speed": 5.0}, "effects": {"stress_output": True}}
+    if args.duration is not None:
+        over["run"] = {"duration": args.duration}
+    scene = from_dict(over, base=preset("small"))
     if args.threads is not None:
         scene.numerics.threads = args.threads
     run_path = out / "impact.h5"
@@ -207,6 +210,7 @@ def parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="settled small bed, one 30 deg 5 m/s impact, movie, figures and summary")
     d.add_argument("-o", "--output", help="output folder (default: dfem-demo)")
     d.add_argument("--resettle", action="store_true", help="settle the small bed instead of reusing the shipped one")
+    d.add_argument("--duration", type=float, help="s of impact to simulate (default: the scene's, 0.2 s)")
     d.add_argument("--threads", type=int)
     d.add_argument("--quiet", action="store_true")
     d.set_defaults(func=cmd_demo)

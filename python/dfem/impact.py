@@ -28,7 +28,7 @@ from .io import ModelInfo, RunWriter, open_run
 from .progress import Interruptible, Progress
 from .projectile import launch, mesh
 from .scene import Scene, from_toml, to_toml
-from .simulation import bin_obstacles, make_simulation
+from .simulation import bin_obstacles, make_simulation, record_frame
 
 REST_FACTOR = 0.05  # of sqrt(g r): the analysis' "at rest"
 
@@ -158,12 +158,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
                                 rest_since=rest_since, surface_top=top, sample_steps=sample_steps, next_frame=next_frame)
 
     def write_frame() -> int:
-        stress = strain = contacts = None
-        if scene.effects.stress_output:
-            stress, strain = sim.element_stress_strain()
-        if scene.effects.contact_output:
-            contacts = sim.contacts()
-        return writer.write_frame(sim.time, sim.step_count, sim.positions, sim.velocities, stress=stress, strain=strain, contacts=contacts)
+        return record_frame(writer, sim, scene)
 
     # Samples every `sample_steps` steps (fixed for the run, so a resumed run samples
     # and writes frames at exactly the steps an uninterrupted one would).

@@ -26,7 +26,7 @@ from .bed import bulk_packing, lattice_top, pour, surface_profile
 from .io import ModelInfo, RunWriter, open_run
 from .progress import Interruptible, Progress
 from .scene import Scene, from_toml, to_toml
-from .simulation import bin_obstacles, gravity_rows, make_simulation, material_rows
+from .simulation import bin_obstacles, gravity_rows, make_simulation, material_rows, record_frame
 
 CHECK_INTERVAL = 1.0e-3  # s, how often the rest test looks at the bed
 
@@ -133,12 +133,7 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
                                 shake_start=phase.shake_start, fall_end=phase.fall_end, check_steps=check_steps, next_frame=next_frame)
 
     def write_frame() -> int:
-        stress = strain = contacts = None
-        if scene.effects.stress_output:
-            stress, strain = sim.element_stress_strain()
-        if scene.effects.contact_output:
-            contacts = sim.contacts()
-        return writer.write_frame(sim.time, sim.step_count, sim.positions, sim.velocities, stress=stress, strain=strain, contacts=contacts)
+        return record_frame(writer, sim, scene)
 
     # The rest test runs every `check_steps` steps (fixed for the run: a resumed run
     # checks and writes frames at exactly the steps an uninterrupted one would).

@@ -106,3 +106,14 @@ def gravity_rows(rows: list[tuple[float, float]], shift: float = 0.0) -> tuple[n
     t = np.array([r[0] + shift for r in rows], dtype=float)
     a = np.array([[0.0, r[1]] for r in rows], dtype=float)
     return t, a
+
+
+def record_frame(writer, sim: _core.Simulation, scene: Scene) -> int:
+    """Writes the engine's current state as a frame of `writer` (an :class:`dfem.io.RunWriter`),
+    with stress/strain and contacts when the scene's outputs ask for them; returns its index."""
+    stress = strain = contacts = None
+    if scene.effects.stress_output:
+        stress, strain = sim.element_stress_strain()
+    if scene.effects.contact_output:
+        contacts = sim.contacts()
+    return writer.write_frame(sim.time, sim.step_count, sim.positions, sim.velocities, stress=stress, strain=strain, contacts=contacts)

@@ -7,15 +7,18 @@ Values marked "dfem" are choices of this package, justified next to them.
 All values are SI.
 """
 
-# --- the paper's system (section 2, Table 1) --------------------------------
-PROJECTILE_DIAMETER = 16.15e-3  # m, paper sec. 2 (the marble of Wright 2020)
+# --- the paper's system: one place for the whole package (dfem.paper) ---------
+from ..paper import (  # noqa: E402
+    BED_DEPTH,
+    BED_WIDTH as BED_LENGTH,
+    DISK_YOUNGS_MODULUS as PROJECTILE_YOUNG_MODULUS,
+    GRAIN_LEG,
+    GRAIN_YOUNGS_MODULUS as GRAIN_YOUNG_MODULUS,
+    GRAVITY,
+    PROJECTILE_DIAMETER,
+)
+
 PROJECTILE_RADIUS = PROJECTILE_DIAMETER / 2  # m
-GRAIN_LEG = 3.0e-3  # m, right-triangle leg, paper sec. 2
-GRAIN_YOUNG_MODULUS = 7.0e9  # Pa, paper Table 1 (grains)
-PROJECTILE_YOUNG_MODULUS = 4.5e9  # Pa, paper Table 1 (disk)
-GRAVITY = 9.81  # m/s^2, paper sec. 2 (Earth-like gravity)
-BED_LENGTH = 0.32  # m, paper sec. 2
-BED_DEPTH = 0.16  # m, paper sec. 2
 
 # --- packing (paper sec. 3.2.1) ----------------------------------------------
 # Colour limit of the relative packing change maps: the standard deviation of
