@@ -80,7 +80,7 @@ def test_presets_follow_the_reference_study():
     assert 8000 < p.bed.grain_count() < 9000
     s = preset("small")
     assert 1400 < s.bed.grain_count() < 1600
-    assert s.projectile == p.projectile and s.bed.grain == p.bed.grain
+    assert s.bed.grain == p.bed.grain and s.projectile.diameter == p.projectile.diameter and s.projectile.aim_x == 0.05
     with pytest.raises(SceneError, match="preset = 'huge'"):
         preset("huge")
 
@@ -91,7 +91,7 @@ def test_overrides_keep_the_rest_of_the_base():
 
 
 def test_pouring_is_reproducible_from_the_seed_and_never_overlaps():
-    s = from_dict({"bed": {"width": 0.05, "depth": 0.02}}, base=preset("small"))
+    s = from_dict({"bed": {"width": 0.05, "depth": 0.02}, "projectile": {"aim_x": 0.025}}, base=preset("small"))
     n1, t1 = bed.pour(s)
     n2, _ = bed.pour(s)
     assert np.array_equal(n1, n2)

@@ -31,6 +31,8 @@ max_time = 0.02
 frame_interval = 0.005
 [numerics]
 threads = 2
+[projectile]
+aim_x = 0.03
 """
 
 SHOT = {"projectile": {"angle_deg": 70.0, "speed": 3.0, "aim_x": 0.03}, "run": {"duration": 0.012},

@@ -16,6 +16,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse  # noqa: E402
 import json  # noqa: E402
 import logging  # noqa: E402
+import shutil  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from importlib import resources  # noqa: E402
@@ -164,7 +165,7 @@ def cmd_demo(args) -> int:
     summary = impact(bed, run_path, scene, quiet=args.quiet)
     metrics = analyze(impact_record(run_path), out / "analysis")
     with open_run(run_path) as run:
-        movie = export_movie(run, out / "impact.mp4", field="speed")
+        movie = export_movie(run, out / ("impact.mp4" if shutil.which("ffmpeg") else "impact.gif"), field="speed")
         snapshot_figure(run, -1, field="von_mises" if run.frame(-1).stress is not None else "speed").savefig(out / "snapshot.png", dpi=120)
         energy_figure(run).savefig(out / "energy.png", dpi=120)
     result = {

@@ -246,7 +246,8 @@ def preset(name: str) -> Scene:
     if name == "paper":
         return Scene(name="paper").validate()
     if name == "small":
-        return Scene(name="small", bed=Bed(width=0.14, depth=0.065)).validate()
+        # Aimed left of the middle: room for a ricochet or a roll-out before the right wall.
+        return Scene(name="small", bed=Bed(width=0.14, depth=0.065), projectile=Projectile(aim_x=0.05)).validate()
     raise SceneError([f"preset = {name!r}: must be one of {', '.join(PRESETS)}"])
 
 
