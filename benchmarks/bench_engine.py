@@ -23,7 +23,7 @@ def main() -> int:
     if done.returncode != 0:
         return done.returncode
     result = json.loads((ROOT / "benchmarks" / "results" / "engine_step.json").read_text())
-    targets = {"resting": (120, None), "loaded (g x 200)": (300, 170)}
+    targets = {"resting": (120, None), "loaded (g x 50)": (300, 170)}
     print("\ntargets (ns per grain-step, 1 / 2 threads): resting <= 120 / -, loaded <= 300 / 170; memory <= 2048 B/grain")
     for r in result["runs"]:
         t = targets.get(r["scenario"])

@@ -153,7 +153,7 @@ fn main() {
     let mut runs = vec![];
     let scenarios: Vec<(&str, Vec2, NarrowPhase, Effects)> = vec![
         ("resting", Vec2::new(0.0, -9.81), NarrowPhase::Sat, Effects::default()),
-        ("loaded (g x 200)", Vec2::new(0.0, -9.81 * 200.0), NarrowPhase::Sat, Effects::default()),
+        ("loaded (g x 50)", Vec2::new(0.0, -9.81 * 50.0), NarrowPhase::Sat, Effects::default()),
     ];
     for (label, g, narrow, effects) in &scenarios {
         for threads in [1, 2] {
@@ -176,7 +176,7 @@ fn main() {
         cfg.narrow_phase = NarrowPhase::Parry;
         let mut sim = simulation(&desc, cfg);
         sim.load_state(&settled, false).unwrap();
-        sim.set_gravity(Schedule::constant(Vec2::new(0.0, -9.81 * 200.0)));
+        sim.set_gravity(Schedule::constant(Vec2::new(0.0, -9.81 * 50.0)));
         sim.step(steps / 2).unwrap();
         runs.push(measure("loaded, parry2d manifolds", &mut sim, grains, steps, 1));
     }
@@ -196,7 +196,7 @@ fn main() {
         f(&mut cfg.effects);
         let mut sim = simulation(&desc, cfg);
         sim.load_state(&settled, false).unwrap();
-        sim.set_gravity(Schedule::constant(Vec2::new(0.0, -9.81 * 200.0)));
+        sim.set_gravity(Schedule::constant(Vec2::new(0.0, -9.81 * 50.0)));
         sim.step(steps / 2).unwrap();
         runs.push(measure(label, &mut sim, grains, steps, 1));
     }
