@@ -94,7 +94,8 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
             vertices = bed.grain_vertices(-1)
             seed = int(bed.attrs.get("seed", 0))
         scene = (scene or bed_scene).copy()
-        scene.bed = bed_scene.bed  # the bed is what it is
+        # The bed is what it is: its geometry and grain material come from the bed file.
+        scene.bed, scene.materials.grain = bed_scene.bed, bed_scene.materials.grain
         scene.validate()
         r = 0.5 * scene.projectile.diameter
         aim_x = scene.projectile.aim_x if scene.projectile.aim_x is not None else 0.5 * scene.bed.width

@@ -140,6 +140,7 @@ fn elastic_frictionless_collisions_conserve_energy() {
         contacts += sim.stats().contact_points;
     }
     assert!(contacts > 0, "nothing collided");
+    eprintln!("elastic collisions: worst balance error {:.4} % of the energy scale", 100.0 * worst);
     assert!(worst < 0.005, "energy balance error reached {:.3} % of the largest term", 100.0 * worst);
 }
 
