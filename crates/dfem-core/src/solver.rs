@@ -139,6 +139,7 @@ pub struct Simulation {
     slot_visc: Vec<Vec2>,
     quad_hg_visc: Vec<Vec2>,
     node_force: Vec<Vec2>,
+    inv_mass: Vec<f64>,
     tri_sums: Vec<ElemSum>,
     ledger_sums: Vec<[f64; 2]>,
     quad_sums: Vec<ElemSum>,
@@ -255,6 +256,7 @@ impl Simulation {
             slot_visc: vec![Vec2::zeros(); model.n_slots()],
             quad_hg_visc: vec![Vec2::zeros(); 4 * nq],
             node_force: vec![Vec2::zeros(); nn],
+            inv_mass: model.mass.iter().map(|m| 1.0 / m).collect(),
             tri_sums: vec![ElemSum::default(); nt.div_ceil(ELEM_CHUNK)],
             ledger_sums: vec![[0.0; 2]; (nt + nq).div_ceil(ELEM_CHUNK)],
             quad_sums: vec![ElemSum::default(); nq.div_ceil(ELEM_CHUNK)],
@@ -934,15 +936,15 @@ impl Simulation {
                     *s = NodeSum::default();
                     let lo = ci * NODE_CHUNK;
                     let hi = lo + xs.len();
-                    let nodes = x[lo..hi].iter().zip(&v[lo..hi]).zip(&f[lo..hi]).zip(&m.mass[lo..hi]).zip(&kind[lo..hi]);
+                    let nodes = x[lo..hi].iter().zip(&v[lo..hi]).zip(&f[lo..hi]).zip(&m.mass[lo..hi]).zip(&self.inv_mass[lo..hi]).zip(&kind[lo..hi]);
                     let mut bad = usize::MAX;
                     let mut v2max = 0.0f64;
-                    for (k, ((((xi, vi), fi), &mass), &kd)) in nodes.enumerate() {
+                    for (k, (((((xi, vi), fi), &mass), &inv_mass), &kd)) in nodes.enumerate() {
                         if kd == RIGID {
                             continue;
                         }
                         let load = if has_loads { body_accel[m.node_body[lo + k] as usize] } else { Vec2::zeros() };
-                        let mut vn = vi + dt * (fi / mass + g + load);
+                        let mut vn = vi + dt * (fi * inv_mass + g + load);
                         if kd == CONSTRAINED {
                             let c = &cons[node_c[lo + k] as usize];
                             if c.fix_x {

@@ -102,18 +102,25 @@ pub fn separated_along_cached(a: &Polygon, b: &Polygon, axis: u8) -> bool {
 #[inline(always)]
 pub fn polygon_polygon_cached(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8) -> Manifold {
     let mut out = Manifold::new();
+    polygon_polygon_into(a, b, tol, axis, &mut out);
+    out
+}
+
+/// [`polygon_polygon_cached`] writing into `out` (which must be empty): the hot path.
+#[inline(always)]
+pub fn polygon_polygon_into(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8, out: &mut Manifold) {
     if separated_along_cached(a, b, *axis) {
-        return out;
+        return;
     }
     let (ea, sa) = max_separation(a, b);
     if sa > 0.0 {
         *axis = ea as u8;
-        return out;
+        return;
     }
     let (eb, sb) = max_separation(b, a);
     if sb > 0.0 {
         *axis = 4 | eb as u8;
-        return out;
+        return;
     }
     *axis = NO_AXIS;
     // Reference on B when B's face is clearly shallower.
@@ -178,9 +185,9 @@ pub fn polygon_polygon_cached(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8)
         out.push(ManifoldPoint { normal, depth: -sep, on_a, on_b, key });
     };
     if count == 2 {
-        push(ends[0].0, ends[0].1, ends[0].2, &mut out);
+        push(ends[0].0, ends[0].1, ends[0].2, out);
         if ends[1].0 > ends[0].0 {
-            push(ends[1].0, ends[1].1, ends[1].2, &mut out);
+            push(ends[1].0, ends[1].1, ends[1].2, out);
         }
     }
     if out.is_empty() {
@@ -204,7 +211,6 @@ pub fn polygon_polygon_cached(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8)
             out.push(ManifoldPoint { normal, depth: -d, on_a, on_b, key });
         }
     }
-    out
 }
 
 /// Contact of polygon A with the half-plane `{x : (x - origin) . normal >= 0}` (B):

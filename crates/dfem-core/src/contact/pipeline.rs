@@ -4,7 +4,7 @@
 
 use crate::config::NarrowPhase;
 use crate::contact::law::{PairLaw, PointState};
-use crate::contact::narrow_phase::{polygon_half_plane, polygon_polygon_cached, separated_along_cached};
+use crate::contact::narrow_phase::{polygon_half_plane, polygon_polygon_cached, polygon_polygon_into, separated_along_cached};
 use crate::contact::parry_manifold::polygon_polygon_parry;
 use crate::contact::{ContactPoint, EdgeWeights, History, MAX_POINTS, Manifold, NodeWeights, OBSTACLE_BIT, Pair, Polygon};
 use crate::error::{Failure, FailureKind};
@@ -130,7 +130,11 @@ impl NarrowContext<'_> {
             }
             let ib = self.info[b];
             manifold = match self.kind {
-                NarrowPhase::Sat => polygon_polygon_cached(sa, sb, 1e-3 * ia.inradius.min(ib.inradius), &mut p.axis),
+                NarrowPhase::Sat => {
+                    let mut m = Manifold::new();
+                    polygon_polygon_into(sa, sb, 1e-3 * ia.inradius.min(ib.inradius), &mut p.axis, &mut m);
+                    m
+                }
                 NarrowPhase::Parry => polygon_polygon_parry(sa, sb),
             };
             (law, mass_b, inr_b, v_obstacle) = (&self.laws[ia.material as usize * self.rows + ib.material as usize], ib.mass, ib.inradius, Vec2::zeros());
