@@ -11,6 +11,12 @@ contact resolution, refined disk). Writes benchmarks/results/tradeoff.json, a
 plot benchmarks/results/tradeoff.png (deviation against wall time), and prints
 the table.
 
+Granular impacts are chaotic: any perturbation (one knob, or the last bit of a
+sum) moves the final velocity by about 0.1-0.2 m/s of 5 m/s after the projectile
+has ploughed through the grains. Deviations at that level are the spread of the
+ensemble, not an error a knob makes; the penetration depth is the steadier
+measure, and the energy balance the direct witness of the integration error.
+
     python benchmarks/bench_tradeoff.py [--duration 0.04]
 """
 
@@ -110,7 +116,7 @@ def main() -> int:
     ax.set_yscale("log")
     ax.set_xlabel("wall time of a 40 ms impact on the small bed (s)")
     ax.set_ylabel("final velocity deviation from the reference (m/s)")
-    ax.set_title("accuracy against time, one knob at a time")
+    ax.set_title("one knob at a time (deviations ~0.1 m/s are the chaotic spread)")
     fig.tight_layout()
     fig.savefig(RESULTS / "tradeoff.png", dpi=120)
     print(f"wrote {RESULTS / 'tradeoff.json'} and tradeoff.png")
