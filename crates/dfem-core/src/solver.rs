@@ -9,7 +9,7 @@
 //! 5. contact forces added to the nodes in pair order (serial, so sums are reproducible);
 //! 6. `v_{n+1/2} = v_{n-1/2} + dt a_n`, `x_{n+1} = x_n + dt v_{n+1/2}` into spare buffers,
 //!    checked (finite, speed), rigid bodies and prescribed velocities applied;
-//! 7. the energy ledger with `v_n = (v_{n-1/2} + v_{n+1/2}) / 2`;
+//! 7. the energy ledger (work by the trapezoid rule with both half-step velocities);
 //! 8. commit (swap buffers). A failure before the commit leaves the state at step n.
 
 use std::time::Instant;

@@ -110,7 +110,7 @@ impl NarrowContext<'_> {
         let ia = self.info[a];
         let obstacle = p.with_obstacle();
         let manifold;
-        let (law, mass_b, inr_b, v_obstacle, sb);
+        let (law, inr_b, v_obstacle, sb);
         if obstacle {
             let o = (p.b & !OBSTACLE_BIT) as usize;
             let on = &self.obstacles[o];
@@ -119,7 +119,7 @@ impl NarrowContext<'_> {
                 Some(_) => Manifold::new(),
                 None => polygon_half_plane(sa, on.origin, on.normal),
             };
-            (law, mass_b, inr_b, v_obstacle, sb) = (&self.obstacle_laws[o * self.n_materials + ia.material as usize], f64::INFINITY, ia.inradius, on.velocity, sa);
+            (law, inr_b, v_obstacle, sb) = (&self.obstacle_laws[o * self.n_materials + ia.material as usize], ia.inradius, on.velocity, sa);
         } else {
             let b = p.b as usize;
             sb = &self.shapes[b];
@@ -137,13 +137,12 @@ impl NarrowContext<'_> {
                 }
                 NarrowPhase::Parry => polygon_polygon_parry(sa, sb),
             };
-            (law, mass_b, inr_b, v_obstacle) = (&self.laws[ia.material as usize * self.rows + ib.material as usize], ib.mass, ib.inradius, Vec2::zeros());
+            (law, inr_b, v_obstacle) = (&self.laws[ia.material as usize * self.rows + ib.material as usize], ib.inradius, Vec2::zeros());
         }
         if manifold.is_empty() {
             p.n_hist = 0;
             return;
         }
-        let _ = mass_b;
         const INV_SQRT: [f64; 3] = [0.0, 1.0, std::f64::consts::FRAC_1_SQRT_2];
         // m_eff = reduced mass / points: the dashpot 2 zeta sqrt(k_n m_eff).
         let dashpot = if self.damping { law.dashpot_factor() * p.sqrt_reduced_mass as f64 * INV_SQRT[manifold.len()] } else { 0.0 };
