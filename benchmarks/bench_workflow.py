@@ -6,6 +6,7 @@ integration, ledger). Writes benchmarks/results/workflow.json and prints a table
     python benchmarks/bench_workflow.py            # demo + paper (about an hour on 2 cores)
     python benchmarks/bench_workflow.py --demo     # the demo only
     python benchmarks/bench_workflow.py --mass-scaling 4   # paper settle with mass scaling
+    python benchmarks/bench_workflow.py --keep runs/       # keep the bed and impact files
 
 Target (issue 3): paper bed settle plus one impact under 30 minutes on 2 cores.
 """
@@ -38,12 +39,14 @@ def main() -> int:
     ap.add_argument("--demo", action="store_true", help="only time the demo")
     ap.add_argument("--mass-scaling", type=float, default=1.0)
     ap.add_argument("--threads", type=int, default=0)
+    ap.add_argument("--keep", type=Path, help="write the demo, bed and impact files here instead of a temporary folder")
     args = ap.parse_args()
     from dfem.io import open_run
 
     out = {"machine_cores": __import__("os").cpu_count(), "rows": []}
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory() as scratch:
+        tmp = args.keep or Path(scratch)
+        tmp.mkdir(parents=True, exist_ok=True)
         wall = timed([sys.executable, "-m", "dfem.cli", "demo", "-o", str(tmp / "demo"), "--quiet"])
         demo = json.loads((tmp / "demo" / "summary.json").read_text())
         imp = demo["impact"]

@@ -17,7 +17,8 @@ import pytest
 from dfem import cli, io
 from dfem.impact import impact
 from dfem.scene import from_dict, from_toml, preset
-from dfem.settle import settle
+from dfem.settle import rms_speed, settle
+from dfem.simulation import make_simulation
 
 TINY = """
 preset = "small"
@@ -241,3 +242,41 @@ def test_demo_writes_what_it_says(tmp_path):
         assert (out / f).exists(), f
     assert (out / Path(summary["movie"]).name).exists()
     assert set(summary["files"]) >= {"impact.h5", "snapshot.png", "energy.png"}
+
+
+MASS_SCALED = """
+preset = "small"
+[bed]
+width = 0.02
+depth = 0.03
+[gravity]
+schedule = "constant"
+[settle]
+max_time = 1.0
+mass_scaling = 16.0
+frame_interval = 0.1
+[projectile]
+aim_x = 0.01
+"""
+
+
+def test_a_mass_scaled_bed_rests_under_its_true_weight(tmp_path):
+    # Settled with 16 x the grain density, then unloaded to g / 16: loaded with the true
+    # density under g (as an impact loads it), the bed must stay where it is. Without the
+    # unloading it springs up, releasing 15/16 of its contact energy (measured: 52 um in 5 ms).
+    path = tmp_path / "scaled.h5"
+    summary = settle(from_toml(MASS_SCALED), path, quiet=True)
+    assert summary["stop_reason"].startswith("bed at rest after unloading to g / 16")
+    with io.open_run(path) as b:
+        scene = from_toml(b.scene_text)
+        state, _ = b.checkpoint
+        model = b.model
+    sim = make_simulation(model, scene)
+    sim.set_gravity([0.0], [[0.0, -scene.gravity.g]])
+    sim.load_state(state, allow_extension=True)
+    x0 = sim.positions.copy()
+    sim.run_until(0.005)
+    # Still: below a tenth of what the skin-zone threshold (3e-4) would read over a grain.
+    moved = np.abs(sim.positions - x0).max()
+    assert moved < 0.1 * 3e-4 * scene.bed.grain.size, f"the bed moved {moved:.2e} m"
+    assert rms_speed(sim, sim.node_masses) < 0.01 * scene.settle.rest_speed

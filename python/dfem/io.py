@@ -331,7 +331,26 @@ def _first_after(values, limit) -> int:
 # --------------------------------------------------------------------------- writer
 
 
-class RunWriter:
+class _FrameContent:
+    """Which optional fields the frames of an open run file (``self.file``) carry."""
+
+    @property
+    def has_stress(self) -> bool:
+        """Frames carry element stress."""
+        return "stress" in self.file["frames"]
+
+    @property
+    def has_strain(self) -> bool:
+        """Frames carry element strain."""
+        return "strain" in self.file["frames"]
+
+    @property
+    def has_contacts(self) -> bool:
+        """Frames carry contacts."""
+        return "contacts" in self.file["frames"]
+
+
+class RunWriter(_FrameContent):
     """Writes a run file incrementally (context manager); every method flushes.
 
     path : file to create (overwritten). kind : "bed" or "impact".
@@ -488,21 +507,6 @@ class RunWriter:
         """Handles of the datasets of ``group`` ("energies" or "track"), by column name."""
         prefix = group + "/"
         return {name[len(prefix):]: ds for name, ds in self._handles().items() if name.startswith(prefix)}
-
-    @property
-    def has_stress(self) -> bool:
-        """Frames carry element stress."""
-        return "stress" in self.file["frames"]
-
-    @property
-    def has_strain(self) -> bool:
-        """Frames carry element strain."""
-        return "strain" in self.file["frames"]
-
-    @property
-    def has_contacts(self) -> bool:
-        """Frames carry contacts."""
-        return "contacts" in self.file["frames"]
 
     # -- writing ---------------------------------------------------------------------
 
@@ -772,7 +776,7 @@ class TrackData(dict):
         self.attrs = dict(attrs)
 
 
-class Run:
+class Run(_FrameContent):
     """A run file opened for reading (see ``open_run``); a context manager.
 
     The file stays open until ``close()``; frames are read on demand.
@@ -846,21 +850,6 @@ class Run:
     def steps(self) -> np.ndarray:
         """Frame step numbers, (n_frames,) int64."""
         return self.file["frames/step"][: self._n]
-
-    @property
-    def has_stress(self) -> bool:
-        """Frames carry element stress."""
-        return "stress" in self.file["frames"]
-
-    @property
-    def has_strain(self) -> bool:
-        """Frames carry element strain."""
-        return "strain" in self.file["frames"]
-
-    @property
-    def has_contacts(self) -> bool:
-        """Frames carry contacts."""
-        return "contacts" in self.file["frames"]
 
     def _index(self, i) -> int:
         i = int(i)

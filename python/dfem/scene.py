@@ -139,7 +139,9 @@ class Settle:
     min_time: float | None = None  #: s, earliest end (default: end of the gravity schedule)
     rest_speed: float = 2.0e-3  #: m/s, rms grain speed below which the bed counts as at rest
     hold_time: float = 0.05  #: s, how long the bed must stay at rest
-    mass_scaling: float = 1.0  #: grain density multiplier while settling (>1 is faster, less faithful)
+    #: grain density multiplier while settling (>1 is faster: the step grows as its square root;
+    #: the bed is then unloaded to g / mass_scaling so that it rests under its true weight)
+    mass_scaling: float = 1.0
     frame_interval: float = 0.05  #: s
     ledger_interval: int = 1000  #: steps between energy ledger records
 

@@ -65,12 +65,28 @@ def rms_speed(sim: _core.Simulation, masses: np.ndarray) -> float:
 
 @dataclass
 class _Phase:
-    """Where the protocol is: "fall", "shake" or "final", and its clocks (s)."""
+    """Where the protocol is: "fall", "shake", "final" or "unload", and its clocks (s)."""
 
     name: str
     rest_since: float = math.nan
     shake_start: float = math.nan
     fall_end: float = math.nan
+    unload_start: float = math.nan
+
+
+UNLOAD_RAMP = 0.02  # s, gravity ramp of the unloading phase
+
+
+def _unload_rows(scene: Scene, start: float) -> list[tuple[float, float]]:
+    """Gravity ramped from its final value to that over the mass scaling, from `start` (s).
+
+    With densities scaled by s, a bed at rest under g / s carries exactly the true
+    weight, so the state is in equilibrium once the true densities and g are restored
+    (as the impact does); without it the bed would spring up, releasing (s - 1) / s of
+    its contact energy, and move everywhere before the projectile arrives.
+    """
+    g = scene.gravity.rows()[-1][1]
+    return [(start, g), (start + UNLOAD_RAMP, g / scene.settle.mass_scaling)]
 
 
 def _gravity_plan(scene: Scene) -> tuple[str, list[tuple[float, float]]]:
@@ -105,7 +121,8 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
             raise ValueError(f"{path}: no checkpoint to resume from")
         writer = RunWriter.append(path)
         writer.truncate_after_step(int(cp["step"]))
-        phase = _Phase(str(cp["phase"]), float(cp["rest_since"]), float(cp["shake_start"]), float(cp["fall_end"]))
+        phase = _Phase(str(cp["phase"]), float(cp["rest_since"]), float(cp["shake_start"]), float(cp["fall_end"]),
+                       float(cp.get("unload_start", math.nan)))
     else:
         model = bed_model(scene)
         writer = RunWriter(
@@ -119,6 +136,8 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
     fall_min = math.sqrt(2.0 * lattice_top(scene) / max(scene.gravity.g, 1e-9))
     if phase.name == "shake" or (phase.name == "final" and kind == "fall"):
         rows = [(t + phase.shake_start, a) for t, a in _shake_rows(scene)]
+    elif phase.name == "unload":
+        rows = _unload_rows(scene, phase.unload_start)
     sim.set_gravity(*gravity_rows(rows))
     if resume:
         sim.load_state(state)
@@ -130,7 +149,8 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
     def write_checkpoint(frame: int) -> None:
         writer.append_energies(sim.energy_history(clear=True))
         writer.write_checkpoint(sim.save_state(), sim.time, sim.step_count, frame, phase=phase.name, rest_since=phase.rest_since,
-                                shake_start=phase.shake_start, fall_end=phase.fall_end, check_steps=check_steps, next_frame=next_frame)
+                                shake_start=phase.shake_start, fall_end=phase.fall_end, unload_start=phase.unload_start,
+                                check_steps=check_steps, next_frame=next_frame)
 
     def write_frame() -> int:
         return record_frame(writer, sim, scene)
@@ -161,8 +181,13 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
                     min_time = s.min_time if s.min_time is not None else schedule_end
                 elif phase.name == "shake" and t >= schedule_end:
                     phase.name = "final"
-                elif phase.name == "final" and rested and t >= min_time:
-                    reason = f"bed at rest: rms grain speed {speed:.2e} m/s < {s.rest_speed:g} m/s for {s.hold_time:g} s"
+                elif phase.name == "final" and rested and t >= min_time and s.mass_scaling > 1.0:
+                    phase.name, phase.unload_start, phase.rest_since = "unload", t, math.nan
+                    rows = _unload_rows(scene, t)
+                    sim.set_gravity(*gravity_rows(rows))
+                elif (phase.name == "final" and rested and t >= min_time) or (phase.name == "unload" and at_rest and t - max(phase.rest_since, rows[-1][0]) >= s.hold_time):
+                    under = f" after unloading to g / {s.mass_scaling:g} (the true weight)" if phase.name == "unload" else ""
+                    reason = f"bed at rest{under}: rms grain speed {speed:.2e} m/s < {s.rest_speed:g} m/s for {s.hold_time:g} s"
                 if reason is None and t >= s.max_time:
                     reason = f"max_time {s.max_time:g} s reached (rms grain speed {speed:.2e} m/s)"
                 if t >= next_frame or reason is not None:
@@ -182,6 +207,7 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         writer.close()
         raise
     vertices = sim.positions[model.triangles]
+    centroids = vertices.mean(axis=1)
     x, y = surface_profile(vertices, scene.bed.width, scene.bed.grain.size)
     summary = {
         "kind": "bed",
@@ -195,10 +221,13 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         "dt_s": sim.dt,
         "stable_step": dict(sim.stable_step),
         "mass_scaling": s.mass_scaling,
-        "phases": {"fall_end_s": phase.fall_end, "shake_start_s": phase.shake_start},
+        "phases": {"fall_end_s": phase.fall_end, "shake_start_s": phase.shake_start, "unload_start_s": phase.unload_start},
         "bulk_packing": bulk_packing(vertices, scene.bed.width, scene.bed.grain.size),
         "surface": {"x_m": x.tolist(), "y_m": y.tolist(), "mean_m": float(np.nanmean(y)), "min_m": float(np.nanmin(y)), "max_m": float(np.nanmax(y))},
-        "grains_outside_bin": int(((vertices[:, :, 0] < -1e-9) | (vertices[:, :, 0] > scene.bed.width + 1e-9)).any(axis=1).sum()),
+        # Escaped grains (centroid beyond a wall or below the floor); resting wall contact
+        # overlaps of a fraction of a micron do not count.
+        "grains_outside_bin": int(((centroids[:, 0] < 0.0) | (centroids[:, 0] > scene.bed.width) | (centroids[:, 1] < 0.0)).sum()),
+        "deepest_wall_overlap_m": float(max(0.0, -vertices[..., 0].min(), vertices[..., 0].max() - scene.bed.width, -vertices[..., 1].min())),
         "max_overlap_fraction": float(sim.stats["max_depth_fraction_run"]),
         "engine_time_s": dict(sim.stats["times"]),
         "ns_per_grain_step": 1e9 * sum(sim.stats["times"].values()) / max(1, len(model.triangles) * sim.step_count),

@@ -68,21 +68,8 @@ impl Energies {
 
     /// Largest magnitude among the terms.
     pub fn largest_term(&self) -> f64 {
-        [
-            self.kinetic,
-            self.strain,
-            self.artificial,
-            self.contact_elastic,
-            self.gravity_potential,
-            self.friction_dissipation,
-            self.contact_damping_dissipation,
-            self.bulk_viscous_dissipation,
-            self.hourglass_dissipation,
-            self.external_work,
-            self.boundary_work,
-        ]
-        .iter()
-        .fold(0.0f64, |m, x| m.max(x.abs()))
+        // Every term but the two balance fields at the end.
+        self.to_array()[..11].iter().fold(0.0f64, |m, x| m.max(x.abs()))
     }
 
     /// Names of the fields, in the order of [`Energies::to_array`].

@@ -1,8 +1,9 @@
 //! # dfem-core
 //!
 //! The engine of dfem, a discrete finite element simulator of impacts into
-//! beds of angular grains, in 2D plane strain. Every grain is one corotational
-//! constant-strain triangle ([`element::tri3`]); the projectile is a disk of
+//! beds of angular grains, in 2D plane strain. Every grain is one
+//! constant-strain triangle ([`element::tri3`]; St. Venant–Kirchhoff by default,
+//! or corotational, both exact under rigid rotation); the projectile is a disk of
 //! one-point quads with hourglass control ([`element::quad4`]); elements of
 //! different bodies meet through polygon contact with a penalty spring, a
 //! restitution-matched dashpot and Coulomb friction with a tangential spring
