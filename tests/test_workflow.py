@@ -179,10 +179,10 @@ def test_shipped_small_bed_is_settled():
         v = f.positions[run.model.triangles]
         # Every grain inside the bin.
         assert v[..., 0].min() >= -1e-6 and v[..., 0].max() <= scene.bed.width + 1e-6 and v[..., 1].min() >= -1e-6
-        # At rest: rms grain speed below the threshold that ended the run.
+        # Still: rms grain speed below the finished bed's threshold (1 um in 0.1 s).
         m = np.full(len(f.velocities), scene.materials.grain.density * 0.5 * scene.bed.grain.size**2 / 3)
         rms = math.sqrt((m * (f.velocities**2).sum(1)).sum() / m.sum())
-        assert rms < scene.settle.rest_speed
+        assert rms < scene.settle.final_rest_speed
         # No overlap deeper than the allowed fraction of the grain's inradius.
         assert run.summary["max_overlap_fraction"] < scene.numerics.max_penetration_fraction
         # A settled bed of right triangles packs loosely-to-densely: between 0.6 and 0.9.
@@ -260,12 +260,17 @@ aim_x = 0.01
 """
 
 
-def test_a_mass_scaled_bed_rests_under_its_true_weight(tmp_path):
+@pytest.fixture(scope="module")
+def scaled_bed(tmp_path_factory):
+    path = tmp_path_factory.mktemp("scaled") / "scaled.h5"
+    return path, settle(from_toml(MASS_SCALED), path, quiet=True)
+
+
+def test_a_mass_scaled_bed_rests_under_its_true_weight(scaled_bed):
     # Settled with 16 x the grain density, then unloaded to g / 16: loaded with the true
     # density under g (as an impact loads it), the bed must stay where it is. Without the
     # unloading it springs up, releasing 15/16 of its contact energy (measured: 52 um in 5 ms).
-    path = tmp_path / "scaled.h5"
-    summary = settle(from_toml(MASS_SCALED), path, quiet=True)
+    path, summary = scaled_bed
     assert summary["stop_reason"].startswith("bed at rest after unloading to g / 16")
     with io.open_run(path) as b:
         scene = from_toml(b.scene_text)
@@ -280,3 +285,29 @@ def test_a_mass_scaled_bed_rests_under_its_true_weight(tmp_path):
     moved = np.abs(sim.positions - x0).max()
     assert moved < 0.1 * 3e-4 * scene.bed.grain.size, f"the bed moved {moved:.2e} m"
     assert rms_speed(sim, sim.node_masses) < 0.01 * scene.settle.rest_speed
+
+
+def test_settling_interrupted_while_unloading_resumes_to_the_same_bed(scaled_bed, tmp_path, monkeypatch):
+    from dfem import progress
+
+    path, _ = scaled_bed
+    original = progress.Progress.update
+    seen = {"n": 0}
+
+    def update(self, step, t, dt, phase=None):
+        seen["n"] += phase == "unload"
+        if seen["n"] == 3:
+            raise KeyboardInterrupt
+        return original(self, step, t, dt, phase)
+
+    monkeypatch.setattr(progress.Progress, "update", update)
+    cut = tmp_path / "cut.h5"
+    with pytest.raises(KeyboardInterrupt):
+        settle(from_toml(MASS_SCALED), cut, quiet=False)
+    monkeypatch.undo()
+    with io.open_run(cut) as run:
+        assert run.checkpoint[1]["phase"] == "unload"
+    settle(from_toml(MASS_SCALED), cut, quiet=True, resume=True)
+    a, b = _frames(path), _frames(cut)
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k

@@ -50,6 +50,6 @@ def launch(scene: Scene, surface_y: float) -> Launch:
     if start[0] - r < 0.0:
         raise ValueError(
             f"projectile start x = {start[0]:.4f} m puts the disk outside the bin (its left edge at "
-            f"{start[0] - r:.4f} m < 0): aim further right (projectile.aim_x) or steepen projectile.angle_deg"
+            f"{start[0] - r:.4f} m < 0): aim further right (projectile.aim_x), lower projectile.start_height or steepen projectile.angle_deg"
         )
     return Launch(start=start, velocity=(p.speed * d[0], p.speed * d[1]), aim=(aim_x, surface_y), surface_y=surface_y)

@@ -137,7 +137,10 @@ class Settle:
 
     max_time: float = 3.0  #: s, hard limit
     min_time: float | None = None  #: s, earliest end (default: end of the gravity schedule)
-    rest_speed: float = 2.0e-3  #: m/s, rms grain speed below which the bed counts as at rest
+    rest_speed: float = 2.0e-3  #: m/s, rms grain speed below which the poured bed has landed (ends the fall)
+    #: m/s, rms grain speed below which the finished bed is still: the strain analysis reads
+    #: 3e-4 of a 3 mm grain (0.9 um), and 1e-5 m/s drifts 1 um in a 0.1 s impact
+    final_rest_speed: float = 1.0e-5
     hold_time: float = 0.05  #: s, how long the bed must stay at rest
     #: grain density multiplier while settling (>1 is faster: the step grows as its square root;
     #: the bed is then unloaded to g / mass_scaling so that it rests under its true weight)
@@ -284,6 +287,7 @@ _RULES: dict[str, tuple[str, Any]] = {
     "settle.max_time": ("must be finite and > 0 (s)", _positive),
     "settle.min_time": ("must be None or finite and >= 0 (s)", lambda v: v is None or _nonneg(v)),
     "settle.rest_speed": ("must be finite and > 0 (m/s)", _positive),
+    "settle.final_rest_speed": ("must be finite and > 0 (m/s)", _positive),
     "settle.hold_time": ("must be finite and >= 0 (s)", _nonneg),
     "settle.mass_scaling": ("must be in [1, 1e4]", lambda v: _positive(v) and 1 <= v <= 1e4),
     "settle.frame_interval": ("must be finite and > 0 (s)", _positive),

@@ -170,7 +170,10 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
                 stop.absorb(sim.step, check_steps, progress=lambda st, t, dt: progress.update(st, t, dt, phase.name), every=check_steps)
                 t = sim.time
                 speed = rms_speed(sim, masses)
-                at_rest = speed < s.rest_speed
+                # Landing (and resting before the unloading) is judged loosely, the finished bed strictly.
+                strict = phase.name == "unload" or (phase.name == "final" and s.mass_scaling == 1.0)
+                threshold = s.final_rest_speed if strict else s.rest_speed
+                at_rest = speed < threshold
                 phase.rest_since = (phase.rest_since if phase.rest_since == phase.rest_since else t) if at_rest else math.nan
                 rested = at_rest and t - phase.rest_since >= s.hold_time
                 if phase.name == "fall" and ((rested and t >= fall_min) or t >= fall_min + 1.0):
@@ -187,7 +190,7 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
                     sim.set_gravity(*gravity_rows(rows))
                 elif (phase.name == "final" and rested and t >= min_time) or (phase.name == "unload" and at_rest and t - max(phase.rest_since, rows[-1][0]) >= s.hold_time):
                     under = f" after unloading to g / {s.mass_scaling:g} (the true weight)" if phase.name == "unload" else ""
-                    reason = f"bed at rest{under}: rms grain speed {speed:.2e} m/s < {s.rest_speed:g} m/s for {s.hold_time:g} s"
+                    reason = f"bed at rest{under}: rms grain speed {speed:.2e} m/s < {threshold:g} m/s for {s.hold_time:g} s"
                 if reason is None and t >= s.max_time:
                     reason = f"max_time {s.max_time:g} s reached (rms grain speed {speed:.2e} m/s)"
                 if t >= next_frame or reason is not None:

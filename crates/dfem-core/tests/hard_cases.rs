@@ -59,9 +59,11 @@ fn corner_on_corner_collisions_keep_momentum_and_energy() {
             let scale = 2600.0 * L * 1e-3 * 1.0; // grain a's mass times its speed
             assert!(dp < 1e-9 * scale, "offset {offset:e}, turn {turn}: momentum changed by {dp:e}");
             // Frictionless and undamped: kinetic plus strain energy is kept, up to what the
-            // manifold's switches between reference faces do (apex against apex within a
-            // micron: measured 1.2-2.3 %, independent of the step; 0.9 % or less otherwise).
-            // Whatever is not kept, the ledger reports as its balance error.
+            // manifold does at an apex (aligned within a micron: measured 1.2-2.3 %, the same
+            // at a third of the step; 0.9 % or less otherwise). There the clipped point on the
+            // incident edge is pushed along the reference face's normal, not along the gradient
+            // of its depth, so the force is not quite conservative. Whatever is not kept, the
+            // ledger reports as its balance error.
             let e1 = sim.energies().kinetic + sim.energies().strain;
             let tol = if offset < 1e-6 && turn < 0.5 { 0.03 } else { 0.01 };
             assert!((e1 - e0).abs() < tol * e0, "offset {offset:e}, turn {turn}: energy {e0:e} -> {e1:e} J");
