@@ -7,6 +7,7 @@ integration, ledger). Writes benchmarks/results/workflow.json and prints a table
     python benchmarks/bench_workflow.py --demo     # the demo only
     python benchmarks/bench_workflow.py --mass-scaling 4   # paper settle with mass scaling
     python benchmarks/bench_workflow.py --keep runs/       # keep the bed and impact files
+    python benchmarks/bench_workflow.py --bed runs/paper_bed.h5   # reuse a settled bed
 
 Target (issue 3): paper bed settle plus one impact under 30 minutes on 2 cores.
 """
@@ -40,6 +41,7 @@ def main() -> int:
     ap.add_argument("--mass-scaling", type=float, default=1.0)
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--keep", type=Path, help="write the demo, bed and impact files here instead of a temporary folder")
+    ap.add_argument("--bed", type=Path, help="a settled paper bed to reuse (its own summary gives the settling figures)")
     args = ap.parse_args()
     from dfem.io import open_run
 
@@ -53,15 +55,17 @@ def main() -> int:
         out["rows"].append({"run": "dfem demo (small bed reused, 30 deg 5 m/s)", "wall_s": wall, "steps": imp["steps"],
                             "engine_share": shares(imp["engine_time_s"]), "stop": imp["stop_reason"]})
         if not args.demo:
-            bed = tmp / "paper_bed.h5"
-            cmd = [sys.executable, "-m", "dfem.cli", "settle", "paper", "-o", str(bed), "--quiet", "--no-stress",
-                   "--mass-scaling", str(args.mass_scaling)]
-            if args.threads:
-                cmd += ["--threads", str(args.threads)]
-            wall = timed(cmd)
+            bed = args.bed or tmp / "paper_bed.h5"
+            if args.bed is None:
+                cmd = [sys.executable, "-m", "dfem.cli", "settle", "paper", "-o", str(bed), "--quiet", "--no-stress",
+                       "--mass-scaling", str(args.mass_scaling)]
+                if args.threads:
+                    cmd += ["--threads", str(args.threads)]
+                wall = timed(cmd)
             with open_run(bed) as r:
                 s = r.summary
-            out["rows"].append({"run": f"paper bed settle ({s['grains']} grains, mass scaling {args.mass_scaling:g})", "wall_s": wall,
+            wall = s["wall_time_s"] if args.bed else wall
+            out["rows"].append({"run": f"paper bed settle ({s['grains']} grains, mass scaling {s['mass_scaling']:g})", "wall_s": wall,
                                 "steps": s["steps"], "simulated_s": s["simulated_time_s"], "ns_per_grain_step": s["ns_per_grain_step"],
                                 "engine_share": shares(s["engine_time_s"]), "stop": s["stop_reason"], "bulk_packing": s["bulk_packing"]})
             run = tmp / "paper_impact.h5"

@@ -311,3 +311,14 @@ def test_settling_interrupted_while_unloading_resumes_to_the_same_bed(scaled_bed
     a, b = _frames(path), _frames(cut)
     for k in a:
         assert np.array_equal(a[k], b[k]), k
+
+
+def test_an_impact_on_a_mass_scaled_bed_says_so(scaled_bed, tmp_path):
+    path, bed_summary = scaled_bed
+    with io.open_run(path) as b:
+        scene = from_dict({"projectile": {"angle_deg": 90.0, "speed": 1.0, "aim_x": 0.01}, "run": {"duration": 0.001}},
+                          base=from_toml(b.scene_text))
+    with pytest.warns(RuntimeWarning, match="mass scaling 16"):
+        summary = impact(path, tmp_path / "on_scaled.h5", scene, quiet=True)
+    assert summary["bed_mass_scaling"] == 16.0
+    assert summary["bed_rms_speed_m_s"] == pytest.approx(bed_summary["rms_grain_speed_m_s"])

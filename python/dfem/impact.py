@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -74,6 +75,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
             model = old.model
             state, cp = old.checkpoint or (None, None)
             track_attrs = dict(old.track.attrs) if old.track is not None else {}
+            bed_quality = {k: old.attrs[k] for k in ("bed_mass_scaling", "bed_rms_speed_m_s") if k in old.attrs}
         if state is None:
             raise ValueError(f"{path}: no checkpoint to resume from")
         writer = RunWriter.append(path)
@@ -93,10 +95,18 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
             bed_model = bed.model
             vertices = bed.grain_vertices(-1)
             seed = int(bed.attrs.get("seed", 0))
+            bed_quality = {"bed_mass_scaling": float(bed.summary.get("mass_scaling", 1.0)),
+                           "bed_rms_speed_m_s": float(bed.summary.get("rms_grain_speed_m_s", math.nan))}
         scene = (scene or bed_scene).copy()
         # The bed is what it is: its geometry and grain material come from the bed file.
         scene.bed, scene.materials.grain = bed_scene.bed, bed_scene.materials.grain
         scene.validate()
+        if bed_quality["bed_mass_scaling"] > 1.0:
+            warnings.warn(
+                f"{bed_path}: settled with mass scaling {bed_quality['bed_mass_scaling']:g}; at the true density it is not "
+                f"quite still (rms grain speed {bed_quality['bed_rms_speed_m_s']:.1e} m/s at the end of settling), so strain "
+                "and skin-zone results include the bed's own motion: settle with mass_scaling = 1 for those",
+                RuntimeWarning, stacklevel=2)
         r = 0.5 * scene.projectile.diameter
         aim_x = scene.projectile.aim_x if scene.projectile.aim_x is not None else 0.5 * scene.bed.width
         surface_y = surface_height(vertices, aim_x, r)
@@ -107,7 +117,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         model = impact_model(bed_model, scene, start, top + scene.bed.wall_margin)
         writer = RunWriter(
             path, "impact", to_toml(scene), model, seed,
-            attrs={"bed_source": str(bed_path)},
+            attrs={"bed_source": str(bed_path), **bed_quality},
             stress=scene.effects.stress_output, strain=scene.effects.stress_output, contacts=scene.effects.contact_output,
         )
         track_attrs = dict(radius=r, angle_deg=scene.projectile.angle_deg, speed=scene.projectile.speed, aim_x=aim_x,
@@ -213,6 +223,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         balance = done.energies.get("balance_relative")
     summary = _impact_summary(scene, sim, tr, surface_y, first_contact, reason, time.monotonic() - wall0)
     summary["energy_balance_relative_max"] = float(np.nanmax(balance)) if balance is not None and len(balance) else None
+    summary.update(bed_quality)
     writer.write_summary(summary)
     writer.set_status("complete", reason)
     writer.close()

@@ -82,8 +82,10 @@ def _unload_rows(scene: Scene, start: float) -> list[tuple[float, float]]:
 
     With densities scaled by s, a bed at rest under g / s carries exactly the true
     weight, so the state is in equilibrium once the true densities and g are restored
-    (as the impact does); without it the bed would spring up, releasing (s - 1) / s of
-    its contact energy, and move everywhere before the projectile arrives.
+    (as the impact does). Without it the bed springs up, releasing (s - 1) / s of its
+    contact energy: the paper bed moved 83 um (median) in 11 ms. Unloading is not
+    free either: the friction locked in under s times the weight now exceeds the
+    Coulomb limit at some contacts, and the bed creeps (reported as its final rms speed).
     """
     g = scene.gravity.rows()[-1][1]
     return [(start, g), (start + UNLOAD_RAMP, g / scene.settle.mass_scaling)]
@@ -170,8 +172,10 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
                 stop.absorb(sim.step, check_steps, progress=lambda st, t, dt: progress.update(st, t, dt, phase.name), every=check_steps)
                 t = sim.time
                 speed = rms_speed(sim, masses)
-                # Landing (and resting before the unloading) is judged loosely, the finished bed strictly.
-                strict = phase.name == "unload" or (phase.name == "final" and s.mass_scaling == 1.0)
+                # The finished bed is judged strictly, landing loosely; so is an unloaded bed: the
+                # unloading makes its frictional contacts slip, and it creeps for a long time
+                # (the paper bed at about 2e-4 m/s rms after 0.25 s).
+                strict = phase.name == "final" and s.mass_scaling == 1.0
                 threshold = s.final_rest_speed if strict else s.rest_speed
                 at_rest = speed < threshold
                 phase.rest_since = (phase.rest_since if phase.rest_since == phase.rest_since else t) if at_rest else math.nan
