@@ -172,9 +172,9 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
                 stop.absorb(sim.step, check_steps, progress=lambda st, t, dt: progress.update(st, t, dt, phase.name), every=check_steps)
                 t = sim.time
                 speed = rms_speed(sim, masses)
-                # The finished bed is judged strictly, landing loosely; so is an unloaded bed: the
-                # unloading makes its frictional contacts slip, and it creeps for a long time
-                # (the paper bed at about 2e-4 m/s rms after 0.25 s).
+                # Landing is judged at rest_speed, the finished bed at final_rest_speed. An unloaded
+                # (mass-scaled) bed ends at rest_speed too: the unloading makes frictional contacts
+                # slip and it creeps for a long time (the paper bed: about 2e-4 m/s rms 0.25 s later).
                 strict = phase.name == "final" and s.mass_scaling == 1.0
                 threshold = s.final_rest_speed if strict else s.rest_speed
                 at_rest = speed < threshold
