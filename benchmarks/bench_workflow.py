@@ -61,10 +61,10 @@ def main() -> int:
                        "--mass-scaling", str(args.mass_scaling)]
                 if args.threads:
                     cmd += ["--threads", str(args.threads)]
-                wall = timed(cmd)
+                timed(cmd)
             with open_run(bed) as r:
                 s = r.summary
-            wall = s["wall_time_s"] if args.bed else wall
+            wall = s["wall_time_s"]
             out["rows"].append({"run": f"paper bed settle ({s['grains']} grains, mass scaling {s['mass_scaling']:g})", "wall_s": wall,
                                 "steps": s["steps"], "simulated_s": s["simulated_time_s"], "ns_per_grain_step": s["ns_per_grain_step"],
                                 "engine_share": shares(s["engine_time_s"]), "stop": s["stop_reason"], "bulk_packing": s["bulk_packing"]})

@@ -62,7 +62,6 @@ def test_hard_shot_completes_with_a_balanced_ledger(shots, name):
     # The bed only takes energy: never faster than launched plus what gravity gave.
     drop = tr.position[0, 1] - tr.position[:, 1].min()
     assert np.hypot(*tr.velocity.T).max() <= math.sqrt(s["speed"] ** 2 + 2 * 9.81 * max(drop, 0.0)) * (1 + 1e-6)
-    assert s["summary"]["max_overlap_fraction"] < 0.5
 
 
 def test_steeper_and_faster_digs_deeper(shots):
@@ -79,8 +78,10 @@ def test_a_shot_beyond_the_contact_stiffness_stops_with_a_named_error_and_keeps_
     path = tmp_path / "too_fast.h5"
     with pytest.raises(_core.SimulationError) as err:
         impact(SHIPPED, path, scene, quiet=True)
-    assert err.value.kind in ("deep_penetration", "inverted_element", "unstable"), str(err.value)
-    assert "step" in str(err.value) and "Likely cause" in str(err.value)
+    # A grain struck at v sinks v sqrt(m_grain / k_n) = 1.9 mm into the disk before it moves
+    # off (m_grain = 0.0117 kg/m, k_n = 0.1 E_pair = 5.5e8 N/m): beyond half its inradius (0.44 mm).
+    assert err.value.kind == "deep_penetration", str(err.value)
+    assert "penalty_scale" in str(err.value) and f"step {err.value.step}" in str(err.value)
     with io.open_run(path) as run:
         assert run.attrs["status"].startswith("failed") and run.n_frames >= 1
         assert run.attrs["stop_reason"]

@@ -29,7 +29,7 @@ from .io import ModelInfo, RunWriter, open_run
 from .progress import Interruptible, Progress
 from .projectile import launch, mesh
 from .scene import Scene, from_toml, to_toml
-from .simulation import bin_obstacles, make_simulation, record_frame
+from .simulation import bin_obstacles, file_kept_on_stop, make_simulation, next_frame_time, record_frame
 
 REST_FACTOR = 0.05  # of sqrt(g r): the analysis' "at rest"
 
@@ -182,42 +182,27 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         write_checkpoint(write_frame())
     progress = Progress(f"impact {p.angle_deg:g} deg {p.speed:g} m/s", run.duration, quiet)
     reason = None
-    try:
-        with Interruptible() as stop:
-            while reason is None:
-                stop.absorb(sim.step, sample_steps, progress=lambda st, t, dt: progress.update(st, t, dt), every=sample_steps)
-                touching, speed, spin = sample()
-                t = sim.time
-                if touching and first_contact != first_contact:
-                    first_contact = t
-                resting = first_contact == first_contact and speed < v_rest and spin < v_rest
-                rest_since = (rest_since if rest_since == rest_since else t) if resting else math.nan
-                cx, cy = rows["position"][-1]
-                if t >= run.duration:
-                    reason = f"duration {run.duration:g} s reached"
-                elif run.stop_at_rest and resting and t - rest_since >= run.rest_time:
-                    reason = f"projectile at rest (speed < {v_rest:.3g} m/s) for {run.rest_time:g} s"
-                elif run.stop_when_left and (cx - r > scene.bed.width or cx + r < 0.0 or cy - r > top + 10 * p.diameter):
-                    reason = "projectile left the bin"
-                if t >= next_frame or reason is not None:
-                    next_frame += o.frame_interval * max(1, math.floor((t - next_frame) / o.frame_interval) + 1)
-                    write_checkpoint(write_frame())
-                if stop.requested and reason is None:
-                    raise KeyboardInterrupt
-    except KeyboardInterrupt:
-        # Stopped at a sample boundary: keep everything, resumable from here.
-        write_checkpoint(max(writer.n_frames - 1, 0))
-        writer.set_status("running", f"interrupted at t = {sim.time:.6g} s (resume with --resume)")
-        writer.close()
-        raise
-    except _core.SimulationError as e:
-        # Keep the last good checkpoint; write the failing state as a last frame to look at.
-        flush_track()
-        writer.append_energies(sim.energy_history(clear=True))
-        write_frame()
-        writer.set_status(f"failed: {e}", f"run failure at step {e.step}")
-        writer.close()
-        raise
+    with file_kept_on_stop(writer, sim, write_checkpoint, write_frame, flush_track), Interruptible() as stop:
+        while reason is None:
+            stop.absorb(sim.step, sample_steps, progress=lambda st, t, dt: progress.update(st, t, dt), every=sample_steps)
+            touching, speed, spin = sample()
+            t = sim.time
+            if touching and first_contact != first_contact:
+                first_contact = t
+            resting = first_contact == first_contact and speed < v_rest and spin < v_rest
+            rest_since = (rest_since if rest_since == rest_since else t) if resting else math.nan
+            cx, cy = rows["position"][-1]
+            if t >= run.duration:
+                reason = f"duration {run.duration:g} s reached"
+            elif run.stop_at_rest and resting and t - rest_since >= run.rest_time:
+                reason = f"projectile at rest (speed < {v_rest:.3g} m/s) for {run.rest_time:g} s"
+            elif run.stop_when_left and (cx - r > scene.bed.width or cx + r < 0.0 or cy - r > top + 10 * p.diameter):
+                reason = "projectile left the bin"
+            if t >= next_frame or reason is not None:
+                next_frame = next_frame_time(t, next_frame, o.frame_interval)
+                write_checkpoint(write_frame())
+            if stop.requested and reason is None:
+                raise KeyboardInterrupt
     with open_run(path) as done:
         tr = done.track
         balance = done.energies.get("balance_relative")

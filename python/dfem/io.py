@@ -331,8 +331,16 @@ def _first_after(values, limit) -> int:
 # --------------------------------------------------------------------------- writer
 
 
-class _FrameContent:
-    """Which optional fields the frames of an open run file (``self.file``) carry."""
+class _RunFile:
+    """The open h5py file of a run (``self._f``, at ``self.path``) and which optional
+    fields its frames carry."""
+
+    @property
+    def file(self) -> h5py.File:
+        """The open h5py file (raises if closed)."""
+        if not self._f:
+            raise ValueError(f"{self.path}: the run file is closed")
+        return self._f
 
     @property
     def has_stress(self) -> bool:
@@ -350,7 +358,7 @@ class _FrameContent:
         return "contacts" in self.file["frames"]
 
 
-class RunWriter(_FrameContent):
+class RunWriter(_RunFile):
     """Writes a run file incrementally (context manager); every method flushes.
 
     path : file to create (overwritten). kind : "bed" or "impact".
@@ -470,13 +478,6 @@ class RunWriter(_FrameContent):
             pass
 
     # -- properties ------------------------------------------------------------------
-
-    @property
-    def file(self) -> h5py.File:
-        """The open h5py file (raises if closed)."""
-        if not self._f:
-            raise ValueError(f"{self.path}: RunWriter is closed")
-        return self._f
 
     @property
     def n_frames(self) -> int:
@@ -776,7 +777,7 @@ class TrackData(dict):
         self.attrs = dict(attrs)
 
 
-class Run(_FrameContent):
+class Run(_RunFile):
     """A run file opened for reading (see ``open_run``); a context manager.
 
     The file stays open until ``close()``; frames are read on demand.
@@ -805,13 +806,6 @@ class Run(_FrameContent):
         if self._f:
             self._f.close()
             self._f = None
-
-    @property
-    def file(self) -> h5py.File:
-        """The open h5py file."""
-        if not self._f:
-            raise ValueError(f"{self.path}: run is closed")
-        return self._f
 
     @property
     def kind(self) -> str:

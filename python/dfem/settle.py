@@ -26,7 +26,7 @@ from .bed import bulk_packing, lattice_top, pour, surface_profile
 from .io import ModelInfo, RunWriter, open_run
 from .progress import Interruptible, Progress
 from .scene import Scene, from_toml, to_toml
-from .simulation import bin_obstacles, gravity_rows, make_simulation, material_rows, record_frame
+from .simulation import bin_obstacles, file_kept_on_stop, gravity_rows, make_simulation, material_rows, next_frame_time, record_frame
 
 CHECK_INTERVAL = 1.0e-3  # s, how often the rest test looks at the bed
 
@@ -166,53 +166,43 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         next_frame = s.frame_interval
         write_checkpoint(write_frame())
     reason = None
-    try:
-        with Interruptible() as stop:
-            while reason is None:
-                stop.absorb(sim.step, check_steps, progress=lambda st, t, dt: progress.update(st, t, dt, phase.name), every=check_steps)
-                t = sim.time
-                speed = rms_speed(sim, masses)
-                # Landing is judged at rest_speed, the finished bed at final_rest_speed. An unloaded
-                # (mass-scaled) bed ends at rest_speed too: the unloading makes frictional contacts
-                # slip and it creeps for a long time (the paper bed: about 2e-4 m/s rms 0.25 s later).
-                strict = phase.name == "final" and s.mass_scaling == 1.0
-                threshold = s.final_rest_speed if strict else s.rest_speed
-                at_rest = speed < threshold
-                phase.rest_since = (phase.rest_since if phase.rest_since == phase.rest_since else t) if at_rest else math.nan
-                rested = at_rest and t - phase.rest_since >= s.hold_time
-                if phase.name == "fall" and ((rested and t >= fall_min) or t >= fall_min + 1.0):
-                    phase = _Phase("shake", math.nan, t, t)
-                    rows = [(r + t, a) for r, a in _shake_rows(scene)]
-                    sim.set_gravity(*gravity_rows(rows))
-                    schedule_end = rows[-1][0]
-                    min_time = s.min_time if s.min_time is not None else schedule_end
-                elif phase.name == "shake" and t >= schedule_end:
-                    phase.name = "final"
-                elif phase.name == "final" and rested and t >= min_time and s.mass_scaling > 1.0:
-                    phase.name, phase.unload_start, phase.rest_since = "unload", t, math.nan
-                    rows = _unload_rows(scene, t)
-                    sim.set_gravity(*gravity_rows(rows))
-                elif (phase.name == "final" and rested and t >= min_time) or (phase.name == "unload" and at_rest and t - max(phase.rest_since, rows[-1][0]) >= s.hold_time):
-                    under = f" after unloading to g / {s.mass_scaling:g} (the true weight)" if phase.name == "unload" else ""
-                    reason = f"bed at rest{under}: rms grain speed {speed:.2e} m/s < {threshold:g} m/s for {s.hold_time:g} s"
-                if reason is None and t >= s.max_time:
-                    reason = f"max_time {s.max_time:g} s reached (rms grain speed {speed:.2e} m/s)"
-                if t >= next_frame or reason is not None:
-                    next_frame += s.frame_interval * max(1, math.floor((t - next_frame) / s.frame_interval) + 1)
-                    write_checkpoint(write_frame())
-                if stop.requested and reason is None:
-                    raise KeyboardInterrupt
-    except KeyboardInterrupt:
-        write_checkpoint(max(writer.n_frames - 1, 0))
-        writer.set_status("running", f"interrupted at t = {sim.time:.6g} s (resume with --resume)")
-        writer.close()
-        raise
-    except _core.SimulationError as e:
-        writer.append_energies(sim.energy_history(clear=True))
-        write_frame()
-        writer.set_status(f"failed: {e}", f"run failure at step {e.step}")
-        writer.close()
-        raise
+    with file_kept_on_stop(writer, sim, write_checkpoint, write_frame), Interruptible() as stop:
+        while reason is None:
+            stop.absorb(sim.step, check_steps, progress=lambda st, t, dt: progress.update(st, t, dt, phase.name), every=check_steps)
+            t = sim.time
+            speed = rms_speed(sim, masses)
+            # Landing is judged at rest_speed, the finished bed at final_rest_speed. An unloaded
+            # (mass-scaled) bed ends at rest_speed too: the unloading makes frictional contacts
+            # slip and it creeps for a long time (the paper bed: about 2e-4 m/s rms 0.25 s later).
+            strict = phase.name == "final" and s.mass_scaling == 1.0
+            threshold = s.final_rest_speed if strict else s.rest_speed
+            # While gravity is being ramped down the bed is not at rest, whatever its speed.
+            unloading = phase.name == "unload" and t < rows[-1][0]
+            at_rest = speed < threshold and not unloading
+            phase.rest_since = (phase.rest_since if phase.rest_since == phase.rest_since else t) if at_rest else math.nan
+            rested = at_rest and t - phase.rest_since >= s.hold_time
+            if phase.name == "fall" and ((rested and t >= fall_min) or t >= fall_min + 1.0):
+                phase = _Phase("shake", math.nan, t, t)
+                rows = [(r + t, a) for r, a in _shake_rows(scene)]
+                sim.set_gravity(*gravity_rows(rows))
+                schedule_end = rows[-1][0]
+                min_time = s.min_time if s.min_time is not None else schedule_end
+            elif phase.name == "shake" and t >= schedule_end:
+                phase.name = "final"
+            elif phase.name == "final" and rested and t >= min_time and s.mass_scaling > 1.0:
+                phase.name, phase.unload_start, phase.rest_since = "unload", t, math.nan
+                rows = _unload_rows(scene, t)
+                sim.set_gravity(*gravity_rows(rows))
+            elif phase.name in ("final", "unload") and rested and t >= min_time:
+                under = f" after unloading to g / {s.mass_scaling:g} (the true weight)" if phase.name == "unload" else ""
+                reason = f"bed at rest{under}: rms grain speed {speed:.2e} m/s < {threshold:g} m/s for {s.hold_time:g} s"
+            if reason is None and t >= s.max_time:
+                reason = f"max_time {s.max_time:g} s reached (rms grain speed {speed:.2e} m/s)"
+            if t >= next_frame or reason is not None:
+                next_frame = next_frame_time(t, next_frame, s.frame_interval)
+                write_checkpoint(write_frame())
+            if stop.requested and reason is None:
+                raise KeyboardInterrupt
     vertices = sim.positions[model.triangles]
     centroids = vertices.mean(axis=1)
     x, y = surface_profile(vertices, scene.bed.width, scene.bed.grain.size)

@@ -8,7 +8,10 @@ settled bed to its impacts), and the numerical configuration.
 
 from __future__ import annotations
 
+import math
 import os
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -117,3 +120,33 @@ def record_frame(writer, sim: _core.Simulation, scene: Scene) -> int:
     if scene.effects.contact_output:
         contacts = sim.contacts()
     return writer.write_frame(sim.time, sim.step_count, sim.positions, sim.velocities, stress=stress, strain=strain, contacts=contacts)
+
+
+def next_frame_time(t: float, next_frame: float, interval: float) -> float:
+    """The first time after `t` (s) on the frame grid ``next_frame + k * interval``."""
+    return next_frame + interval * max(1, math.floor((t - next_frame) / interval) + 1)
+
+
+@contextmanager
+def file_kept_on_stop(writer, sim: _core.Simulation, write_checkpoint: Callable[[int], None],
+                      write_frame: Callable[[], int], flush: Callable[[], None] = lambda: None) -> Iterator[None]:
+    """Runs the body of a settle or impact loop so that a stop leaves its file readable.
+
+    Ctrl-C: a checkpoint at the last frame, status "running" (resumable). A run
+    failure: `flush` (buffered samples), the energies so far and the failing state as
+    a last frame to look at, status "failed: ...". Both close `writer` and re-raise.
+    """
+    try:
+        yield
+    except KeyboardInterrupt:
+        write_checkpoint(max(writer.n_frames - 1, 0))
+        writer.set_status("running", f"interrupted at t = {sim.time:.6g} s (resume with --resume)")
+        writer.close()
+        raise
+    except _core.SimulationError as e:
+        flush()
+        writer.append_energies(sim.energy_history(clear=True))
+        write_frame()
+        writer.set_status(f"failed: {e}", f"run failure at step {e.step}")
+        writer.close()
+        raise

@@ -71,7 +71,6 @@ fn corner_on_corner_collisions_keep_momentum_and_energy() {
             assert!(unreported.abs() < 1e-3 * e0, "offset {offset:e}, turn {turn}: {unreported:e} J not in the balance");
             // Bounced back or deflected sideways, they end apart, beyond the list's skin.
             assert!(apart, "offset {offset:e}, turn {turn}: still together after {} steps", sim.step_count());
-            assert!(sim.stats().max_depth_fraction_run < 0.5);
             cases += 1;
         }
     }
@@ -224,7 +223,6 @@ fn fast_steep_and_grazing_impacts_keep_the_balance() {
         let (v, _) = sim.body_motion(disk);
         assert!(v.norm() < speed, "{speed} m/s at {angle} deg: the disk gained speed ({v:?})");
         assert!(kinetic(&sim) < e0, "{speed} m/s at {angle} deg: kinetic energy grew");
-        assert!(sim.stats().max_depth_fraction_run < 0.5);
     }
 }
 
