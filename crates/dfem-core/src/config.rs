@@ -27,11 +27,14 @@ impl Default for Effects {
     }
 }
 
-/// Which narrow phase computes contact manifolds between elements.
+/// Which narrow phase computes contact manifolds between polygon colliders
+/// (boundary segments always use node to face).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum NarrowPhase {
-    /// dfem's own separating-axis test with reference-face clipping (default: fastest, measured).
-    Sat,
+    /// Node to face after a separating-axis test (default: the energy is continuous; see `contact::narrow_phase`).
+    NodeToFace,
+    /// Separating axis with reference-face clipping (kept for comparison: its energy jumps when clip points appear).
+    Clipping,
     /// parry2d's general polygonal-feature-map manifolds (GJK/EPA + feature clipping).
     Parry,
 }
@@ -85,7 +88,7 @@ pub struct Config {
     pub ledger_interval: u32,
     /// Energy balance error above this fraction of the largest term stops the run (0 = never).
     pub max_energy_error: f64,
-    /// Narrow phase for element pairs.
+    /// Narrow phase for polygon pairs.
     pub narrow_phase: NarrowPhase,
     /// Worker threads (results are bitwise identical for any count).
     pub threads: usize,
@@ -115,7 +118,7 @@ impl Default for Config {
             hourglass_damping: 0.1,
             ledger_interval: 1,
             max_energy_error: 0.0,
-            narrow_phase: NarrowPhase::Sat,
+            narrow_phase: NarrowPhase::NodeToFace,
             threads: 1,
         }
     }

@@ -69,6 +69,23 @@ pub struct Body {
     pub elements: Vec<u32>,
 }
 
+/// A body's contact shape (see [`crate::contact::Polygon`]): a one-element body
+/// touches others through its element's own polygon; a body of several elements
+/// through the segments of its outer boundary, one per free edge, so that every
+/// boundary node makes one contact and inner edges none.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Collider {
+    /// The element it belongs to (for a segment, the element whose free edge it is).
+    pub element: u32,
+    /// Its body.
+    pub body: u32,
+    /// Polygon: the element's nodes (`u32::MAX` in the 4th slot of a triangle).
+    /// Segment: start, end, start of the previous segment, end of the next.
+    pub nodes: [u32; 4],
+    /// Whether it is a boundary segment.
+    pub segment: bool,
+}
+
 /// The validated, immutable model.
 #[derive(Clone, Debug)]
 pub struct Model {
@@ -98,9 +115,9 @@ pub struct Model {
     pub elem_inradius: Vec<f64>,
     /// Bodies.
     pub bodies: Vec<Body>,
-    /// Elements that take part in contact (bodies with contact on; for
-    /// multi-element bodies only those with a free edge), ascending.
-    pub contact_elements: Vec<u32>,
+    /// Contact shapes of the bodies with contact on: one-element bodies first-come by
+    /// element, then boundary segments (see [`Collider`]), in element order.
+    pub colliders: Vec<Collider>,
     /// For each node, the element-node force slots that act on it (CSR offsets).
     pub node_slot_offsets: Vec<u32>,
     /// Slot indices (see [`Model::slot`]).
@@ -314,7 +331,7 @@ impl Model {
             }
         }
 
-        // Contact elements: elements of contact bodies that own a free edge.
+        // Colliders: one-element bodies through their element, others through their boundary.
         let mut edge_count: HashMap<(u32, u32), u32> = HashMap::new();
         for en in &elem_nodes {
             let len = if en[3] == u32::MAX { 3 } else { 4 };
@@ -323,18 +340,40 @@ impl Model {
                 *edge_count.entry((a.min(b), a.max(b))).or_insert(0) += 1;
             }
         }
-        let mut contact_elements = vec![];
+        let mut colliders = vec![];
+        // Free edges of multi-element bodies, as they run in their (counter-clockwise)
+        // element: the body lies on their left. Keyed by start and by end node.
+        let mut from: HashMap<u32, (u32, u32)> = HashMap::new();
+        let mut to: HashMap<u32, u32> = HashMap::new();
+        let mut free_edges = vec![];
         for (e, en) in elem_nodes.iter().enumerate() {
-            if !bodies[elem_body[e] as usize].contact {
+            let body = &bodies[elem_body[e] as usize];
+            if !body.contact {
+                continue;
+            }
+            if body.elements.len() == 1 {
+                colliders.push(Collider { element: e as u32, body: elem_body[e], nodes: *en, segment: false });
                 continue;
             }
             let len = if en[3] == u32::MAX { 3 } else { 4 };
-            if (0..len).any(|k| {
+            for k in 0..len {
                 let (a, b) = (en[k], en[(k + 1) % len]);
-                edge_count[&(a.min(b), a.max(b))] == 1
-            }) {
-                contact_elements.push(e as u32);
+                if edge_count[&(a.min(b), a.max(b))] == 1 {
+                    let twice = if from.insert(a, (b, e as u32)).is_some() { Some(a) } else if to.insert(b, a).is_some() { Some(b) } else { None };
+                    if let Some(node) = twice {
+                        return Err(InputError::new(format!(
+                            "bodies[{}]: its boundary passes through node {node} twice (elements touching at a corner only): a body's boundary must be simple loops",
+                            elem_body[e]
+                        )));
+                    }
+                    free_edges.push((a, b, e as u32));
+                }
             }
+        }
+        for &(a, b, e) in &free_edges {
+            let prev = to[&a];
+            let next = from[&b].0;
+            colliders.push(Collider { element: e, body: elem_body[e as usize], nodes: [a, b, prev, next], segment: true });
         }
 
         // Node -> element-node slots (CSR), for the deterministic force gather.
@@ -352,7 +391,7 @@ impl Model {
             elem_body,
             elem_inradius,
             bodies,
-            contact_elements,
+            colliders,
             node_slot_offsets: vec![],
             node_slots: vec![],
         };

@@ -19,8 +19,8 @@ use rayon::prelude::*;
 use crate::config::Config;
 use crate::contact::broad_phase::{BroadPhase, BuildInput};
 use crate::contact::law::{PairLaw, damping_ratio_for_restitution};
-use crate::contact::pipeline::{ChunkOut, NarrowContext, ObstacleNow, ShapeInfo};
-use crate::contact::{ContactPoint, NodeWeights, OBSTACLE_BIT, Pair, Polygon};
+use crate::contact::pipeline::{BodyInfo, ChunkOut, NarrowContext, ObstacleNow, ShapeInfo};
+use crate::contact::{ContactPoint, OBSTACLE_BIT, Pair, Polygon};
 use crate::element::quad4::Quad4;
 use crate::element::tri3::Tri3;
 use crate::element::{ElementOptions, bulk_viscosity_dt_factor};
@@ -30,7 +30,7 @@ use crate::load::{BodyLoad, NodeConstraint, Schedule};
 use crate::math::{Vec2, cross, rotation};
 use crate::model::Model;
 use crate::obstacle::{Obstacle, ObstacleShape};
-use crate::time_step::{StableStep, contact_estimate, resolution_estimate};
+use crate::time_step::{StableStep, contact_estimate, resolution_estimate, rigid_point_mass};
 
 const ELEM_CHUNK: usize = 1024;
 const NODE_CHUNK: usize = 2048;
@@ -119,8 +119,8 @@ pub struct Simulation {
     laws: Vec<PairLaw>,
     obstacle_laws: Vec<PairLaw>,
     shape_body: Vec<u32>,
-    shape_mass: Vec<f64>,
     shape_info: Vec<ShapeInfo>,
+    body_info: Vec<BodyInfo>,
     shapes: Vec<Polygon>,
     obstacle_now: Vec<ObstacleNow>,
     broad: BroadPhase,
@@ -205,14 +205,16 @@ impl Simulation {
             }
         }
         let elem_deformable = (0..ne).map(|e| !model.bodies[model.elem_body[e] as usize].rigid).collect();
-        let shape_body: Vec<u32> = model.contact_elements.iter().map(|&e| model.elem_body[e as usize]).collect();
+        let shape_body: Vec<u32> = model.colliders.iter().map(|c| c.body).collect();
         let shape_info: Vec<ShapeInfo> = model
-            .contact_elements
+            .colliders
             .iter()
-            .map(|&e| {
-                let b = &model.bodies[model.elem_body[e as usize] as usize];
-                ShapeInfo { mass: b.mass, inradius: model.elem_inradius[e as usize], material: b.material, element: e }
-            })
+            .map(|c| ShapeInfo { inradius: model.elem_inradius[c.element as usize], material: model.bodies[c.body as usize].material, element: c.element, body: c.body })
+            .collect();
+        let body_info: Vec<BodyInfo> = model
+            .bodies
+            .iter()
+            .map(|b| BodyInfo { inv_mass: 1.0 / b.mass, inv_inertia: 1.0 / b.inertia, centre: b.centroid0, rigid: b.rigid })
             .collect();
         let skin = config.skin.unwrap_or_else(|| {
             // 0.1 x the median element size, taken as 4 inradii (3.5 mm for the 3 mm right triangle).
@@ -220,7 +222,7 @@ impl Simulation {
             s.sort_by(f64::total_cmp);
             0.1 * 4.0 * s[s.len() / 2]
         });
-        let n_shapes = model.contact_elements.len();
+        let n_shapes = model.colliders.len();
         let nt = model.tris.len();
         let nq = model.quads.len();
         let nb = model.bodies.len();
@@ -235,9 +237,9 @@ impl Simulation {
             obstacles: vec![],
             laws: vec![],
             obstacle_laws: vec![],
-            shape_mass: shape_info.iter().map(|s: &ShapeInfo| s.mass).collect(),
             shape_body,
             shape_info,
+            body_info,
             shapes: vec![Polygon::default(); n_shapes],
             obstacle_now: vec![],
             broad: BroadPhase::new(skin),
@@ -462,35 +464,40 @@ impl Simulation {
                 (0..nm).map(move |mat| law_of(modulus(mat), f64::INFINITY, o.interaction.unwrap_or(m.interactions.get(mat, nm))))
             })
             .collect();
-        // Contact estimate: smallest lumped mass of a contact node (rigid bodies too: it keeps
-        // a contact resolved in several steps), stiffest law in use.
+        // Contact estimate: the smallest mass a contact point moves, stiffest law in use:
+        // the lumped mass of a contact node of a deformable body, the effective mass at its
+        // farthest point for a rigid one.
         let mut m_min = f64::INFINITY;
-        for &e in &m.contact_elements {
-            for &n in &m.elem_nodes[e as usize][..m.element_len(e as usize)] {
-                m_min = m_min.min(m.mass[n as usize]);
+        for c in &m.colliders {
+            let body = &m.bodies[c.body as usize];
+            if body.rigid {
+                let r2 = body.nodes.iter().map(|&n| (m.x0[n as usize] - body.centroid0).norm_squared()).fold(0.0, f64::max);
+                m_min = m_min.min(rigid_point_mass(body.mass, body.inertia, r2));
+            } else {
+                let len = if c.segment { 2 } else { m.element_len(c.element as usize) };
+                for &n in &c.nodes[..len] {
+                    m_min = m_min.min(m.mass[n as usize]);
+                }
             }
         }
         let used: Vec<bool> = (0..nm).map(|i| self.shape_info.iter().any(|s| s.material as usize == i)).collect();
-        let (mut kn, mut zeta) = (0.0f64, 0.0f64);
+        let mut kn = 0.0f64;
         for a in 0..nm {
             for b in 0..nm {
                 if used[a] && used[b] {
                     kn = kn.max(self.laws[a * rows + b].kn);
-                    zeta = zeta.max(self.laws[a * rows + b].damping_ratio);
                 }
             }
         }
         for (k, l) in self.obstacle_laws.iter().enumerate() {
             if used[k % nm] {
                 kn = kn.max(l.kn);
-                zeta = zeta.max(l.damping_ratio);
             }
         }
-        if !cfg.effects.contact_damping {
-            zeta = 0.0;
-        }
-        let dt_contact = if m.contact_elements.is_empty() { f64::INFINITY } else { contact_estimate(m_min, kn, zeta) };
-        let m_body = self.shape_info.iter().map(|s| s.mass).fold(f64::INFINITY, f64::min);
+        // The dashpot is integrated exactly over the step (`contact::damping`): it does not
+        // lower the stable increment.
+        let dt_contact = if m.colliders.is_empty() { f64::INFINITY } else { contact_estimate(m_min, kn) };
+        let m_body = m.colliders.iter().map(|c| m.bodies[c.body as usize].mass).fold(f64::INFINITY, f64::min);
         let resolution = resolution_estimate(m_body, kn, cfg.contact_resolution);
         let (dt_e, idx) = self.element_estimate();
         self.stable = StableStep::new(dt_e, idx, dt_contact, resolution);
@@ -528,11 +535,13 @@ impl Simulation {
         let (dt, e) = self.pool.install(|| {
             let tri = m.tris.par_iter().enumerate().filter(|(e, _)| self.elem_deformable[*e]).map(|(e, t)| {
                 let xe = t.nodes.map(|n| x[n as usize]);
-                (Tri3::stable_time_step(&xe, m.constants[t.material as usize].wave_speed), e)
+                (Tri3::stable_time_step(&xe, &m.constants[t.material as usize]), e)
             });
             let quad = m.quads.par_iter().enumerate().filter(|(q, _)| self.elem_deformable[nt + *q]).map(|(q, el)| {
                 let xe = el.nodes.map(|n| x[n as usize]);
-                (el.stable_time_step(&xe, m.constants[el.material as usize].wave_speed), nt + q)
+                // The element's own share of the lumped masses (Irons' element-by-element bound).
+                let masses = Quad4::lumped_masses(&el.nodes.map(|n| m.x0[n as usize]), m.constants[el.material as usize].density, m.thickness);
+                (el.stable_time_step(&xe, &masses, &m.constants[el.material as usize], m.thickness), nt + q)
             });
             tri.chain(quad).reduce(|| (f64::INFINITY, usize::MAX), best)
         });
@@ -797,15 +806,36 @@ impl Simulation {
         self.pool.install(|| {
             self.shapes.par_chunks_mut(ELEM_CHUNK).enumerate().for_each(|(ci, ss)| {
                 for (k, s) in ss.iter_mut().enumerate() {
-                    let e = m.contact_elements[ci * ELEM_CHUNK + k] as usize;
-                    let en = &m.elem_nodes[e];
-                    let len = m.element_len(e);
-                    let mut v = [Vec2::zeros(); 4];
-                    for j in 0..len {
-                        v[j] = x[en[j] as usize];
+                    let c = &m.colliders[ci * ELEM_CHUNK + k];
+                    let cn = &c.nodes;
+                    if c.segment {
+                        *s = Polygon::segment(x[cn[0] as usize], x[cn[1] as usize], x[cn[2] as usize], x[cn[3] as usize]);
+                    } else {
+                        let len = if cn[3] == u32::MAX { 3 } else { 4 };
+                        let mut v = [Vec2::zeros(); 4];
+                        for j in 0..len {
+                            v[j] = x[cn[j] as usize];
+                        }
+                        *s = Polygon::new(&v[..len]);
                     }
-                    *s = Polygon::new(&v[..len]);
-                    s.nodes = *en;
+                    s.nodes = *cn;
+                }
+            });
+            // Centres of mass, for the dashpot's lever arms.
+            let rigid_centre = |b: usize| self.rigid_bodies.iter().position(|&r| r as usize == b).map(|k| self.rigid[k].centre);
+            self.body_info.par_chunks_mut(NODE_CHUNK).enumerate().for_each(|(ci, bs)| {
+                for (k, bi) in bs.iter_mut().enumerate() {
+                    let b = ci * NODE_CHUNK + k;
+                    let body = &m.bodies[b];
+                    bi.centre = if body.rigid {
+                        rigid_centre(b).unwrap_or(body.centroid0)
+                    } else {
+                        let mut c = Vec2::zeros();
+                        for &n in &body.nodes {
+                            c += m.mass[n as usize] * x[n as usize];
+                        }
+                        c * bi.inv_mass
+                    };
                 }
             });
         });
@@ -821,7 +851,7 @@ impl Simulation {
     }
 
     fn rebuild(&mut self) {
-        let input = BuildInput { shapes: &self.shapes, body: &self.shape_body, mass: &self.shape_mass, obstacles: &self.obstacles, time: self.time };
+        let input = BuildInput { shapes: &self.shapes, body: &self.shape_body, obstacles: &self.obstacles, time: self.time };
         self.broad.rebuild(&input, &self.pool);
         self.max_disp = 0.0;
         let n_chunks = self.broad.pairs.len().div_ceil(PAIR_CHUNK);
@@ -838,6 +868,8 @@ impl Simulation {
         let ctx = NarrowContext {
             shapes: &self.shapes,
             info: &self.shape_info,
+            bodies: &self.body_info,
+            inv_node_mass: &self.inv_mass,
             obstacles: &self.obstacle_now,
             laws: &self.laws,
             obstacle_laws: &self.obstacle_laws,
@@ -882,6 +914,11 @@ impl Simulation {
                     if c.on_a.w[k] != 0.0 {
                         nf[c.on_a.nodes[k] as usize] += c.on_a.w[k] * f;
                     }
+                }
+                if c.couple != 0.0 {
+                    let face = if c.couple_on_a { &c.on_a } else { &c.on_b };
+                    nf[face.nodes[0] as usize] += c.couple * c.normal;
+                    nf[face.nodes[1] as usize] -= c.couple * c.normal;
                 }
                 if c.b & OBSTACLE_BIT != 0 {
                     self.reactions[(c.b & !OBSTACLE_BIT) as usize] -= f;
@@ -1078,19 +1115,9 @@ impl Simulation {
         self.pool.install(|| {
             self.out[..n_out].par_iter_mut().for_each(|o| {
                 for c in o.points.iter_mut() {
-                    let at = |nw: &NodeWeights| {
-                        let mut s = Vec2::zeros();
-                        for k in 0..2 {
-                            if nw.w[k] != 0.0 {
-                                s += nw.w[k] * vel[nw.nodes[k] as usize];
-                            }
-                        }
-                        s
-                    };
-                    let vb = if c.b & OBSTACLE_BIT != 0 { obstacles[(c.b & !OBSTACLE_BIT) as usize].velocity } else { at(&c.on_b) };
-                    let rel = at(&c.on_a) - vb;
-                    let vn = rel.dot(&c.normal);
-                    c.work = [-dt * (c.fn_total - c.fn_elastic) * vn, -dt * c.ft.dot(&(rel - vn * c.normal))];
+                    let vb = if c.b & OBSTACLE_BIT != 0 { obstacles[(c.b & !OBSTACLE_BIT) as usize].velocity } else { Vec2::zeros() };
+                    let w = c.power(vel, vb);
+                    c.work = [-dt * w[0], -dt * w[1]];
                 }
             });
         });
@@ -1327,7 +1354,8 @@ impl Simulation {
         self.v_next[..n].copy_from_slice(&r.v_prev);
         self.time = r.time;
         self.step = r.step;
-        self.dt = r.dt;
+        // A step forced by the current configuration wins over the checkpoint's.
+        self.dt = self.config.dt_fixed.unwrap_or(r.dt);
         self.stable0 = r.stable0;
         let k = r.rigid.len();
         self.rigid[..k].copy_from_slice(&r.rigid);

@@ -111,7 +111,7 @@ impl Simulation {
         w.u32(VERSION);
         w.u64(s.x.len() as u64);
         w.u64(m.n_elements() as u64);
-        w.u64(m.contact_elements.len() as u64);
+        w.u64(m.colliders.len() as u64);
         w.u64(fingerprint(m, s.x.len(), m.n_elements()));
         w.u64(mass_fingerprint(m, s.x.len()));
         w.f64(s.time);
@@ -171,7 +171,7 @@ impl Simulation {
         }
         let m = self.model();
         let (nn, ne, ns) = (r.u64()? as usize, r.u64()? as usize, r.u64()? as usize);
-        let (mn, me, ms) = (m.x0.len(), m.n_elements(), m.contact_elements.len());
+        let (mn, me, ms) = (m.x0.len(), m.n_elements(), m.colliders.len());
         let same = nn == mn && ne == me && ns == ms;
         if !same && !(allow_extension && nn <= mn && ne <= me && ns <= ms) {
             return Err(InputError::new(format!(
@@ -221,7 +221,7 @@ impl Simulation {
         let np = r.u64()? as usize;
         let mut pairs = Vec::with_capacity(np);
         for _ in 0..np {
-            let mut p = Pair { a: r.u32()?, b: r.u32()?, n_hist: r.u8()?, hist: [History::default(); MAX_POINTS], axis: crate::contact::narrow_phase::NO_AXIS, sqrt_reduced_mass: 0.0 };
+            let mut p = Pair { a: r.u32()?, b: r.u32()?, n_hist: r.u8()?, hist: [History::default(); MAX_POINTS], axis: crate::contact::narrow_phase::NO_AXIS };
             if p.n_hist as usize > MAX_POINTS {
                 return Err(InputError::new("state: corrupt contact history"));
             }

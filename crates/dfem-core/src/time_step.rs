@@ -1,12 +1,15 @@
 //! Stable time increment of the explicit central-difference scheme.
 //!
-//! Element estimate: `min_e L_e / c_d` with `L_e = 1 / sqrt(sum_a |grad N_a|^2)`
-//! in the current configuration (for a triangle `2A / sqrt(sum of squared edge
-//! lengths)`), shortened by `sqrt(1 + b1^2) - b1` when bulk viscosity is on.
-//! Contact estimate: `2 sqrt(m_min / (2 k_n)) (sqrt(1 + zeta^2) - zeta)`, two
-//! nodes of the smallest mass on the stiffest penalty spring with its dashpot.
+//! Element estimate: `min_e 2 / omega_e`, `omega_e^2` the largest eigenvalue of
+//! the element's lumped `M^-1 K` in the current configuration (closed form for
+//! triangles, numerical for quads; see the elements), shortened by
+//! `sqrt(1 + b1^2) - b1` when bulk viscosity is on.
+//! Contact estimate: `2 sqrt(m_min / (2 k_n))`, two points of the smallest mass
+//! a contact moves (a lumped node; a rigid body's effective mass at its farthest
+//! point) on the stiffest penalty spring. The dashpot is integrated exactly over
+//! the step (`contact::damping`) and does not lower it.
 //! The two act on the same nodes, so their frequencies add in quadrature:
-//! `1/dt_crit^2 = 1/dt_element^2 + 1/dt_contact^2` (a bound on the largest
+//! `1/dt_crit^2 = 1/dt_element^2 + 1/dt_contact^2` (Weyl's bound on the largest
 //! eigenvalue of the summed stiffness; more conservative than their minimum).
 //!
 //! Stability is not accuracy: a contact resolved in two steps is stable but its
@@ -45,12 +48,18 @@ impl StableStep {
     }
 }
 
-/// Contact estimate for nodal mass `m_min` (kg), penalty `k_n` (N/m) and damping ratio `zeta`.
-pub fn contact_estimate(m_min: f64, kn: f64, zeta: f64) -> f64 {
+/// Contact estimate for the smallest moved mass `m_min` (kg) and penalty `k_n` (N/m), s.
+pub fn contact_estimate(m_min: f64, kn: f64) -> f64 {
     if !(kn > 0.0) || !m_min.is_finite() {
         return f64::INFINITY;
     }
-    2.0 * (m_min / (2.0 * kn)).sqrt() * ((1.0 + zeta * zeta).sqrt() - zeta)
+    2.0 * (m_min / (2.0 * kn)).sqrt()
+}
+
+/// Effective mass of a rigid body (mass `m`, kg; polar inertia `i`, kg m²) pushed at a
+/// point `sqrt(r2)` (m) from its centre, perpendicular to the arm (the smallest): kg.
+pub fn rigid_point_mass(m: f64, i: f64, r2: f64) -> f64 {
+    1.0 / (1.0 / m + r2 / i)
 }
 
 /// Resolution limit: contact duration `pi / sqrt(2 k_n / m_body)` over `steps` (0 = off).

@@ -215,10 +215,12 @@ fn config_from(d: Option<&Bound<'_, PyDict>>) -> PyResult<Config> {
             "max_energy_error" => c.max_energy_error = f()?,
             "threads" => c.threads = u()? as usize,
             "narrow_phase" => {
-                c.narrow_phase = match v.extract::<String>().map_err(|_| bad("'sat' or 'parry'"))?.as_str() {
-                    "sat" => NarrowPhase::Sat,
+                let allowed = "'sat', 'clipping' or 'parry'";
+                c.narrow_phase = match v.extract::<String>().map_err(|_| bad(allowed))?.as_str() {
+                    "sat" => NarrowPhase::NodeToFace,
+                    "clipping" => NarrowPhase::Clipping,
                     "parry" => NarrowPhase::Parry,
-                    _ => return Err(bad("'sat' or 'parry'")),
+                    _ => return Err(bad(allowed)),
                 }
             }
             "element_law" => {

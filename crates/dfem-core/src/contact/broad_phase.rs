@@ -46,8 +46,6 @@ pub struct BuildInput<'a> {
     pub shapes: &'a [Polygon],
     /// Body of each shape (pairs within a body are skipped).
     pub body: &'a [u32],
-    /// Mass of each shape's body, kg.
-    pub mass: &'a [f64],
     /// Obstacles.
     pub obstacles: &'a [Obstacle],
     /// Current time, s.
@@ -156,14 +154,7 @@ impl BroadPhase {
                                     // some node has moved half the skin.
                                     let (s, axis) = separation(&input.shapes[a], &input.shapes[b]);
                                     if s <= self.skin {
-                                        let (ma, mb) = (input.mass[a], input.mass[b]);
-                                        out.push(Pair {
-                                            a: a as u32,
-                                            b: b as u32,
-                                            axis: if s > 0.0 { axis } else { NO_AXIS },
-                                            sqrt_reduced_mass: (ma * mb / (ma + mb)).sqrt() as f32,
-                                            ..Default::default()
-                                        });
+                                        out.push(Pair { a: a as u32, b: b as u32, axis: if s > 0.0 { axis } else { NO_AXIS }, ..Default::default() });
                                     }
                                 }
                             }
@@ -172,13 +163,7 @@ impl BroadPhase {
                     out[start..].sort_unstable_by_key(|p| p.b);
                     for (o, obs) in input.obstacles.iter().enumerate() {
                         if obs.near(&input.shapes[a].aabb, self.skin, input.time) {
-                            out.push(Pair {
-                                a: a as u32,
-                                b: OBSTACLE_BIT | o as u32,
-                                axis: NO_AXIS,
-                                sqrt_reduced_mass: input.mass[a].sqrt() as f32,
-                                ..Default::default()
-                            });
+                            out.push(Pair { a: a as u32, b: OBSTACLE_BIT | o as u32, axis: NO_AXIS, ..Default::default() });
                         }
                     }
                 }

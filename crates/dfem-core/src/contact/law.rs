@@ -76,10 +76,8 @@ pub struct PointState {
     pub normal: Vec2,
     /// Velocity of A relative to B at the point over the last step, m/s (moves the friction spring).
     pub v_rel: Vec2,
-    /// Normal relative velocity at the current time, m/s (for the dashpot).
-    pub vn_now: f64,
-    /// Dashpot coefficient `2 zeta sqrt(k_n m_eff)`, N s/m (see [`PairLaw::dashpot`]).
-    pub dashpot: f64,
+    /// Normal force of the dashpot on A, N (from [`crate::contact::damping`]; 0 when off).
+    pub damping_force: f64,
     /// Tangential spring elongation carried from the previous step, m.
     pub xi: Vec2,
 }
@@ -104,21 +102,12 @@ impl PairLaw {
         2.0 * self.damping_ratio * (self.kn * m_eff).sqrt()
     }
 
-    /// `2 zeta sqrt(k_n)`: the dashpot per sqrt(kg) of effective mass, N s/(m sqrt(kg)).
-    #[inline]
-    pub fn dashpot_factor(&self) -> f64 {
-        2.0 * self.damping_ratio * self.kn.sqrt()
-    }
-
-    /// Forces at one point over a step `dt` (s), with damping and friction switched by the flags.
+    /// Forces at one point over a step `dt` (s), friction switched by the flag. The
+    /// total normal force never pulls: `max(k_n d + f_damping, 0)`.
     #[inline(always)]
-    pub fn force(&self, s: &PointState, dt: f64, damping: bool, friction: bool) -> PointForce {
+    pub fn force(&self, s: &PointState, dt: f64, friction: bool) -> PointForce {
         let fe = self.kn * s.depth;
-        let mut fnt = fe;
-        if damping {
-            fnt -= s.dashpot * s.vn_now;
-        }
-        let fnt = fnt.max(0.0);
+        let fnt = (fe + s.damping_force).max(0.0);
         let mut out = PointForce { fn_elastic: fe, fn_total: fnt, ft: Vec2::zeros(), xi: Vec2::zeros() };
         if friction && self.friction > 0.0 {
             // Rotate the old elongation into the current tangent plane, keeping its length.
@@ -190,8 +179,8 @@ mod tests {
     #[test]
     fn friction_saturates_on_the_coulomb_cone() {
         let law = PairLaw { kn: 1e6, kt: 8e5, friction: 0.5, damping_ratio: 0.0 };
-        let s = PointState { depth: 1e-6, normal: Vec2::new(0.0, 1.0), v_rel: Vec2::new(1.0, 0.0), vn_now: 0.0, dashpot: 0.0, xi: Vec2::zeros() };
-        let f = law.force(&s, 1e-3, false, true);
+        let s = PointState { depth: 1e-6, normal: Vec2::new(0.0, 1.0), v_rel: Vec2::new(1.0, 0.0), damping_force: 0.0, xi: Vec2::zeros() };
+        let f = law.force(&s, 1e-3, true);
         assert!((f.ft.norm() - 0.5 * 1.0).abs() < 1e-12);
         assert!(f.ft.x < 0.0);
     }

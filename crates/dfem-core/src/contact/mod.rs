@@ -1,15 +1,19 @@
-//! Contact between elements of different bodies, and between elements and
-//! rigid obstacles: geometry ([`narrow_phase`], [`parry_manifold`]), candidate
-//! pairs ([`broad_phase`]) and the force law ([`law`]).
+//! Contact between bodies, and between bodies and rigid obstacles, through
+//! their outer boundaries: colliders ([`Polygon`]: a one-element body's own
+//! triangle or quad, or one boundary segment of a multi-element body),
+//! geometry ([`narrow_phase`], [`parry_manifold`]), candidate pairs
+//! ([`broad_phase`]) and the force law ([`law`], [`damping`]).
 //!
 //! Conventions: a manifold between shapes A and B has a unit normal pointing
-//! from B to A; the force on A is `+F`, on B `-F`. Each point carries where it
-//! lies on each shape's boundary (two vertices and a weight), so the force is
-//! spread to the element's nodes by its shape functions, and a key naming the
+//! from B to A; the force on A is `+F`, on B `-F`. Each point is a node of one
+//! shape inside the other (node to face): it carries where it lies on each
+//! shape's boundary (a vertex, or two vertices and a weight), so the force is
+//! spread to the nodes by the face's shape functions, and a key naming the
 //! vertex that makes the contact (its owner, A or B, and its local index) on
 //! which the friction history is matched from step to step.
 
 pub mod broad_phase;
+pub mod damping;
 pub mod law;
 pub mod narrow_phase;
 pub mod parry_manifold;
@@ -19,8 +23,8 @@ use crate::math::Vec2;
 
 /// Most vertices of a contact shape (triangles, quads, box obstacles).
 pub const MAX_VERTICES: usize = 4;
-/// Most points in one manifold.
-pub const MAX_POINTS: usize = 2;
+/// Most points in one manifold (node to face: the nodes of either shape inside the other).
+pub const MAX_POINTS: usize = 4;
 /// Bit of [`Pair::b`] marking an obstacle instead of an element.
 pub const OBSTACLE_BIT: u32 = 1 << 31;
 
@@ -56,17 +60,25 @@ impl Aabb {
     }
 }
 
-/// A convex polygon with at most [`MAX_VERTICES`] counter-clockwise vertices and
-/// its outward unit edge normals (edge `i` runs from vertex `i` to `i + 1`).
+/// A collider: a convex polygon with at most [`MAX_VERTICES`] counter-clockwise
+/// vertices and its outward unit edge normals (edge `i` runs from vertex `i` to
+/// `i + 1`), or (`n == 2`) one segment of a multi-element body's boundary.
+///
+/// A segment runs from `v[0]` to `v[1]` with the body on its left; `v[2]` is the
+/// start of the previous boundary segment and `v[3]` the end of the next, so a
+/// segment knows the lines of its two neighbours (`normal[1]`, `normal[2]`) and
+/// can tell which of them is nearer to a point inside the body. A segment owns
+/// its start node: that node makes the body's contacts, so each boundary node
+/// makes one, never two.
 #[derive(Clone, Copy, Debug)]
 pub struct Polygon {
-    /// Number of vertices (3 or 4).
+    /// Number of vertices (3 or 4; 2 for a boundary segment).
     pub n: usize,
-    /// Vertices, m.
+    /// Vertices, m (segments: start, end, previous start, next end).
     pub v: [Vec2; MAX_VERTICES],
-    /// Outward unit normals of the edges.
+    /// Outward unit normals of the edges (segments: its own, the previous, the next).
     pub normal: [Vec2; MAX_VERTICES],
-    /// Bounding box.
+    /// Bounding box (of the segment alone for segments).
     pub aabb: Aabb,
     /// Global node index of each vertex (`u32::MAX` for obstacles).
     pub nodes: [u32; MAX_VERTICES],
@@ -97,6 +109,36 @@ impl Polygon {
         p.aabb = aabb;
         p
     }
+
+    /// The boundary segment from `start` to `end` (body on the left), between the
+    /// previous segment from `prev` to `start` and the next from `end` to `next`.
+    #[inline]
+    pub fn segment(start: Vec2, end: Vec2, prev: Vec2, next: Vec2) -> Self {
+        let out = |a: Vec2, b: Vec2| {
+            let e = b - a;
+            let inv = 1.0 / e.norm();
+            Vec2::new(e.y * inv, -e.x * inv)
+        };
+        Polygon {
+            n: 2,
+            v: [start, end, prev, next],
+            normal: [out(start, end), out(prev, start), out(end, next), Vec2::zeros()],
+            aabb: Aabb { min: start.inf(&end), max: start.sup(&end) },
+            nodes: [u32::MAX; MAX_VERTICES],
+        }
+    }
+
+    /// Whether this is a boundary segment.
+    #[inline(always)]
+    pub fn is_segment(&self) -> bool {
+        self.n == 2
+    }
+
+    /// Number of faces whose outward normal bounds the shape (1 for a segment).
+    #[inline(always)]
+    pub fn faces(&self) -> usize {
+        if self.n == 2 { 1 } else { self.n }
+    }
 }
 
 /// Where a contact point lies on a shape's boundary: between local vertices
@@ -107,7 +149,7 @@ pub struct EdgeWeights {
     pub i: u8,
     /// Second local vertex (equal to `i` at a vertex).
     pub j: u8,
-    /// Weight of `j`, in [0, 1].
+    /// Weight of `j`, in [0, 1] (beyond it only for the separating-axis point of `narrow_phase`).
     pub t: f64,
 }
 
@@ -156,6 +198,12 @@ impl Manifold {
         }
     }
 
+    /// Removes every point.
+    #[inline(always)]
+    pub fn clear(&mut self) {
+        self.len = 0;
+    }
+
     /// Number of points.
     #[inline(always)]
     pub fn len(&self) -> usize {
@@ -197,9 +245,6 @@ pub struct Pair {
     pub n_hist: u8,
     /// Last separating axis found (a speed-up only; see `narrow_phase`).
     pub axis: u8,
-    /// `sqrt` of the reduced mass of the two bodies (A's alone against an obstacle), sqrt(kg):
-    /// the dashpot of a point is `2 zeta sqrt(k_n) * this / sqrt(points)`. Set at list builds.
-    pub sqrt_reduced_mass: f32,
     /// History entries.
     pub hist: [History; MAX_POINTS],
 }
@@ -223,9 +268,16 @@ pub struct NodeWeights {
 
 /// An active contact point after the force law: everything the force scatter,
 /// the energy ledger and the output need.
+///
+/// The force `F` acts on A through `on_a` and `-F` on B through `on_b`. On the side
+/// whose weights span a face (two nodes), a couple `+couple n` on its first node and
+/// `-couple n` on its second moves the tangential force's line of action onto the
+/// node of the other side, so the pair exerts no net torque: friction conserves
+/// angular momentum exactly (the normal force needs no couple: spread by the face's
+/// shape functions it is the exact gradient of the overlap energy).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ContactPoint {
-    /// Element A.
+    /// Element A (for a boundary segment, the element that owns it).
     pub a: u32,
     /// Element B or `OBSTACLE_BIT | obstacle`.
     pub b: u32,
@@ -243,11 +295,15 @@ pub struct ContactPoint {
     pub fn_total: f64,
     /// Tangential (friction) force on A, N.
     pub ft: Vec2,
+    /// Normal force of the torque-free couple on the face side, N (see the type's docs).
+    pub couple: f64,
+    /// Whether the couple acts on A's face (else on B's).
+    pub couple_on_a: bool,
     /// Energy of the tangential spring `|f_t|^2 / (2 k_t)` after this step's update, J.
     pub spring_energy: f64,
-    /// Work of the dashpot and of friction over this step, `-dt F . v_rel` (J), with the
-    /// old half-step velocity after the narrow phase and with the new one after the
-    /// ledger pass: the two halves of the trapezoid of the energy ledger.
+    /// Work of the dashpot and of friction (its couple included) over this step, J, with
+    /// the old half-step velocities after the narrow phase and with the new ones after
+    /// the ledger pass: the two halves of the trapezoid of the energy ledger.
     pub work: [f64; 2],
 }
 
@@ -273,5 +329,29 @@ impl ContactPoint {
     #[inline]
     pub fn normal_energy(&self) -> f64 {
         0.5 * self.fn_elastic * self.depth
+    }
+
+    /// Work rate of the dashpot and of friction at node velocities `vel` (B's point moving
+    /// at `vb_obstacle` when B is an obstacle), W: `[damping, friction]`, both <= 0 for a
+    /// dissipative law.
+    #[inline]
+    pub fn power(&self, vel: &[Vec2], vb_obstacle: Vec2) -> [f64; 2] {
+        let at = |nw: &NodeWeights| {
+            let mut s = Vec2::zeros();
+            for k in 0..2 {
+                if nw.w[k] != 0.0 {
+                    s += nw.w[k] * vel[nw.nodes[k] as usize];
+                }
+            }
+            s
+        };
+        let vb = if self.b & OBSTACLE_BIT != 0 { vb_obstacle } else { at(&self.on_b) };
+        let rel = at(&self.on_a) - vb;
+        let mut friction = self.ft.dot(&rel);
+        if self.couple != 0.0 {
+            let f = if self.couple_on_a { &self.on_a } else { &self.on_b };
+            friction += self.couple * self.normal.dot(&(vel[f.nodes[0] as usize] - vel[f.nodes[1] as usize]));
+        }
+        [(self.fn_total - self.fn_elastic) * rel.dot(&self.normal), friction]
     }
 }

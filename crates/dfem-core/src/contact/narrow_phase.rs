@@ -1,13 +1,34 @@
-//! Exact contact manifolds between convex polygons by the separating-axis test
-//! with reference-face clipping, and between a polygon and a half-plane.
+//! Contact manifolds between colliders (convex polygons, boundary segments,
+//! half-planes), node to face.
 //!
-//! The reference face is the edge of least penetration (A's preferred within a
-//! small tolerance, for stable choices); the incident edge is the other shape's
-//! edge most opposed to it; clipping the incident edge to the reference face's
-//! side planes gives at most two points, each either an incident vertex or the
-//! image of a reference vertex. That vertex is the point's key, so the friction
-//! history follows the corner that makes the contact even when the reference
-//! face switches between the shapes.
+//! **Node to face** (the default): every vertex of one shape inside the other
+//! is a contact point, pushed out along the outward normal of the face it is
+//! nearest to, with the depth of its distance to that face's line. Its energy
+//! `k d^2 / 2` is zero where the vertex crosses the boundary and continuous
+//! where the nearest face changes (the two depths are equal there), so the
+//! stored contact energy is continuous when a contact goes from one point to
+//! two, from vertex-face to face-face. Spread to the face's nodes by its shape
+//! functions `(1 - t, t)` (t: the vertex's projection, unclamped), the force is
+//! the exact gradient of that energy with respect to every node, so it also
+//! exerts no net torque. A separating-axis test dismisses the pairs that do not
+//! touch first. Two thin tips can pass each other with no vertex inside either
+//! (edges crossing like an X): then the separating-axis point (the deepest
+//! vertex under the face of least penetration) carries the contact, whenever its
+//! energy exceeds the inside vertices' (see [`polygon_polygon_nodes_into`]).
+//!
+//! A boundary segment of a multi-element body (see [`Polygon::segment`]) takes
+//! its own start node inside the other shape, and a vertex of the other shape
+//! that lies behind it, projects onto it and is nearer to it than to either
+//! neighbouring segment (ties to the previous one): each node of either side
+//! makes one contact, never two, and an element's inner edges make none.
+//!
+//! **Clipping** (kept for comparison, and parry2d's manifold likewise): the
+//! reference face is the edge of least penetration, the incident edge the
+//! other's most opposed edge; clipping it to the reference face's side planes
+//! gives at most two points. Its depth jumps when the clip points appear.
+//!
+//! Keys: a point is keyed by the vertex that makes it (`owner << 3 | index`,
+//! owner 0 = A, 1 = B), so the friction history follows that corner.
 
 use super::{EdgeWeights, Manifold, ManifoldPoint, Polygon};
 use crate::math::Vec2;
@@ -23,11 +44,17 @@ fn next(i: usize, n: usize) -> usize {
 #[inline(always)]
 fn max_separation(p: &Polygon, q: &Polygon) -> (usize, f64) {
     // Unrolled for the vertex counts that occur (triangles and quads).
+    // (faces of p, vertices of q): a segment has one face and two vertices.
     match (p.n, q.n) {
         (3, 3) => max_separation_n::<3, 3>(p, q),
         (3, 4) => max_separation_n::<3, 4>(p, q),
         (4, 3) => max_separation_n::<4, 3>(p, q),
-        _ => max_separation_n::<4, 4>(p, q),
+        (4, 4) => max_separation_n::<4, 4>(p, q),
+        (2, 2) => max_separation_n::<1, 2>(p, q),
+        (2, 3) => max_separation_n::<1, 3>(p, q),
+        (2, 4) => max_separation_n::<1, 4>(p, q),
+        (3, 2) => max_separation_n::<3, 2>(p, q),
+        _ => max_separation_n::<4, 2>(p, q),
     }
 }
 
@@ -60,7 +87,10 @@ pub const NO_AXIS: u8 = u8::MAX;
 #[inline]
 fn separation_along(p: &Polygon, e: usize, q: &Polygon) -> f64 {
     let (n, o) = (p.normal[e], p.v[e]);
-    let mut s = n.dot(&(q.v[0] - o)).min(n.dot(&(q.v[1] - o))).min(n.dot(&(q.v[2] - o)));
+    let mut s = n.dot(&(q.v[0] - o)).min(n.dot(&(q.v[1] - o)));
+    if q.n >= 3 {
+        s = s.min(n.dot(&(q.v[2] - o)));
+    }
     if q.n == 4 {
         s = s.min(n.dot(&(q.v[3] - o)));
     }
@@ -79,12 +109,155 @@ pub fn separation(a: &Polygon, b: &Polygon) -> (f64, u8) {
     if sb > sa { (sb, 4 | eb as u8) } else { (sa, ea as u8) }
 }
 
-/// Contact manifold of two overlapping convex polygons (empty if separated).
+/// Clipped contact manifold of two overlapping convex polygons (empty if separated).
 ///
 /// `tol` (m) is how much deeper A's best face may be than B's and still be
 /// preferred as the reference face.
 pub fn polygon_polygon(a: &Polygon, b: &Polygon, tol: f64) -> Manifold {
     polygon_polygon_cached(a, b, tol, &mut NO_AXIS.clone())
+}
+
+/// Depth of `p` behind the line from `o` to `e` whose outward normal is `n` (positive
+/// inside), and the parameter of its projection on that edge (0 at `o`, 1 at `e`).
+#[inline(always)]
+fn behind(o: Vec2, e: Vec2, n: Vec2, p: Vec2) -> (f64, f64) {
+    let ed = e - o;
+    (n.dot(&(o - p)), (p - o).dot(&ed) / ed.norm_squared())
+}
+
+/// The face of convex polygon `q` nearest to `p` and `p`'s depth under it (positive
+/// when `p` is inside `q`).
+#[inline(always)]
+fn inside_depth(q: &Polygon, p: Vec2) -> (f64, usize) {
+    let mut best = (f64::INFINITY, 0);
+    for i in 0..q.n {
+        let d = q.normal[i].dot(&(q.v[i] - p));
+        if d < best.0 {
+            best = (d, i);
+        }
+    }
+    best
+}
+
+/// Appends the contact of a vertex inside the other shape: the vertex pushed out along
+/// the outward normal `n` of the face it is nearest to, at depth `d`. `vertex_on_a` says
+/// which shape owns the vertex.
+#[inline(always)]
+fn push_node_face(out: &mut Manifold, vertex_on_a: bool, vertex: u8, face: EdgeWeights, n: Vec2, d: f64) {
+    let at_vertex = EdgeWeights { i: vertex, j: vertex, t: 0.0 };
+    let (normal, on_a, on_b) = if vertex_on_a { (n, at_vertex, face) } else { (-n, face, at_vertex) };
+    out.push(ManifoldPoint { normal, depth: d, on_a, on_b, key: ((!vertex_on_a as u8) << 3) | vertex });
+}
+
+/// Node-to-face manifold of two convex polygons (see the module docs), written into
+/// `out` (which must be empty), with the separating-axis cache of [`polygon_polygon_cached`].
+#[inline(always)]
+pub fn polygon_polygon_nodes_into(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8, out: &mut Manifold) {
+    if separated_along_cached(a, b, *axis) {
+        return;
+    }
+    let (ea, sa) = max_separation(a, b);
+    if sa > 0.0 {
+        *axis = ea as u8;
+        return;
+    }
+    let (eb, sb) = max_separation(b, a);
+    if sb > 0.0 {
+        *axis = 4 | eb as u8;
+        return;
+    }
+    *axis = NO_AXIS;
+    for i in 0..a.n {
+        let (d, f) = inside_depth(b, a.v[i]);
+        if d > 0.0 {
+            let (_, t) = behind(b.v[f], b.v[next(f, b.n)], b.normal[f], a.v[i]);
+            push_node_face(out, true, i as u8, EdgeWeights { i: f as u8, j: next(f, b.n) as u8, t }, b.normal[f], d);
+        }
+    }
+    for j in 0..b.n {
+        let (d, f) = inside_depth(a, b.v[j]);
+        if d > 0.0 {
+            let (_, t) = behind(a.v[f], a.v[next(f, a.n)], a.normal[f], b.v[j]);
+            push_node_face(out, false, j as u8, EdgeWeights { i: f as u8, j: next(f, a.n) as u8, t }, a.normal[f], d);
+        }
+    }
+    // The separating-axis point: the other's deepest vertex under the face of least
+    // penetration, at that penetration `delta`. Where the vertices inside carry less
+    // energy than it (edges crossing like an X, thin tips passing each other, where
+    // no vertex need be inside), it is the manifold: the energy is then
+    // max(sum k d^2 / 2, k delta^2 / 2), continuous, and the force its gradient.
+    let _ = tol;
+    let delta = -sa.max(sb);
+    let inside: f64 = out.as_slice().iter().map(|p| p.depth * p.depth).sum();
+    if inside < delta * delta {
+        out.clear();
+        let (rp, ip, re, ref_is_a) = if sa >= sb { (a, b, ea, true) } else { (b, a, eb, false) };
+        let (n, o) = (rp.normal[re], rp.v[re]);
+        let (mut k, mut deepest) = (0, f64::INFINITY);
+        for j in 0..ip.n {
+            let s = n.dot(&(ip.v[j] - o));
+            if s < deepest {
+                deepest = s;
+                k = j;
+            }
+        }
+        let (_, t) = behind(o, rp.v[next(re, rp.n)], n, ip.v[k]);
+        push_node_face(out, !ref_is_a, k as u8, EdgeWeights { i: re as u8, j: next(re, rp.n) as u8, t }, n, -deepest);
+    }
+}
+
+/// Whether boundary segment `s` claims point `p` of another shape, and if so its depth
+/// and projection parameter: `p` lies behind `s` by at most `reach` (m), projects onto
+/// it, and is not nearer to a neighbouring segment (see the module docs). The tests
+/// are the same arithmetic a neighbour does, so exactly one segment claims a point.
+#[inline(always)]
+fn segment_claims(s: &Polygon, p: Vec2, reach: f64) -> Option<(f64, f64)> {
+    let ok = |(d, t): (f64, f64)| d > 0.0 && d <= reach && (0.0..=1.0).contains(&t);
+    let own = behind(s.v[0], s.v[1], s.normal[0], p);
+    if !ok(own) {
+        return None;
+    }
+    let prev = behind(s.v[2], s.v[0], s.normal[1], p);
+    if ok(prev) && prev.0 <= own.0 {
+        return None;
+    }
+    let next = behind(s.v[1], s.v[3], s.normal[2], p);
+    if ok(next) && next.0 < own.0 {
+        return None;
+    }
+    Some(own)
+}
+
+/// Node-to-face manifold of boundary segment `s` and convex polygon `p` (a collider or a
+/// polygon obstacle): `s`'s start node inside `p`, and `p`'s vertices claimed by `s`
+/// (within `reach`, m). `s_is_a` says which of the pair `s` is.
+#[inline(always)]
+pub fn segment_polygon_into(s: &Polygon, p: &Polygon, reach: f64, s_is_a: bool, out: &mut Manifold) {
+    if max_separation(s, p).1 > 0.0 || max_separation(p, s).1 > 0.0 {
+        return;
+    }
+    let (d, f) = inside_depth(p, s.v[0]);
+    if d > 0.0 {
+        let (_, t) = behind(p.v[f], p.v[next(f, p.n)], p.normal[f], s.v[0]);
+        push_node_face(out, s_is_a, 0, EdgeWeights { i: f as u8, j: next(f, p.n) as u8, t }, p.normal[f], d);
+    }
+    for i in 0..p.n {
+        if let Some((d, t)) = segment_claims(s, p.v[i], reach) {
+            push_node_face(out, !s_is_a, i as u8, EdgeWeights { i: 0, j: 1, t }, s.normal[0], d);
+        }
+    }
+}
+
+/// Node-to-face manifold of two boundary segments (of different bodies): each one's
+/// start node, if the other claims it (within `reach`, m).
+#[inline(always)]
+pub fn segment_segment_into(a: &Polygon, b: &Polygon, reach: f64, out: &mut Manifold) {
+    if let Some((d, t)) = segment_claims(b, a.v[0], reach) {
+        push_node_face(out, true, 0, EdgeWeights { i: 0, j: 1, t }, b.normal[0], d);
+    }
+    if let Some((d, t)) = segment_claims(a, b.v[0], reach) {
+        push_node_face(out, false, 0, EdgeWeights { i: 0, j: 1, t }, a.normal[0], d);
+    }
 }
 
 /// Whether the cached axis (see [`polygon_polygon_cached`]) still separates the polygons.
@@ -213,31 +386,17 @@ pub fn polygon_polygon_into(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8, o
     }
 }
 
-/// Contact of polygon A with the half-plane `{x : (x - origin) . normal >= 0}` (B):
-/// the (at most two) deepest vertices below the boundary.
+/// Contact of collider A with the half-plane `{x : (x - origin) . normal >= 0}` (B): every
+/// vertex below the boundary (a segment: its start node only).
 #[inline(always)]
 pub fn polygon_half_plane(a: &Polygon, origin: Vec2, normal: Vec2) -> Manifold {
     let mut out = Manifold::new();
-    let mut deepest = [(0usize, 0.0f64); 2];
-    let mut count = 0;
-    for i in 0..a.n {
+    let count = if a.is_segment() { 1 } else { a.n };
+    for i in 0..count {
         let s = (a.v[i] - origin).dot(&normal);
-        if s < 0.0 {
-            if count < 2 {
-                deepest[count] = (i, s);
-                count += 1;
-            } else {
-                let w = if deepest[0].1 > deepest[1].1 { 0 } else { 1 };
-                if s < deepest[w].1 {
-                    deepest[w] = (i, s);
-                }
-            }
+        if s >= 0.0 {
+            continue;
         }
-    }
-    if count == 2 && deepest[1].0 < deepest[0].0 {
-        deepest.swap(0, 1);
-    }
-    for &(i, s) in &deepest[..count] {
         out.push(ManifoldPoint {
             normal,
             depth: -s,
@@ -285,10 +444,45 @@ mod tests {
     }
 
     #[test]
-    fn half_plane_takes_the_two_deepest_vertices() {
+    fn node_to_face_depth_is_continuous_from_one_point_to_two() {
+        // B's bottom face turns flat onto A's top face: as the second corner enters, its
+        // depth starts from zero, so the energy sum of k d^2 / 2 has no jump.
+        let a = Polygon::new(&[Vec2::new(-2.0, -1.0), Vec2::new(2.0, -1.0), Vec2::new(2.0, 0.0), Vec2::new(-2.0, 0.0)]);
+        let mut last: Option<f64> = None;
+        for k in 0..=200 {
+            let tilt = 1e-3 * (1.0 - k as f64 / 100.0); // through flat at k = 100
+            let b = tri([(-0.5, -1e-3), (0.5, -1e-3 + tilt), (0.0, 1.0)]);
+            let mut m = Manifold::new();
+            let mut axis = NO_AXIS;
+            polygon_polygon_nodes_into(&a, &b, 1e-9, &mut axis, &mut m);
+            let energy: f64 = m.as_slice().iter().map(|p| p.depth * p.depth).sum();
+            if let Some(e) = last {
+                assert!((energy - e).abs() < 0.05 * e.max(1e-12), "step {k}: {e} -> {energy}");
+            }
+            last = Some(energy);
+        }
+    }
+
+    #[test]
+    fn each_point_of_a_boundary_is_claimed_by_one_segment() {
+        // A square boundary (body on the left of each segment), points just inside it
+        // near a corner: exactly one of the four segments claims each.
+        let c = [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.0), Vec2::new(0.0, 1.0)];
+        let seg = |i: usize| Polygon::segment(c[i], c[(i + 1) % 4], c[(i + 3) % 4], c[(i + 2) % 4]);
+        for (x, y) in [(0.05, 0.02), (0.02, 0.05), (0.03, 0.03), (0.5, 0.01), (0.97, 0.99), (0.999, 0.5)] {
+            let claims = (0..4).filter(|&i| segment_claims(&seg(i), Vec2::new(x, y), 0.1).is_some()).count();
+            assert_eq!(claims, 1, "point ({x}, {y})");
+        }
+        // Beyond the reach nothing claims it.
+        assert!((0..4).all(|i| segment_claims(&seg(i), Vec2::new(0.5, 0.5), 0.1).is_none()));
+    }
+
+    #[test]
+    fn half_plane_takes_the_vertices_below() {
         let a = tri([(0.0, -0.1), (1.0, -0.3), (0.5, 1.0)]);
         let m = polygon_half_plane(&a, Vec2::zeros(), Vec2::new(0.0, 1.0));
         assert_eq!(m.len(), 2);
+        assert!(m.as_slice().iter().all(|p| p.depth > 0.0));
         assert!((m.as_slice()[0].depth - 0.1).abs() < 1e-15 && (m.as_slice()[1].depth - 0.3).abs() < 1e-15);
     }
 }

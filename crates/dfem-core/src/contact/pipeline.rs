@@ -1,14 +1,18 @@
-//! The contact stage of a step, pair by pair: manifold (separating axis or
-//! parry2d), force law with the pair's friction history, and the contact points
-//! that the force scatter and the energy ledger read afterwards.
+//! The contact stage of a step, pair by pair: manifold (node to face, or the
+//! clipped and parry2d manifolds for comparison), the manifold's dashpot, the
+//! force law with the pair's friction history, and the contact points that the
+//! force scatter and the energy ledger read afterwards.
 
 use crate::config::NarrowPhase;
+use crate::contact::damping::{ManifoldMobility, manifold_damping};
 use crate::contact::law::{PairLaw, PointState};
-use crate::contact::narrow_phase::{polygon_half_plane, polygon_polygon_cached, polygon_polygon_into, separated_along_cached};
+use crate::contact::narrow_phase::{
+    polygon_half_plane, polygon_polygon_into, polygon_polygon_nodes_into, segment_polygon_into, segment_segment_into, separated_along_cached,
+};
 use crate::contact::parry_manifold::polygon_polygon_parry;
 use crate::contact::{ContactPoint, EdgeWeights, History, MAX_POINTS, Manifold, NodeWeights, OBSTACLE_BIT, Pair, Polygon};
 use crate::error::{Failure, FailureKind};
-use crate::math::Vec2;
+use crate::math::{Vec2, cross};
 
 /// Contact points (and the first failure) found by one parallel chunk of pairs, in pair order.
 #[derive(Debug, Default)]
@@ -35,22 +39,39 @@ pub(crate) struct ObstacleNow {
 /// What the narrow phase needs of a contact shape, packed for locality.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct ShapeInfo {
-    /// Mass of its body, kg.
-    pub(crate) mass: f64,
     /// Inradius of its element, m.
     pub(crate) inradius: f64,
     /// Material index.
     pub(crate) material: u32,
-    /// Element index.
+    /// Element index (for a boundary segment, the element that owns it).
     pub(crate) element: u32,
+    /// Body index.
+    pub(crate) body: u32,
+}
+
+/// What the dashpot needs of a body (see [`crate::contact::damping`]).
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct BodyInfo {
+    /// 1 / mass, 1/kg.
+    pub(crate) inv_mass: f64,
+    /// 1 / polar moment of inertia about the centre of mass, 1/(kg m^2).
+    pub(crate) inv_inertia: f64,
+    /// Centre of mass now, m.
+    pub(crate) centre: Vec2,
+    /// Rigid body (its nodes move with it, so its node-level mass is its own).
+    pub(crate) rigid: bool,
 }
 
 /// Read-only context of the narrow phase.
 pub(crate) struct NarrowContext<'a> {
     /// Current contact shapes.
     pub(crate) shapes: &'a [Polygon],
-    /// Their masses, sizes, materials, elements.
+    /// Their sizes, materials, elements, bodies.
     pub(crate) info: &'a [ShapeInfo],
+    /// Bodies now.
+    pub(crate) bodies: &'a [BodyInfo],
+    /// 1 / lumped mass of each node, 1/kg.
+    pub(crate) inv_node_mass: &'a [f64],
     /// Obstacles now.
     pub(crate) obstacles: &'a [ObstacleNow],
     /// Law of each material pair (`rows x rows`, last row obstacles).
@@ -73,9 +94,11 @@ pub(crate) struct NarrowContext<'a> {
     pub(crate) friction: bool,
     /// Allowed overlap as a fraction of the smaller inradius.
     pub(crate) penetration: f64,
-    /// Which narrow phase.
+    /// Which narrow phase for polygon pairs.
     pub(crate) kind: NarrowPhase,
 }
+
+const NO_NODES: NodeWeights = NodeWeights { nodes: [u32::MAX; 2], w: [0.0; 2] };
 
 impl NarrowContext<'_> {
     #[inline(always)]
@@ -87,8 +110,13 @@ impl NarrowContext<'_> {
         }
     }
 
-    /// Velocity at the point at the last half step, and predicted at the current
-    /// time, `v_n ~ (3 v_{n-1/2} - v_{n-3/2}) / 2` (for the dashpot: second order).
+    /// Where the point lies on `shape`, m.
+    #[inline(always)]
+    fn location(shape: &Polygon, w: &EdgeWeights) -> Vec2 {
+        if w.i == w.j { shape.v[w.i as usize] } else { (1.0 - w.t) * shape.v[w.i as usize] + w.t * shape.v[w.j as usize] }
+    }
+
+    /// Velocity at the point at the last half step and at the one before.
     #[inline(always)]
     fn velocity(&self, w: &NodeWeights) -> (Vec2, Vec2) {
         let (mut s, mut p) = (Vec2::zeros(), Vec2::zeros());
@@ -99,7 +127,22 @@ impl NarrowContext<'_> {
                 p += w.w[k] * self.v_prev[n];
             }
         }
-        (s, 1.5 * s - 0.5 * p)
+        (s, p)
+    }
+
+    /// Node-level inverse mass of a point on a body through weights `w` along `n`.
+    #[inline(always)]
+    fn node_mobility(&self, body: &BodyInfo, w: &NodeWeights, body_level: f64) -> f64 {
+        if body.rigid {
+            return body_level;
+        }
+        let mut s = 0.0;
+        for k in 0..2 {
+            if w.w[k] != 0.0 {
+                s += w.w[k] * w.w[k] * self.inv_node_mass[w.nodes[k] as usize];
+            }
+        }
+        s
     }
 
     /// Manifold, law and history update of one candidate pair.
@@ -109,51 +152,111 @@ impl NarrowContext<'_> {
         let sa = &self.shapes[a];
         let ia = self.info[a];
         let obstacle = p.with_obstacle();
-        let manifold;
-        let (law, inr_b, v_obstacle, sb);
+        let mut manifold = Manifold::new();
+        let (law, inr_b, v_obstacle, sb, body_b);
         if obstacle {
             let o = (p.b & !OBSTACLE_BIT) as usize;
             let on = &self.obstacles[o];
-            manifold = match &on.polygon {
-                Some(poly) if sa.aabb.overlaps(&poly.aabb) => polygon_polygon_cached(sa, poly, 1e-3 * ia.inradius, &mut p.axis),
-                Some(_) => Manifold::new(),
-                None => polygon_half_plane(sa, on.origin, on.normal),
+            let limit = self.penetration * ia.inradius;
+            match &on.polygon {
+                Some(poly) if sa.aabb.overlaps(&poly.aabb) => {
+                    if sa.is_segment() {
+                        segment_polygon_into(sa, poly, 2.0 * limit, true, &mut manifold)
+                    } else {
+                        polygon_polygon_nodes_into(sa, poly, 1e-3 * ia.inradius, &mut p.axis, &mut manifold)
+                    }
+                }
+                Some(_) => {}
+                None => manifold = polygon_half_plane(sa, on.origin, on.normal),
             };
-            (law, inr_b, v_obstacle, sb) = (&self.obstacle_laws[o * self.n_materials + ia.material as usize], ia.inradius, on.velocity, sa);
+            (law, inr_b, v_obstacle, sb, body_b) = (&self.obstacle_laws[o * self.n_materials + ia.material as usize], ia.inradius, on.velocity, on.polygon.as_ref(), None);
         } else {
             let b = p.b as usize;
-            sb = &self.shapes[b];
+            let sbb = &self.shapes[b];
             // Fast exits: boxes apart, or the cached separating axis still separates.
-            if !sa.aabb.overlaps(&sb.aabb) || separated_along_cached(sa, sb, p.axis) {
+            if !sa.aabb.overlaps(&sbb.aabb) || separated_along_cached(sa, sbb, p.axis) {
                 p.n_hist = 0;
                 return;
             }
             let ib = self.info[b];
-            manifold = match self.kind {
-                NarrowPhase::Sat => {
-                    let mut m = Manifold::new();
-                    polygon_polygon_into(sa, sb, 1e-3 * ia.inradius.min(ib.inradius), &mut p.axis, &mut m);
-                    m
-                }
-                NarrowPhase::Parry => polygon_polygon_parry(sa, sb),
-            };
-            (law, inr_b, v_obstacle) = (&self.laws[ia.material as usize * self.rows + ib.material as usize], ib.inradius, Vec2::zeros());
+            let reach = 2.0 * self.penetration * ia.inradius.min(ib.inradius);
+            match (sa.is_segment(), sbb.is_segment()) {
+                (false, false) => match self.kind {
+                    NarrowPhase::NodeToFace => polygon_polygon_nodes_into(sa, sbb, 1e-3 * ia.inradius.min(ib.inradius), &mut p.axis, &mut manifold),
+                    NarrowPhase::Clipping => polygon_polygon_into(sa, sbb, 1e-3 * ia.inradius.min(ib.inradius), &mut p.axis, &mut manifold),
+                    NarrowPhase::Parry => manifold = polygon_polygon_parry(sa, sbb),
+                },
+                (true, false) => segment_polygon_into(sa, sbb, reach, true, &mut manifold),
+                (false, true) => segment_polygon_into(sbb, sa, reach, false, &mut manifold),
+                (true, true) => segment_segment_into(sa, sbb, reach, &mut manifold),
+            }
+            (law, inr_b, v_obstacle, sb, body_b) =
+                (&self.laws[ia.material as usize * self.rows + ib.material as usize], ib.inradius, Vec2::zeros(), Some(sbb), Some(&self.bodies[ib.body as usize]));
         }
         if manifold.is_empty() {
             p.n_hist = 0;
             return;
         }
-        const INV_SQRT: [f64; 3] = [0.0, 1.0, std::f64::consts::FRAC_1_SQRT_2];
-        // m_eff = reduced mass / points: the dashpot 2 zeta sqrt(k_n m_eff).
-        let dashpot = if self.damping { law.dashpot_factor() * p.sqrt_reduced_mass as f64 * INV_SQRT[manifold.len()] } else { 0.0 };
         let eb = if obstacle { p.b } else { self.info[p.b as usize].element };
         let inr = ia.inradius.min(inr_b);
         let limit = self.penetration * inr;
         let friction = self.friction && law.friction > 0.0;
         let inv_kt = if law.kt > 0.0 { 0.5 / law.kt } else { 0.0 };
+        let body_a = &self.bodies[ia.body as usize];
+        let points = manifold.as_slice();
+        let n = points.len();
+
+        // Kinematics of every point: weights, locations, relative velocities, mobility.
+        let mut on_a = [NO_NODES; MAX_POINTS];
+        let mut on_b = [NO_NODES; MAX_POINTS];
+        let mut loc = [(Vec2::zeros(), Vec2::zeros()); MAX_POINTS];
+        let mut v_rel = [Vec2::zeros(); MAX_POINTS];
+        let (mut vn, mut vn_prev, mut depth) = ([0.0; MAX_POINTS], [0.0; MAX_POINTS], [0.0; MAX_POINTS]);
+        let mut arm = [(0.0, 0.0); MAX_POINTS];
+        let mut mob = ManifoldMobility { n, ..Default::default() };
+        for (k, pt) in points.iter().enumerate() {
+            on_a[k] = Self::weights(sa, &pt.on_a);
+            let pa = Self::location(sa, &pt.on_a);
+            let (va, va_prev) = self.velocity(&on_a[k]);
+            let (pb, vb, vb_prev) = match sb {
+                Some(sb) if !obstacle => {
+                    on_b[k] = Self::weights(sb, &pt.on_b);
+                    let (vb, vb_prev) = self.velocity(&on_b[k]);
+                    (Self::location(sb, &pt.on_b), vb, vb_prev)
+                }
+                _ => (pa + pt.depth * pt.normal, v_obstacle, v_obstacle),
+            };
+            loc[k] = (pa, pb);
+            depth[k] = pt.depth;
+            v_rel[k] = va - vb;
+            vn[k] = v_rel[k].dot(&pt.normal);
+            vn_prev[k] = (va_prev - vb_prev).dot(&pt.normal);
+            let sa_k = cross(pa - body_a.centre, pt.normal);
+            let sb_k = body_b.map(|b| cross(pb - b.centre, pt.normal)).unwrap_or(0.0);
+            arm[k] = (sa_k, sb_k);
+            let wa = body_a.inv_mass + sa_k * sa_k * body_a.inv_inertia;
+            let wb = body_b.map(|b| b.inv_mass + sb_k * sb_k * b.inv_inertia).unwrap_or(0.0);
+            mob.inv_node_mass[k] = self.node_mobility(body_a, &on_a[k], wa) + body_b.map(|b| self.node_mobility(b, &on_b[k], wb)).unwrap_or(0.0);
+        }
+        let damping = if self.damping && law.damping_ratio > 0.0 {
+            for pi in 0..n {
+                for qi in 0..n {
+                    let nn = points[pi].normal.dot(&points[qi].normal);
+                    let mut w = body_a.inv_mass * nn + body_a.inv_inertia * arm[pi].0 * arm[qi].0;
+                    if let Some(b) = body_b {
+                        w += b.inv_mass * nn + b.inv_inertia * arm[pi].1 * arm[qi].1;
+                    }
+                    mob.w[pi][qi] = w;
+                }
+            }
+            manifold_damping(&mob, &depth, &vn, &vn_prev, law.kn, law.damping_ratio, self.dt)
+        } else {
+            [0.0; MAX_POINTS]
+        };
+
         let mut hist = [History::default(); MAX_POINTS];
         let mut n_hist = 0;
-        for pt in manifold.as_slice() {
+        for (k, pt) in points.iter().enumerate() {
             out.max_depth_fraction = out.max_depth_fraction.max(pt.depth / inr);
             if pt.depth > limit && out.failure.is_none() {
                 out.failure = Some(Failure {
@@ -165,41 +268,49 @@ impl NarrowContext<'_> {
                     limit,
                 });
             }
-            let on_a = Self::weights(sa, &pt.on_a);
-            let (on_b, vb) = if obstacle {
-                (NodeWeights { nodes: [u32::MAX; 2], w: [0.0; 2] }, (v_obstacle, v_obstacle))
-            } else {
-                let w = Self::weights(sb, &pt.on_b);
-                (w, self.velocity(&w))
-            };
-            let va = self.velocity(&on_a);
             let mut xi = Vec2::zeros();
-            for k in 0..p.n_hist as usize {
-                if p.hist[k].key == pt.key {
-                    xi = p.hist[k].xi;
+            for h in &p.hist[..p.n_hist as usize] {
+                if h.key == pt.key {
+                    xi = h.xi;
                 }
             }
-            let v_rel = va.0 - vb.0;
-            let state = PointState { depth: pt.depth, normal: pt.normal, v_rel, vn_now: (va.1 - vb.1).dot(&pt.normal), dashpot, xi };
-            let f = law.force(&state, self.dt, self.damping, friction);
+            let state = PointState { depth: pt.depth, normal: pt.normal, v_rel: v_rel[k], damping_force: damping[k], xi };
+            let f = law.force(&state, self.dt, friction);
             if friction {
                 hist[n_hist] = History { key: pt.key, xi: f.xi };
                 n_hist += 1;
             }
-            let vn = v_rel.dot(&pt.normal);
-            out.points.push(ContactPoint {
+            // The couple that puts the friction force's line of action through one point.
+            let (mut couple, mut couple_on_a) = (0.0, false);
+            if !obstacle && f.ft != Vec2::zeros() {
+                let (face, on_a_face) = if pt.on_a.i != pt.on_a.j { (Some((sa, &pt.on_a)), true) } else { (sb.map(|s| (s, &pt.on_b)), false) };
+                if let Some((shape, w)) = face {
+                    let (f0, f1) = (shape.v[w.i as usize], shape.v[w.j as usize]);
+                    let den = cross(f0 - f1, pt.normal);
+                    if den != 0.0 {
+                        couple = -cross(loc[k].0 - loc[k].1, f.fn_total * pt.normal + f.ft) / den;
+                        couple_on_a = on_a_face;
+                    }
+                }
+            }
+            let mut c = ContactPoint {
                 a: ia.element,
                 b: eb,
-                on_a,
-                on_b,
+                on_a: on_a[k],
+                on_b: on_b[k],
                 normal: pt.normal,
                 depth: pt.depth,
                 fn_elastic: f.fn_elastic,
                 fn_total: f.fn_total,
                 ft: f.ft,
+                couple,
+                couple_on_a,
                 spring_energy: f.ft.norm_squared() * inv_kt,
-                work: [-self.dt * (f.fn_total - f.fn_elastic) * vn, -self.dt * f.ft.dot(&(v_rel - vn * pt.normal))],
-            });
+                work: [0.0; 2],
+            };
+            let w = c.power(self.v, v_obstacle);
+            c.work = [-self.dt * w[0], -self.dt * w[1]];
+            out.points.push(c);
         }
         p.hist = hist;
         p.n_hist = n_hist as u8;

@@ -193,11 +193,39 @@ impl Quad4 {
         spatial_stress_strain(&self.deformation_gradient(x), c, law)
     }
 
-    /// Stable increment `1 / (c_d sqrt(sum_I |grad N_I|^2))` with current gradients, s
-    /// (Flanagan–Belytschko's bound for the one-point quad).
-    #[inline]
-    pub fn stable_time_step(&self, x: &[Vec2; 4], wave_speed: f64) -> f64 {
-        characteristic_length(self, &self.deformation_gradient(x)) / wave_speed
+    /// Critical increment `2 / omega_max` of the quad at positions `x` with its own lumped
+    /// masses `m` (kg; [`Quad4::lumped_masses`]), s: the largest eigenvalue of `M^-1 K`, `K` the one-point stiffness
+    /// `t A B^T D B` with the current centre gradients plus the hourglass stiffness
+    /// `K_hg gamma gamma^T` per direction (8x8, solved numerically).
+    pub fn stable_time_step(&self, x: &[Vec2; 4], m: &[f64; 4], c: &ElasticConstants, thickness: f64) -> f64 {
+        let f = self.deformation_gradient(x);
+        let j = f.determinant();
+        let cof = cofactor(&f);
+        let g: [Vec2; 4] = std::array::from_fn(|i| cof * self.b[i] / j);
+        let volume = self.area0 * j * thickness;
+        let (l2m, l, mu) = (c.lambda + 2.0 * c.mu, c.lambda, c.mu);
+        let mut k = nalgebra::SMatrix::<f64, 8, 8>::zeros();
+        for a in 0..4 {
+            for b in 0..4 {
+                let (ga, gb) = (g[a], g[b]);
+                // B_a^T D B_b for B = [[gx, 0], [0, gy], [gy, gx]].
+                let kab = nalgebra::Matrix2::new(
+                    l2m * ga.x * gb.x + mu * ga.y * gb.y,
+                    l * ga.x * gb.y + mu * ga.y * gb.x,
+                    l * ga.y * gb.x + mu * ga.x * gb.y,
+                    l2m * ga.y * gb.y + mu * ga.x * gb.x,
+                ) * volume
+                    + nalgebra::Matrix2::identity() * (self.hourglass_stiffness * self.gamma[a] * self.gamma[b]);
+                let s = 1.0 / (m[a] * m[b]).sqrt();
+                for r in 0..2 {
+                    for q in 0..2 {
+                        k[(2 * a + r, 2 * b + q)] = kab[(r, q)] * s;
+                    }
+                }
+            }
+        }
+        let lambda_max = k.symmetric_eigenvalues().max();
+        2.0 / lambda_max.sqrt()
     }
 }
 

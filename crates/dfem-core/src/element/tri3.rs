@@ -125,13 +125,48 @@ impl Tri3 {
         spatial_stress_strain(&self.deformation_gradient(x), c, law)
     }
 
-    /// Stable increment estimate `2 A / (c_d sqrt(sum of squared edge lengths))`, s,
-    /// in the current configuration (the shape-function gradient bound; the
-    /// smallest altitude is not conservative).
+    /// Critical increment `2 / omega_max` of the triangle at positions `x`, s: the exact
+    /// largest eigenvalue of its lumped `M^-1 K` in the current configuration.
+    ///
+    /// With lumped masses `rho A t / 3` and `K = t A B^T D B`, the nonzero eigenvalues of
+    /// `M^-1 K` are `3 / rho` times those of `D^1/2 G D^1/2`, `G = B B^T` (3x3 from the
+    /// shape-function gradients `(b_i, c_i)`): `[[sum b^2, 0, sum bc], [0, sum c^2, sum bc],
+    /// [sum bc, sum bc, sum b^2 + c^2]]`, solved in closed form. For a right triangle of
+    /// legs 3 mm of the study's grains: 1.14e-6 s, 31 % above `2A / (c_d sqrt(sum l^2))`.
     #[inline]
-    pub fn stable_time_step(x: &[Vec2; 3], wave_speed: f64) -> f64 {
-        characteristic_length(x) / wave_speed
+    pub fn stable_time_step(x: &[Vec2; 3], c: &ElasticConstants) -> f64 {
+        let a2 = cross(x[1] - x[0], x[2] - x[0]);
+        let (mut sbb, mut scc, mut sbc) = (0.0, 0.0, 0.0);
+        for i in 0..3 {
+            let (j, k) = ((i + 1) % 3, (i + 2) % 3);
+            let b = (x[j].y - x[k].y) / a2;
+            let cc = (x[k].x - x[j].x) / a2;
+            sbb += b * b;
+            scc += cc * cc;
+            sbc += b * cc;
+        }
+        // D^1/2 of the plane-strain D = [[l + 2m, l, 0], [l, l + 2m, 0], [0, 0, m]].
+        let (hi, lo) = ((2.0 * c.lambda + 2.0 * c.mu).sqrt(), (2.0 * c.mu).sqrt());
+        let (p, q, r) = (0.5 * (hi + lo), 0.5 * (hi - lo), c.mu.sqrt());
+        let d = nalgebra::Matrix3::new(p, q, 0.0, q, p, 0.0, 0.0, 0.0, r);
+        let g = nalgebra::Matrix3::new(sbb, 0.0, sbc, 0.0, scc, sbc, sbc, sbc, sbb + scc);
+        let lambda_max = symmetric3_max_eigenvalue(&(d * g * d));
+        2.0 / (3.0 * lambda_max / c.density).sqrt()
     }
+}
+
+/// Largest eigenvalue of a symmetric 3x3 matrix, in closed form (Smith 1961).
+pub fn symmetric3_max_eigenvalue(a: &nalgebra::Matrix3<f64>) -> f64 {
+    let p1 = a[(0, 1)].powi(2) + a[(0, 2)].powi(2) + a[(1, 2)].powi(2);
+    let q = a.trace() / 3.0;
+    if p1 <= 1e-30 * q * q {
+        return a[(0, 0)].max(a[(1, 1)]).max(a[(2, 2)]);
+    }
+    let p2 = (a[(0, 0)] - q).powi(2) + (a[(1, 1)] - q).powi(2) + (a[(2, 2)] - q).powi(2) + 2.0 * p1;
+    let p = (p2 / 6.0).sqrt();
+    let b = (a - q * nalgebra::Matrix3::identity()) / p;
+    let r = (0.5 * b.determinant()).clamp(-1.0, 1.0);
+    q + 2.0 * p * (r.acos() / 3.0).cos()
 }
 
 /// Characteristic length `2A / sqrt(sum l^2) = 1 / sqrt(sum |grad N|^2)`, m.
@@ -178,6 +213,16 @@ mod tests {
             ElasticConstants::from(&m),
             ElementOptions { law: ElementLaw::StVenantKirchhoff, bulk_linear: 0.0, bulk_quadratic: 0.0, bulk_viscosity: false, hourglass: false, min_jacobian: 0.05 },
         )
+    }
+
+    #[test]
+    fn critical_step_of_the_study_grain() {
+        // 2 / omega_max of the lumped M^-1 K of a right triangle with 3 mm legs (E 7 GPa,
+        // nu 0.2, 2600 kg/m^3), from a dense eigen-solve of the 6x6 problem: 1.1394e-6 s.
+        let (c, _) = grain();
+        let x = [Vec2::new(0.0, 0.0), Vec2::new(3e-3, 0.0), Vec2::new(0.0, 3e-3)];
+        let dt = Tri3::stable_time_step(&x, &c);
+        assert!((dt - 1.1394e-6).abs() < 1e-9, "{dt}");
     }
 
     #[test]

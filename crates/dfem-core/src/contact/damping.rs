@@ -1,0 +1,223 @@
+//! The normal dashpot of one contact manifold.
+//!
+//! **Sizing.** Over a contact's duration the force moves the bodies, not one
+//! node: the dashpot is sized on the effective mass of the manifold's points as
+//! rigid bodies see it. For points `p, q` the Delassus matrix is
+//!
+//! `W_pq = sum over both bodies of (n_p . n_q) / M + (r_p x n_p)(r_q x n_q) / I`
+//!
+//! (`r`: the point from the body's centre of mass, `M`, `I`: its mass and polar
+//! inertia; obstacles add nothing). With every point on the same spring `k_n`,
+//! the normal motions decouple in the eigenvectors `q_i` of `W` (eigenvalues
+//! `lambda_i`, modal masses `1 / lambda_i`), and the dashpot
+//! `C = sum_i 2 zeta sqrt(k_n / lambda_i) q_i q_i^T` gives each mode the damping
+//! ratio `zeta` that the target restitution asks for (closed form in `law`).
+//! One point: `c = 2 zeta sqrt(k_n m_eff)`, `1/m_eff = 1/M + (r x n)^2 / I` per
+//! body, so a vertex impact rebounds as the set restitution says. Two points
+//! (face on face) are solved exactly (2x2); three or more use the diagonal.
+//!
+//! **Integration.** Within one step the dashpot acts on nodes, whose effective
+//! mass `m_node` (lumped masses through the face's shape functions; the body's
+//! for a rigid body) may be far smaller than the body's. With `y = |f| dt /
+//! (m_node |v|)` the fraction of the nodes' relative normal velocity that one
+//! step of `f = -c v` removes, the force is applied as it is while `y <= 1/2`
+//! (explicit, second order: the grain contacts of a bed have `y ~ 0.3`) and
+//! capped smoothly above, `y -> 1/2 + (1 - exp(-2 (y - 1/2))) / 2 < 1`, so the
+//! dashpot never removes more than the nodes' whole relative motion in a step:
+//! it cannot reverse it, however light the nodes.
+//! The damped velocity is the last half step's extrapolated to the current
+//! time, `v_{n-1/2} + beta (v_{n-1/2} - v_{n-3/2}) / 2`, with `beta = 1` while
+//! `y <= 1/2` and `beta = 2 (1 - y)` above: for the dashpot alone the velocity
+//! then decays monotonically (`v_{n+1/2}` is a non-negative combination of the
+//! two previous ones), with no step-to-step sign flip.
+//!
+//! **Onset.** Unlike the spring's, the dashpot's force jumps at first touch: a
+//! point whose contact began `tau = depth / |v| < dt` ago gets `1/2 + tau/dt`
+//! of the step's impulse (the part of the step it was in contact, plus the half
+//! step before this sample that no sample covered). Without it the rebound is
+//! biased to first order in `dt` (e = 0.2 gave 0.28 at 10 steps per contact).
+
+use super::MAX_POINTS;
+
+/// What the dashpot needs of a manifold's points.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ManifoldMobility {
+    /// Number of points.
+    pub n: usize,
+    /// Body-level Delassus matrix `W` (1/kg), see the module docs.
+    pub w: [[f64; MAX_POINTS]; MAX_POINTS],
+    /// Node-level inverse effective mass of each point, 1/kg.
+    pub inv_node_mass: [f64; MAX_POINTS],
+}
+
+/// Normal damping forces on A (N, along the normal from B to A) at the points of
+/// a manifold with overlaps `depth` (m), normal velocities `v` and `v_prev` of A
+/// relative to B at the last two half steps (m/s, positive when separating),
+/// penalty `kn` (N/m), damping ratio `zeta` and step `dt` (s).
+pub fn manifold_damping(
+    m: &ManifoldMobility,
+    depth: &[f64; MAX_POINTS],
+    v: &[f64; MAX_POINTS],
+    v_prev: &[f64; MAX_POINTS],
+    kn: f64,
+    zeta: f64,
+    dt: f64,
+) -> [f64; MAX_POINTS] {
+    let mut f = [0.0; MAX_POINTS];
+    if zeta <= 0.0 || m.n == 0 {
+        return f;
+    }
+    let coef = 2.0 * zeta * kn.sqrt();
+    // Damped velocity: extrapolated to t_n, less so as the damping gets heavy.
+    let mut vd = [0.0; MAX_POINTS];
+    for p in 0..m.n {
+        let c_pp = if m.w[p][p] > 0.0 { coef / m.w[p][p].sqrt() } else { 0.0 };
+        let y = capped(c_pp * dt * m.inv_node_mass[p]);
+        let beta = if y <= 0.5 { 1.0 } else { 2.0 * (1.0 - y) };
+        vd[p] = v[p] + beta * 0.5 * (v[p] - v_prev[p]);
+    }
+    if m.n == 1 {
+        if m.w[0][0] > 0.0 {
+            f[0] = -coef / m.w[0][0].sqrt() * vd[0];
+        }
+    } else if m.n == 2 {
+        let (a, b, d) = (m.w[0][0], m.w[0][1], m.w[1][1]);
+        let mid = 0.5 * (a + d);
+        let disc = (0.25 * (a - d) * (a - d) + b * b).sqrt();
+        let l1 = mid + disc;
+        let l2 = mid - disc;
+        // Unit eigenvector of l1; the other is its perpendicular.
+        let (mut qx, mut qy) = if b.abs() > 1e-14 * l1 { (l1 - d, b) } else if a >= d { (1.0, 0.0) } else { (0.0, 1.0) };
+        let norm = (qx * qx + qy * qy).sqrt();
+        qx /= norm;
+        qy /= norm;
+        for (l, (ex, ey)) in [(l1, (qx, qy)), (l2, (-qy, qx))] {
+            // A mode of (numerically) zero mobility cannot move: nothing to damp.
+            if l > 1e-12 * l1 {
+                let c = coef / l.sqrt();
+                let u = ex * vd[0] + ey * vd[1];
+                f[0] -= c * u * ex;
+                f[1] -= c * u * ey;
+            }
+        }
+    } else {
+        for p in 0..m.n {
+            if m.w[p][p] > 0.0 {
+                f[p] = -coef / m.w[p][p].sqrt() * vd[p];
+            }
+        }
+    }
+    // Onset (see the module docs).
+    for p in 0..m.n {
+        if vd[p] < 0.0 && depth[p] <= -vd[p] * dt * (1.0 + 1e-9) {
+            f[p] *= 0.5 + (depth[p] / (-vd[p] * dt)).min(1.0);
+        }
+    }
+    // Never more than the nodes' own relative motion in one step.
+    for p in 0..m.n {
+        let (fp, vp) = (f[p], vd[p]);
+        if fp != 0.0 && vp != 0.0 {
+            let y = fp.abs() * dt * m.inv_node_mass[p] / vp.abs();
+            if y > 0.5 {
+                f[p] = fp * capped(y) / y;
+            }
+        }
+    }
+    f
+}
+
+/// The fraction `y` of a velocity that one explicit damping step removes, capped
+/// smoothly below 1 (identity up to 1/2, same slope there).
+#[inline(always)]
+fn capped(y: f64) -> f64 {
+    if y <= 0.5 { y } else { 0.5 + 0.5 * (1.0 - (-2.0 * (y - 0.5)).exp()) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::contact::law::{damping_ratio_for_restitution, restitution_of_damping_ratio};
+
+    /// Integrates one point mass `m` on the spring-dashpot from first touch to separation
+    /// with the central-difference scheme of the solver; returns the rebound ratio.
+    fn rebound(m: f64, m_node: f64, e: f64, steps_per_contact: f64) -> f64 {
+        let kn = 1e6;
+        let zeta = damping_ratio_for_restitution(e);
+        let dt = std::f64::consts::PI * (m / kn).sqrt() / steps_per_contact;
+        let mob = ManifoldMobility { n: 1, w: [[1.0 / m, 0.0, 0.0, 0.0]; MAX_POINTS], inv_node_mass: [1.0 / m_node; MAX_POINTS] };
+        // x is the gap (negative = overlap); v at half steps.
+        let (mut x, mut v, mut v_prev) = (0.0, -1.0, -1.0);
+        let mut touched = false;
+        for _ in 0..100_000 {
+            let depth = -x;
+            let mut fnt = 0.0;
+            if depth > 0.0 {
+                touched = true;
+                let fd = manifold_damping(&mob, &[depth; MAX_POINTS], &[v; MAX_POINTS], &[v_prev; MAX_POINTS], kn, zeta, dt)[0];
+                fnt = (kn * depth + fd).max(0.0);
+            } else if touched {
+                return v;
+            }
+            v_prev = v;
+            v += dt * fnt / m;
+            x += dt * v;
+        }
+        panic!("no separation");
+    }
+
+    #[test]
+    fn a_point_mass_rebounds_with_the_set_restitution() {
+        // The closed form holds as the step goes to zero; 50 steps per contact are close.
+        // Second order in the step: within 1 % at 40 steps per contact, and the error
+        // falls about four times when the step halves.
+        for e in [0.1, 0.2, 0.5, 0.9] {
+            let (coarse, fine) = (rebound(1.0, 1.0, e, 20.0), rebound(1.0, 1.0, e, 40.0));
+            assert!((fine - e).abs() < 0.01 * e, "e {e}: {fine} at 40 steps per contact");
+            assert!((fine - e).abs() < 0.5 * (coarse - e).abs() || (fine - e).abs() < 1e-3 * e, "e {e}: {coarse} at 20, {fine} at 40");
+            assert!((restitution_of_damping_ratio(damping_ratio_for_restitution(e)) - e).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn heavy_damping_on_a_light_node_never_reverses_the_velocity() {
+        // A dashpot sized on 1 kg acting on 10 g for one step: explicitly, c dt / m_node = 4
+        // would throw the velocity past zero.
+        let kn = 1e6;
+        let c = 2.0 * 0.9 * (kn * 1.0f64).sqrt();
+        let dt = 4.0 * 0.01 / c;
+        let mob = ManifoldMobility { n: 1, w: [[1.0, 0.0, 0.0, 0.0]; MAX_POINTS], inv_node_mass: [100.0; MAX_POINTS] };
+        let f = manifold_damping(&mob, &[1.0; MAX_POINTS], &[-1.0; MAX_POINTS], &[-1.0; MAX_POINTS], kn, 0.9, dt)[0];
+        let v_new = -1.0 + dt * f * 100.0;
+        assert!(v_new < 0.0 && v_new > -1.0, "velocity after one step: {v_new}");
+        // The cap: 1 - capped(4) of the velocity is left.
+        assert!((v_new + 1.0 - capped(4.0)).abs() < 1e-12);
+        // And a velocity damped on its own decays without changing sign.
+        let (mut v, mut vp) = (-1.0, -1.0);
+        for _ in 0..50 {
+            let f = manifold_damping(&mob, &[1.0; MAX_POINTS], &[v; MAX_POINTS], &[vp; MAX_POINTS], kn, 0.9, dt)[0];
+            vp = v;
+            v += dt * f * 100.0;
+            assert!(v <= 0.0 && v.abs() <= vp.abs(), "{vp} -> {v}");
+        }
+    }
+
+    #[test]
+    fn two_symmetric_points_damp_the_translation_as_one_body() {
+        // A flat rigid body (M = 2 kg) on two points at +-r: its bounce mode has modal mass
+        // M / 2 per point coordinate, so the total damping force on a pure translation is
+        // that of one dashpot 2 zeta sqrt(2 k_n M) on the body.
+        let (mm, inertia, r, kn, zeta) = (2.0, 0.5, 0.3, 1e6, 0.4);
+        let a = 1.0 / mm + r * r / inertia;
+        let b = 1.0 / mm - r * r / inertia;
+        let mut w = [[0.0; MAX_POINTS]; MAX_POINTS];
+        w[0][0] = a;
+        w[1][1] = a;
+        w[0][1] = b;
+        w[1][0] = b;
+        let mob = ManifoldMobility { n: 2, w, inv_node_mass: [0.0; MAX_POINTS] };
+        let f = manifold_damping(&mob, &[1.0; MAX_POINTS], &[-1.0; MAX_POINTS], &[-1.0; MAX_POINTS], kn, zeta, 1e-9);
+        let expected = 2.0 * zeta * (2.0 * kn * mm).sqrt();
+        assert!((f[0] + f[1] - expected).abs() < 1e-9 * expected, "{:?} vs {expected}", f);
+        assert!((f[0] - f[1]).abs() < 1e-9 * expected);
+    }
+}
