@@ -5,6 +5,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import zlib
 
 import h5py
 import numpy as np
@@ -264,7 +265,9 @@ def test_layout_readable_with_plain_h5py(tmp_path, model):
         assert h["frames/positions"].maxshape == (None, n, 2)
         assert h["frames/positions"].compression is None
         assert json.loads(h["summary"].asstr()[()]) == {"a": 1}
-        assert dict(h["checkpoint"].attrs) == {"time": 3e-3, "step": 30, "frame": 3}
+        ck = dict(h["checkpoint"].attrs)
+        assert ck.pop("crc32") == zlib.crc32(h["checkpoint/state"][()].tobytes())
+        assert ck == {"time": 3e-3, "step": 30, "frame": 3}
         assert h["checkpoint/state"][()].tobytes() == b"state"
         assert h["track"].attrs["launch"] == "impulse"
         off = h["frames/contacts/offsets"][()]
@@ -447,7 +450,9 @@ def test_append_sets_running_and_rejects_other_files(tmp_path, model):
     w = write_run(path, model, make_frames(model, 1), close=False)
     w.set_status("complete", "done")
     w.close()
-    with RunWriter.append(path) as w:
+    with pytest.raises(ValueError, match="complete"):
+        RunWriter.append(path)
+    with RunWriter.append(path, reopen_complete=True) as w:
         assert w.file.attrs["status"] == "running"
     with h5py.File(tmp_path / "other.h5", "w") as h:
         h["x"] = 1

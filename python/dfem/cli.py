@@ -51,25 +51,51 @@ def cmd_scene(args) -> int:
     return 0
 
 
-def cmd_settle(args) -> int:
+class UsageError(ValueError):
+    """A command line that cannot be run as given (exit 2)."""
+
+
+def _check_resume(output, kind: str, given, what: str) -> None:
+    """Refuses ``--resume`` of ``output`` unless it is a resumable ``kind`` file whose scene
+    equals ``given`` (the scene the command line describes; threads may differ)."""
+    from .io import check_resumable, open_run
+    from .scene import differences, from_toml
+
+    with open_run(output) as old:
+        check_resumable(old, kind)
+        stored = from_toml(old.scene_text)
+    diff = differences(given, stored, ignore=("numerics.threads",))
+    if diff:
+        more = f" and {len(diff) - 6} more" if len(diff) > 6 else ""
+        raise UsageError(f"--resume {output}: {what} differ from the file's: {'; '.join(diff[:6])}{more}; "
+                         "resume with the run's own options, or start a new run with another -o")
+
+
+def _settle_scene(args):
     from .scene import from_dict, load
+
+    over: dict = {}
+    if args.seed is not None:
+        over.setdefault("bed", {})["seed"] = args.seed
+    if args.mass_scaling is not None:
+        over.setdefault("settle", {})["mass_scaling"] = args.mass_scaling
+    if args.frame_interval is not None:
+        over.setdefault("settle", {})["frame_interval"] = args.frame_interval
+    if args.no_stress:
+        over.setdefault("effects", {})["stress_output"] = False
+    if args.threads is not None:
+        over.setdefault("numerics", {})["threads"] = args.threads
+    return from_dict(over, base=load(args.scene))
+
+
+def cmd_settle(args) -> int:
     from .settle import settle
 
+    scene = _settle_scene(args)
     if args.resume:
-        summary = settle(load("paper"), args.output, quiet=args.quiet, resume=True)
+        _check_resume(args.output, "bed", scene, "the scene and options")
+        summary = settle(scene, args.output, quiet=args.quiet, resume=True)
     else:
-        over: dict = {}
-        if args.seed is not None:
-            over.setdefault("bed", {})["seed"] = args.seed
-        if args.mass_scaling is not None:
-            over.setdefault("settle", {})["mass_scaling"] = args.mass_scaling
-        if args.frame_interval is not None:
-            over.setdefault("settle", {})["frame_interval"] = args.frame_interval
-        if args.no_stress:
-            over.setdefault("effects", {})["stress_output"] = False
-        if args.threads is not None:
-            over.setdefault("numerics", {})["threads"] = args.threads
-        scene = from_dict(over, base=load(args.scene))
         summary = settle(scene, args.output, quiet=args.quiet)
     _print_summary(args, summary, ["grains", "stop_reason", "bulk_packing", "simulated_time_s", "steps", "wall_time_s"])
     return 0
@@ -80,7 +106,18 @@ def cmd_impact(args) -> int:
     from .io import open_run
     from .scene import from_toml
 
+    _distinct(args.output, args.bed, "the input bed file")
+    if getattr(args, "scene", None):
+        _distinct(args.output, args.scene, "the --scene file")
     if args.resume:
+        with open_run(args.output) as old:
+            base = from_toml(old.scene_text)
+            source = old.attrs.get("bed_source_abs")
+        if not Path(args.bed).exists():
+            raise UsageError(f"--resume: bed {args.bed}: no such file" + (f" (this run started from {source})" if source else ""))
+        if source and Path(source).exists() and not os.path.samefile(source, args.bed):
+            raise UsageError(f"--resume: bed {args.bed} is not the bed {args.output} started from ({source})")
+        _check_resume(args.output, "impact", _scene_with(args, base), "the options")
         summary = impact(args.bed, args.output, quiet=args.quiet, resume=True)
     else:
         with open_run(args.bed) as bed:
@@ -90,10 +127,19 @@ def cmd_impact(args) -> int:
     return 0
 
 
+def _distinct(output, other, what: str) -> None:
+    """UsageError if the path ``output`` names the same file as ``other``."""
+    a, b = Path(output), Path(other)
+    same = a.exists() and b.exists() and os.path.samefile(a, b)
+    if same or a.resolve() == b.resolve():
+        raise UsageError(f"-o {output}: is {what} ({other}); choose another output path")
+
+
 def cmd_analyze(args) -> int:
     from .analysis import analyze
     from .records import impact_record
 
+    _distinct(args.output, args.run, "the run file")
     only = [s.strip() for s in args.only.split(",")] if args.only else None
     metrics = analyze(impact_record(args.run), args.output, only=only)
     if not args.quiet:
@@ -107,7 +153,10 @@ def cmd_export(args) -> int:
     from .io import open_run
 
     if not (args.vtk or args.movie):
-        raise ValueError("export: give --vtk DIR and/or --movie FILE")
+        raise UsageError("export: give --vtk DIR and/or --movie FILE")
+    for out in (args.vtk, args.movie):
+        if out:
+            _distinct(out, args.run, "the run file")
     with open_run(args.run) as run:
         if args.vtk:
             pvd = export_vtk(run, args.vtk)
@@ -203,17 +252,48 @@ def _print_summary(args, summary: dict, keys: list[str]) -> None:
     print(f"written: {args.output}")
 
 
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer >= 1") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{v}: must be an integer >= 1")
+    return v
+
+
+def _threads(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer in [0, 1024] (0: all cores)") from None
+    if not 0 <= v <= 1024:
+        raise argparse.ArgumentTypeError(f"{v}: must be an integer in [0, 1024] (0: all cores)")
+    return v
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer in [0, 2**63)") from None
+    if not 0 <= v < 2**63:
+        raise argparse.ArgumentTypeError(f"{v}: must be an integer in [0, 2**63)")
+    return v
+
+
 def parser() -> argparse.ArgumentParser:
     """The argument parser of the ``dfem`` command."""
     p = argparse.ArgumentParser(prog="dfem", description="Discrete finite element impacts into beds of angular grains.")
     p.add_argument("--version", action="version", version=f"dfem {__version__}")
+    p.add_argument("--debug", action="store_true", help="print the traceback of a failure (anywhere on the line)")
     sub = p.add_subparsers(dest="command", required=True)
 
     d = sub.add_parser("demo", help="settled small bed, one 30 deg 5 m/s impact, movie, figures and summary")
     d.add_argument("-o", "--output", help="output folder (default: dfem-demo)")
     d.add_argument("--resettle", action="store_true", help="settle the small bed instead of reusing the shipped one")
     d.add_argument("--duration", type=float, help="s of impact to simulate (default: the scene's, 0.2 s)")
-    d.add_argument("--threads", type=int)
+    d.add_argument("--threads", type=_threads)
     d.add_argument("--quiet", action="store_true")
     d.set_defaults(func=cmd_demo)
 
@@ -224,11 +304,11 @@ def parser() -> argparse.ArgumentParser:
     st = sub.add_parser("settle", help="pour and settle a bed, write a bed file")
     st.add_argument("scene", help="scene TOML file or preset name (paper, small)")
     st.add_argument("-o", "--output", required=True)
-    st.add_argument("--seed", type=int, help="seed of the pouring (a second seed gives the study's bed BB)")
+    st.add_argument("--seed", type=_seed, help="seed of the pouring (a second seed gives the study's bed BB)")
     st.add_argument("--mass-scaling", type=float, help="grain density multiplier while settling (faster, less faithful)")
     st.add_argument("--frame-interval", type=float, help="s between frames")
     st.add_argument("--no-stress", action="store_true", help="do not write stress and strain with the frames")
-    st.add_argument("--threads", type=int)
+    st.add_argument("--threads", type=_threads)
     st.add_argument("--resume", action="store_true", help="continue an interrupted settling from its last checkpoint")
     st.add_argument("--quiet", action="store_true")
     st.set_defaults(func=cmd_settle)
@@ -242,7 +322,7 @@ def parser() -> argparse.ArgumentParser:
     im.add_argument("--launch", choices=["velocity", "impulse"])
     im.add_argument("--duration", type=float, help="s")
     im.add_argument("--scene", help="scene file or preset whose projectile/run/numerics to use")
-    im.add_argument("--threads", type=int)
+    im.add_argument("--threads", type=_threads)
     im.add_argument("--resume", action="store_true", help="continue an interrupted impact from its last checkpoint")
     im.add_argument("--quiet", action="store_true")
     im.set_defaults(func=cmd_impact)
@@ -259,7 +339,7 @@ def parser() -> argparse.ArgumentParser:
     ex.add_argument("--vtk", help="folder for VTU frames and the PVD collection")
     ex.add_argument("--movie", help="MP4 (with ffmpeg) or GIF file")
     ex.add_argument("--field", default="speed", choices=["speed", "body", "von_mises", "displacement"])
-    ex.add_argument("--fps", type=int, default=20)
+    ex.add_argument("--fps", type=_positive_int, default=20, help="frames per second of the movie (>= 1)")
     ex.add_argument("--quiet", action="store_true")
     ex.set_defaults(func=cmd_export)
 
@@ -269,25 +349,75 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def _one_line(text: str) -> str:
+    """``text`` on one line (inner line breaks become "; ")."""
+    return "; ".join(part.strip() for part in str(text).splitlines() if part.strip())
+
+
+def _failure(e: BaseException, args) -> tuple[int, str]:
+    """(exit status, message) of a failure: 2 input, 3 run failure, 130 interrupt."""
+    from . import _core
+    from .io import RunWriteError
+    from .scene import SceneError
+
+    out = getattr(args, "output", None)
+    if isinstance(e, KeyboardInterrupt):
+        return EXIT_INTERRUPT, "interrupted; the output file is left readable (resume with --resume)"
+    if isinstance(e, _core.SimulationError):
+        kept = f" (the output {out} is left readable up to the failure)" if out else ""
+        return EXIT_RUN, f"run failed: {_one_line(e)}{kept}"
+    if isinstance(e, RunWriteError):
+        return EXIT_RUN, _one_line(e)
+    if isinstance(e, SceneError):
+        return EXIT_INPUT, "invalid scene: " + "; ".join(e.problems)
+    if isinstance(e, (ValueError, OSError, KeyError, UnicodeError)):
+        return EXIT_INPUT, _one_line(e) if not isinstance(e, KeyError) else f"missing {e}"
+    return EXIT_RUN, (f"internal error: {type(e).__name__}: {_one_line(e)} (run with --debug for the traceback, "
+                      "and please report it)")
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``dfem`` command; returns the exit status."""
+    """Entry point of the ``dfem`` command; returns the exit status.
+
+    Every failure ends here: one line on stderr naming the file, field or value, and
+    the exit status 2 (bad input), 3 (run failure) or 130 (interrupt); ``--debug``
+    adds the traceback.
+    """
+    import signal
+
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s: %(message)s")
     warnings.formatwarning = lambda message, *_, **__: f"dfem: warning: {message}\n"
-    args = parser().parse_args(argv)
-    from . import _core
-
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    args = parser().parse_args([a for a in argv if a != "--debug"])
+    args.debug = debug
     try:
         return args.func(args)
-    except _core.SimulationError as e:
-        out = getattr(args, "output", None)
-        print(f"dfem: run failed: {e}" + (f"\n(the output {out} is left readable up to the failure)" if out else ""), file=sys.stderr)
-        return EXIT_RUN
-    except KeyboardInterrupt:
-        print("\ndfem: interrupted; the output file is left readable (resume with --resume)", file=sys.stderr)
-        return EXIT_INTERRUPT
-    except (ValueError, OSError) as e:
-        print(f"dfem: {e}", file=sys.stderr)
-        return EXIT_INPUT
+    except BaseException as e:  # noqa: BLE001 (the one error path)
+        if isinstance(e, (SystemExit, GeneratorExit)):
+            raise
+        if isinstance(e, KeyboardInterrupt) and threading_main():
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # a burst of Ctrl-C ends here too
+        status, message = _failure(e, args)
+        if getattr(args, "debug", False):
+            import traceback
+
+            traceback.print_exception(e)
+        print(("\n" if status == EXIT_INTERRUPT else "") + f"dfem: {message}", file=sys.stderr)
+        from .io import broken_files
+
+        if broken_files():  # HDF5 cannot close these without crashing: leave at once
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(status)
+        return status
+
+
+def threading_main() -> bool:
+    """Whether this is the main thread (where signal handlers can be set)."""
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
 
 
 if __name__ == "__main__":  # pragma: no cover

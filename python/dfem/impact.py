@@ -17,6 +17,7 @@ more than ten diameters above its walls.
 from __future__ import annotations
 
 import math
+import os
 import time
 import warnings
 from pathlib import Path
@@ -25,7 +26,7 @@ import numpy as np
 
 from . import _core
 from .bed import surface_height, surface_profile
-from .io import ModelInfo, RunWriter, open_run
+from .io import ModelInfo, RunFileError, RunWriter, check_resumable, open_run
 from .progress import Interruptible, Progress
 from .projectile import launch, mesh
 from .scene import Scene, from_toml, to_toml
@@ -71,23 +72,25 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
     path = Path(path)
     if resume:
         with open_run(path) as old:
+            state, cp = check_resumable(old, "impact")
             scene = from_toml(old.scene_text)
             model = old.model
-            state, cp = old.checkpoint or (None, None)
             track_attrs = dict(old.track.attrs) if old.track is not None else {}
             bed_quality = {k: old.attrs[k] for k in ("bed_mass_scaling", "bed_rms_speed_m_s") if k in old.attrs}
-        if state is None:
-            raise ValueError(f"{path}: no checkpoint to resume from")
-        writer = RunWriter.append(path)
+        if "surface_y" not in track_attrs or "surface_top" not in cp:
+            raise RunFileError(f"{path}: impact file without /track surface_y or checkpoint surface_top: cannot resume")
+        writer = RunWriter.append(path, "impact")
         writer.truncate_after_step(int(cp["step"]))
         first_contact = float(cp.get("first_contact", math.nan))
         rest_since = float(cp.get("rest_since", math.nan))
         surface_y, top = float(track_attrs["surface_y"]), float(cp["surface_top"])
         start, velocity = None, None
     else:
+        if Path(bed_path).exists() and path.exists() and os.path.samefile(bed_path, path):
+            raise RunFileError(f"-o {path}: is the input bed file; choose another output path")
         with open_run(bed_path) as bed:
             if bed.kind != "bed":
-                raise ValueError(f"{bed_path}: is a {bed.kind!r} file, expected a settled bed")
+                raise RunFileError(f"{bed_path}: is a {bed.kind!r} file, expected a settled bed")
             if bed.checkpoint is None or not str(bed.attrs.get("status", "")).startswith("complete"):
                 raise ValueError(f"{bed_path}: the bed is not settled (status {bed.attrs.get('status')!r}); run `dfem settle` to the end")
             bed_scene = from_toml(bed.scene_text)
@@ -95,8 +98,11 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
             bed_model = bed.model
             vertices = bed.grain_vertices(-1)
             seed = int(bed.attrs.get("seed", 0))
-            bed_quality = {"bed_mass_scaling": float(bed.summary.get("mass_scaling", 1.0)),
-                           "bed_rms_speed_m_s": float(bed.summary.get("rms_grain_speed_m_s", math.nan))}
+            bed_summary = bed.summary
+            if not isinstance(bed_summary, dict):
+                raise RunFileError(f"{bed_path}: a complete bed file without its /summary: settle it again")
+            bed_quality = {"bed_mass_scaling": float(bed_summary.get("mass_scaling", 1.0)),
+                           "bed_rms_speed_m_s": float(bed_summary.get("rms_grain_speed_m_s", math.nan))}
         scene = (scene or bed_scene).copy()
         # The bed is what it is: its geometry and grain material come from the bed file.
         scene.bed, scene.materials.grain = bed_scene.bed, bed_scene.materials.grain
@@ -117,7 +123,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         model = impact_model(bed_model, scene, start, top + scene.bed.wall_margin)
         writer = RunWriter(
             path, "impact", to_toml(scene), model, seed,
-            attrs={"bed_source": str(bed_path), **bed_quality},
+            attrs={"bed_source": str(bed_path), "bed_source_abs": os.path.abspath(bed_path), **bed_quality},
             stress=scene.effects.stress_output, strain=scene.effects.stress_output, contacts=scene.effects.contact_output,
         )
         track_attrs = dict(radius=r, angle_deg=scene.projectile.angle_deg, speed=scene.projectile.speed, aim_x=aim_x,

@@ -6,18 +6,33 @@ then quads (element ``t + k`` is quad ``k``).
 
 Writing is incremental and flushed after every call, so an interrupted run
 leaves a readable file (status ``"running"``) holding every frame written so
-far and the last checkpoint. Frame datasets are extended in a fixed order with
-``/frames/time`` last, so ``len(/frames/time)`` is the number of complete frames.
+far and the last checkpoint. A frame is committed in two flushes: its datasets
+(and their checksums) first, then the frame count ``/frames`` attribute
+``n_frames``; a reader never counts a frame past it.
 
-Writers open files without HDF5 file locking (``locking=False``) so that
+Nothing is lost when the disk fills or a file-size limit is hit: before each
+write the writer reserves room for it in the file (``posix_fallocate``), so the
+failure comes before HDF5 writes anything; the file is then marked
+``"failed: write: <reason>"``, keeps every complete frame and can be resumed
+(:class:`RunWriteError`).
+
+Every frame's arrays, the checkpoint state, the model, the scene and the
+summary carry a CRC-32; readers verify them and refuse a damaged part with
+:class:`DamagedFileError`.
+
+Writers hold an exclusive ``flock`` on the file (a second writer is refused with
+:class:`FileInUseError`) and open it without HDF5 file locking, so that
 ``dfem info`` or an analysis can read a file while a run is still writing it.
 """
 
 from __future__ import annotations
 
+import errno
 import json
 import logging
 import os
+import zlib
+from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -55,6 +70,79 @@ _ROOT_ATTRS = ("format", "format_version", "kind", "dfem_version", "created", "s
 _FRAME_DATASETS = ("positions", "velocities", "stress", "strain", "step", "time")  # the order frames are written
 _ROWS_CHUNK = 4096  # rows per chunk of the 1D-appended datasets (contacts, energies, track)
 _STATE_CHUNK = 1 << 16  # bytes per chunk of /checkpoint/state
+#: per-frame checksum columns of /frames/checksum ("clock" covers step and time)
+CHECKSUM_COLUMNS = ("positions", "velocities", "stress", "strain", "contacts", "clock")
+_RESERVE_SLACK = 1 << 18  # bytes reserved beyond 1.25 times a write's payload (HDF5 metadata, status)
+_BROKEN: list[Path] = []  # files whose HDF5 write failed mid-way: the process must not close them
+
+
+# --------------------------------------------------------------------------- errors
+
+
+class RunFileError(ValueError):
+    """A run file that cannot be used as asked (not a run file, wrong kind, complete, …)."""
+
+
+class DamagedFileError(RunFileError):
+    """A part of a run file fails its checksum or its own consistency checks."""
+
+
+class FileInUseError(RunFileError):
+    """Another process holds the file (writing it, or reading it with HDF5 locking)."""
+
+
+class RunWriteError(RuntimeError):
+    """Writing a run file failed (disk full, file-size limit, I/O error).
+
+    path : the file. reason : the OS's words. clean : True when the failure came
+    before HDF5 wrote anything (the file is marked failed and closed, every
+    complete frame intact); False when HDF5 itself failed mid-write (the
+    process should exit without closing the file: see :func:`broken_files`).
+    """
+
+    def __init__(self, path, what, reason, clean, n_frames):
+        self.path, self.reason, self.clean, self.n_frames = Path(path), reason, clean, n_frames
+        kept = (f"it keeps its {n_frames} complete frames; free space and resume with --resume" if clean
+                else "HDF5 failed mid-write; the frames committed before it are kept")
+        super().__init__(f"{path}: writing {what} failed: {reason}; {kept}")
+
+
+def broken_files() -> list[Path]:
+    """Run files whose HDF5 write failed mid-way in this process. Closing them (or
+    letting the interpreter close them at exit) makes HDF5 write a damaged cache
+    and can crash it: a process with any should end with ``os._exit``."""
+    return list(_BROKEN)
+
+
+def _os_reason(e: BaseException) -> str:
+    """A short, named description of an OS-level write failure."""
+    n = getattr(e, "errno", None)
+    if n is None:  # h5py folds errno into its message
+        text = str(e)
+        for code in (errno.EFBIG, errno.ENOSPC, errno.EDQUOT, errno.EIO):
+            if f"errno = {code}," in text or f"[Errno {code}]" in text:
+                n = code
+                break
+    if n == errno.EFBIG:
+        return f"file size limit reached (errno {n}, EFBIG)"
+    if n in (errno.ENOSPC, errno.EDQUOT):
+        return f"no space left on the device (errno {n}, {errno.errorcode[n]})"
+    if n is not None:
+        return f"{os.strerror(n)} (errno {n}, {errno.errorcode.get(n, '?')})"
+    return f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
+
+
+def _crc(*arrays) -> int:
+    """CRC-32 of the bytes of ``arrays`` (C order, in the order given)."""
+    c = 0
+    for a in arrays:
+        c = zlib.crc32(np.ascontiguousarray(a).view(np.uint8).reshape(-1), c) if not isinstance(a, bytes) \
+            else zlib.crc32(a, c)
+    return c & 0xFFFFFFFF
+
+
+def _clock_crc(step, time) -> int:
+    return _crc(np.array([int(step)], dtype=np.int64), np.array([float(time)], dtype=np.float64))
 
 
 # --------------------------------------------------------------------------- model
@@ -208,11 +296,23 @@ class ModelInfo:
         return np.unique(np.concatenate(nodes)).astype(np.int64)
 
 
+_MODEL_ARRAYS = ("nodes0", "triangles", "quads", "triangle_body", "quad_body", "body_material", "body_role",
+                 "materials", "obstacle_vertices", "obstacle_normal", "obstacle_point")
+
+
+def _model_crc(model: ModelInfo) -> int:
+    """CRC-32 over every array, the obstacle names and the scalars of ``model``."""
+    scalars = np.array([model.thickness, model.bin_width, model.bin_depth, model.projectile_body,
+                        model.projectile_radius], dtype=np.float64)
+    names = "\0".join(model.obstacle_names).encode()
+    return _crc(*(getattr(model, name) for name in _MODEL_ARRAYS), scalars, names)
+
+
 def _write_model(group, model: ModelInfo):
     str_dt = h5py.string_dtype()
-    for name in ("nodes0", "triangles", "quads", "triangle_body", "quad_body", "body_material", "body_role",
-                 "materials", "obstacle_vertices", "obstacle_normal", "obstacle_point"):
+    for name in _MODEL_ARRAYS:
         group.create_dataset(name, data=getattr(model, name))
+    group.attrs["crc32"] = np.uint32(_model_crc(model))
     group.create_dataset("obstacle_names", data=np.array(model.obstacle_names, dtype=object).reshape(-1),
                          dtype=str_dt)
     group.attrs["thickness"] = model.thickness
@@ -223,16 +323,28 @@ def _write_model(group, model: ModelInfo):
     group.attrs["projectile_radius"] = model.projectile_radius
 
 
-def _read_model(group) -> ModelInfo:
+def _read_model(group, path="") -> ModelInfo:
+    """The ``/model`` group as a ModelInfo; DamagedFileError if a part is missing, invalid or
+    fails the group's checksum."""
     a = group.attrs
-    return ModelInfo(
-        **{name: group[name][()] for name in ("nodes0", "triangles", "quads", "triangle_body", "quad_body",
-                                              "body_material", "body_role", "materials", "obstacle_vertices",
-                                              "obstacle_normal", "obstacle_point")},
-        obstacle_names=list(group["obstacle_names"].asstr()[()]),
-        thickness=a["thickness"], bin_width=a["bin_width"], bin_depth=a["bin_depth"],
-        projectile_body=a["projectile_body"], projectile_radius=a["projectile_radius"],
-    )
+    missing = [name for name in _MODEL_ARRAYS + ("obstacle_names",) if name not in group]
+    missing += [name for name in ("thickness", "bin_width", "bin_depth", "projectile_body", "projectile_radius")
+                if name not in a]
+    if missing:
+        raise DamagedFileError(f"{path}: /model is missing {', '.join(missing)}")
+    try:
+        model = ModelInfo(
+            **{name: group[name][()] for name in _MODEL_ARRAYS},
+            obstacle_names=list(group["obstacle_names"].asstr()[()]),
+            thickness=a["thickness"], bin_width=a["bin_width"], bin_depth=a["bin_depth"],
+            projectile_body=a["projectile_body"], projectile_radius=a["projectile_radius"],
+        )
+    except (ValueError, TypeError, UnicodeDecodeError) as e:
+        raise DamagedFileError(f"{path}: /model is invalid: {e}") from None
+    if "crc32" in a and int(a["crc32"]) != _model_crc(model):
+        raise DamagedFileError(f"{path}: /model does not match its checksum (stored {int(a['crc32']):08x}, "
+                               f"computed {_model_crc(model):08x}): the file is damaged")
+    return model
 
 
 # --------------------------------------------------------------------------- helpers
@@ -257,7 +369,7 @@ def _open_h5(path, mode):
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
     if not h5py.is_hdf5(path):
-        raise ValueError(f"{path}: not a dfem run file (not an HDF5 file)")
+        raise RunFileError(f"{path}: not a dfem run file (not an HDF5 file)")
     if mode != "r":
         return h5py.File(path, mode, locking=False)
     try:
@@ -271,26 +383,48 @@ def _check_format(f, path):
     fmt = _plain(f.attrs.get("format"))
     if fmt != FORMAT:
         what = "no 'format' attribute" if fmt is None else f"format = {fmt!r}"
-        raise ValueError(f"{path}: not a dfem run file ({what}; expected format = {FORMAT!r})")
+        raise RunFileError(f"{path}: not a dfem run file ({what}; expected format = {FORMAT!r})")
     version = _plain(f.attrs.get("format_version"))
     if version is None:
-        raise ValueError(f"{path}: dfem run file without a 'format_version' attribute")
+        raise RunFileError(f"{path}: dfem run file without a 'format_version' attribute")
     if int(version) > FORMAT_VERSION:
-        raise ValueError(f"{path}: format_version {version} is newer than this dfem reads ({FORMAT_VERSION}); "
+        raise RunFileError(f"{path}: format_version {version} is newer than this dfem reads ({FORMAT_VERSION}); "
                          "upgrade dfem")
     missing = [name for name in ("kind", "status") if name not in f.attrs]
     missing += [name for name in ("scene", "model", "frames") if name not in f]
     if missing:
-        raise ValueError(f"{path}: dfem run file is missing {', '.join(missing)}")
+        raise DamagedFileError(f"{path}: dfem run file is missing {', '.join(missing)}")
+    kind = _plain(f.attrs["kind"])
+    if kind not in KINDS:
+        raise DamagedFileError(f"{path}: kind = {kind!r}: must be one of {', '.join(KINDS)}")
+
+
+def _check_resumable(f, path, kind=None, reopen_complete=False):
+    """RunFileError unless ``f`` (an open run file) can be continued: of ``kind`` (if given)
+    and not complete (unless ``reopen_complete``)."""
+    file_kind = _plain(f.attrs["kind"])
+    if kind is not None and file_kind != kind:
+        command = "dfem settle" if file_kind == "bed" else "dfem impact"
+        article = {"bed": "a bed", "impact": "an impact"}
+        raise RunFileError(f"{path}: is {article.get(file_kind, repr(file_kind))} file, not {article.get(kind, kind)} "
+                           f"file; --resume continues a file of its own kind (resume it with `{command} ... --resume`)")
+    status = str(_plain(f.attrs["status"]))
+    if status == "complete" and not reopen_complete:
+        reason = _plain(f.attrs.get("stop_reason")) or "complete"
+        raise RunFileError(f"{path}: the run is complete ({reason}); there is nothing to resume "
+                           "(start a new run with another output path)")
 
 
 def _n_frames(frames) -> int:
-    """Number of complete frames: the shortest of the per-frame datasets."""
-    lengths = [frames[name].shape[0] for name in ("time", "step", "positions", "velocities", "stress", "strain")
-               if name in frames]
+    """Number of complete frames: the committed count (attribute ``n_frames``; files
+    without it: the shortest of the per-frame datasets), never more than any dataset holds."""
+    lengths = [frames[name].shape[0] for name in ("time", "step", "positions", "velocities", "stress", "strain",
+                                                  "checksum") if name in frames]
     if "contacts" in frames:
         lengths.append(frames["contacts/offsets"].shape[0] - 1)
-    return int(min(lengths))
+    if "n_frames" in frames.attrs:
+        lengths.append(int(frames.attrs["n_frames"]))
+    return max(0, int(min(lengths, default=0)))
 
 
 def _write_at(ds, n, rows):
@@ -358,6 +492,26 @@ class _RunFile:
         return "contacts" in self.file["frames"]
 
 
+def _lock(path: Path, create: bool) -> int:
+    """An fd of ``path`` holding an exclusive ``flock`` (non-blocking); FileInUseError if another
+    process holds the file. With ``create`` the file is created if missing (never truncated)."""
+    try:
+        fd = os.open(path, os.O_RDWR | (os.O_CREAT if create else 0), 0o666)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: no such file") from None
+    try:
+        import fcntl
+
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except ImportError:  # pragma: no cover (no flock on this platform: no protection)
+        pass
+    except OSError:
+        os.close(fd)
+        raise FileInUseError(f"{path}: is in use by another process (another run writing it, or a reader "
+                             "holding it open); wait for it to finish or choose another output path") from None
+    return fd
+
+
 class RunWriter(_RunFile):
     """Writes a run file incrementally (context manager); every method flushes.
 
@@ -367,6 +521,9 @@ class RunWriter(_RunFile):
     stress, strain, contacts : whether frames carry element stress, strain and contacts.
     gzip : compress the frame datasets (smaller, slower; off by default).
 
+    The file is locked against a second writer (:class:`FileInUseError`). A write
+    that fails for lack of room (or any OS error) raises :class:`RunWriteError`
+    after marking the file ``"failed: write: <reason>"``; the writer is then closed.
     On an exception inside ``with``, the status becomes ``"failed: <message>"``;
     after KeyboardInterrupt it stays ``"running"`` (resumable) with stop_reason
     ``"interrupted"``. Leaving ``with`` normally does not mark the run complete:
@@ -383,26 +540,40 @@ class RunWriter(_RunFile):
         reserved = sorted(set(attrs) & set(_ROOT_ATTRS))
         if reserved:
             raise ValueError(f"attrs: {', '.join(reserved)} are set by RunWriter and cannot be given")
+        seed = int(seed)
+        if not -(1 << 63) <= seed < (1 << 63):
+            raise ValueError(f"seed = {seed}: must fit in a signed 64-bit integer")
         self.path = Path(path)
         self.model = model
         self._h = None
+        self._f = None
+        self._fd = None
+        self._fallocate = True
         compression = "gzip" if gzip else None
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        f = self._f = _open_h5(self.path, "w")
+        self._fd = _lock(self.path, create=True)
         try:
+            f = self._f = _open_h5(self.path, "w")
+        except BaseException:
+            self._release()
+            raise
+        text = str(scene_text)
+        with self._writing("the file header", 16 * model.n_nodes + len(text)):
             f.attrs["format"] = FORMAT
             f.attrs["format_version"] = FORMAT_VERSION
             f.attrs["kind"] = kind
             f.attrs["dfem_version"] = __version__
             f.attrs["created"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
-            f.attrs["seed"] = int(seed)
+            f.attrs["seed"] = seed
             f.attrs["status"] = "running"
             f.attrs["stop_reason"] = ""
             for key, value in attrs.items():
                 f.attrs[key] = value
-            f.create_dataset("scene", data=str(scene_text), dtype=h5py.string_dtype())
+            scene = f.create_dataset("scene", data=text, dtype=h5py.string_dtype())
+            scene.attrs["crc32"] = np.uint32(_crc(text.encode()))
             _write_model(f.create_group("model"), model)
             fr = f.create_group("frames", track_order=True)
+            fr.attrs["n_frames"] = np.int64(0)
             n, e = model.n_nodes, model.n_elements
             _resizable(fr, "time", (), np.float64, 1024, None)
             _resizable(fr, "step", (), np.int64, 1024, None)
@@ -418,32 +589,41 @@ class RunWriter(_RunFile):
                 _append_rows(offsets, np.zeros(1, dtype=np.int64))
                 for name, (trailing, dtype) in CONTACT_FIELDS.items():
                     _resizable(c, name, trailing, dtype, _ROWS_CHUNK, compression)
+            checksum = _resizable(fr, "checksum", (len(CHECKSUM_COLUMNS),), np.uint32, 1024, None)
+            checksum.attrs["columns"] = ",".join(CHECKSUM_COLUMNS)
             f.flush()
-        except BaseException:
-            f.close()
-            raise
 
     @classmethod
-    def append(cls, path) -> "RunWriter":
+    def append(cls, path, kind=None, *, reopen_complete=False) -> "RunWriter":
         """Reopen an existing run file to continue it (mode "a"); its status becomes "running" again.
 
-        Typically followed by ``truncate_after_step(checkpoint_step)`` and more frames.
+        kind : "bed" or "impact" to refuse a file of the other kind. Refuses (RunFileError,
+        nothing written) a complete run (unless ``reopen_complete``) or a damaged one;
+        FileInUseError if another process holds it. Typically followed by
+        ``truncate_after_step(checkpoint_step)`` and more frames.
         """
         self = cls.__new__(cls)
         self.path = Path(path)
         self._h = None
-        if not self.path.exists():
-            raise FileNotFoundError(f"{self.path}: no such file")
-        f = self._f = _open_h5(self.path, "a")
+        self._f = None
+        self._fallocate = True
+        self._fd = _lock(self.path, create=False)
         try:
+            if not h5py.is_hdf5(self.path):
+                raise RunFileError(f"{self.path}: not a dfem run file (not an HDF5 file)")
+            f = self._f = _open_h5(self.path, "a")
             _check_format(f, self.path)
-            self.model = _read_model(f["model"])
+            _check_resumable(f, self.path, kind, reopen_complete)
+            self.model = _read_model(f["model"], self.path)
+        except BaseException:
+            self.close()
+            raise
+        with self._writing("the status", 0):
             f.attrs["status"] = "running"
             f.attrs["stop_reason"] = ""
+            if "n_frames" not in f["frames"].attrs:  # a file from before commit counts
+                f["frames"].attrs["n_frames"] = np.int64(_n_frames(f["frames"]))
             f.flush()
-        except BaseException:
-            f.close()
-            raise
         return self
 
     # -- context manager -------------------------------------------------------------
@@ -452,7 +632,7 @@ class RunWriter(_RunFile):
         return self
 
     def __exit__(self, exc_type, exc, tb):
-        if self._f and exc_type is not None and self._f.attrs.get("status") == "running":
+        if self._f and exc_type is not None and _plain(self._f.attrs.get("status")) == "running":
             try:
                 if issubclass(exc_type, Exception):
                     self.set_status(f"failed: {exc_type.__name__}: {exc}", stop_reason=str(exc))
@@ -464,29 +644,109 @@ class RunWriter(_RunFile):
         return False
 
     def close(self):
-        """Flush and close the file (idempotent)."""
-        if self._f:
-            self._f.flush()
-            self._f.close()
+        """Flush and close the file, give back the unused reserved room, release the lock (idempotent)."""
+        if self.path in _BROKEN:  # HDF5 cannot close it without writing a damaged cache
             self._f = None
+            return
+        if self._f:
+            f, self._f = self._f, None
+            try:
+                f.flush()
+                used = f.id.get_filesize()
+            finally:
+                f.close()
+            try:
+                if os.path.getsize(self.path) > used:
+                    os.truncate(self.path, used)
+            except OSError:
+                pass
+        self._release()
 
-    def __del__(self):  # an unreferenced writer still releases the HDF5 handle
+    def _release(self):
+        if getattr(self, "_fd", None) is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def __del__(self):  # an unreferenced writer still releases the HDF5 handle and the lock
         try:
-            if getattr(self, "_f", None):
+            if getattr(self, "_f", None) and self.path not in _BROKEN:
                 self._f.close()
+            self._release()
         except Exception:
             pass
+
+    # -- room and failures -----------------------------------------------------------
+
+    def _reserve(self, nbytes: int):
+        """Allocate room in the file for ``nbytes`` more (plus a quarter and slack for HDF5's
+        metadata) beyond HDF5's end of allocation, so that a full disk or a file-size limit
+        shows here, before HDF5 writes anything. OSError if the room cannot be had."""
+        if self._fd is None or not self._fallocate:
+            return
+        need = self._f.id.get_filesize() + int(1.25 * nbytes) + _RESERVE_SLACK
+        size = os.fstat(self._fd).st_size
+        if size >= need:
+            return
+        try:
+            os.posix_fallocate(self._fd, size, need - size)
+        except OSError as e:
+            if e.errno in (errno.EOPNOTSUPP, errno.EINVAL, errno.ENOSYS):  # this filesystem cannot reserve
+                self._fallocate = False
+                return
+            raise
+
+    @contextmanager
+    def _writing(self, what: str, nbytes: int):
+        """Runs the HDF5 writes of one call: room reserved first; an OS or HDF5 error becomes
+        a RunWriteError after the file is marked failed (when HDF5 is still sound) and closed."""
+        f = self.file
+        try:
+            self._reserve(nbytes)
+        except OSError as e:
+            self._fail(what, _os_reason(e), clean=True)
+        try:
+            yield f
+        except (OSError, RuntimeError) as e:
+            if isinstance(e, RunWriteError):
+                raise
+            self._fail(what, _os_reason(e), clean=False)
+
+    def _fail(self, what, reason, clean):
+        n = int(self._f["frames"].attrs.get("n_frames", 0)) if clean else -1
+        if clean:
+            try:
+                self._reserve(0)
+            except OSError:
+                try:  # a status is a few hundred bytes of HDF5 heap: try with less slack
+                    need = self._f.id.get_filesize() + (64 << 10)
+                    size = os.fstat(self._fd).st_size
+                    if size < need:
+                        os.posix_fallocate(self._fd, size, need - size)
+                except OSError:
+                    log.error("%s: no room left to mark the file failed; its status stays %r", self.path,
+                              _plain(self._f.attrs.get("status")))
+                    self.close()
+                    raise RunWriteError(self.path, what, reason, clean, n) from None
+            try:
+                self._f.attrs["status"] = f"failed: write: {reason} (writing {what})"
+                self._f.attrs["stop_reason"] = f"write failed after {n} complete frames: {reason}"
+                self._f.flush()
+            except (OSError, RuntimeError):
+                clean = False
+        if not clean:
+            _BROKEN.append(self.path)
+            self._f = None
+            self._release()
+            raise RunWriteError(self.path, what, reason, False, n) from None
+        self.close()
+        raise RunWriteError(self.path, what, reason, True, n) from None
 
     # -- properties ------------------------------------------------------------------
 
     @property
     def n_frames(self) -> int:
-        """Number of frames written."""
-        h = self._handles()
-        lengths = [h[name].shape[0] for name in _FRAME_DATASETS if name in h]
-        if "offsets" in h:
-            lengths.append(h["offsets"].shape[0] - 1)
-        return int(min(lengths))
+        """Number of frames committed."""
+        return _n_frames(self.file["frames"])
 
     def _handles(self) -> dict:
         """Cached handles of the appended datasets: frame datasets by name, contacts as
@@ -494,7 +754,7 @@ class RunWriter(_RunFile):
         if self._h is None:
             f = self.file
             fr = f["frames"]
-            h = {name: fr[name] for name in _FRAME_DATASETS if name in fr}
+            h = {name: fr[name] for name in _FRAME_DATASETS + ("checksum",) if name in fr}
             if "contacts" in fr:
                 h["offsets"] = fr["contacts/offsets"]
                 h.update({"contacts/" + name: fr["contacts"][name] for name in CONTACT_FIELDS})
@@ -521,8 +781,10 @@ class RunWriter(_RunFile):
         contacts : dict of arrays as from ``Simulation.contacts()`` (element_a, element_b,
             point, normal, normal_force, tangential_force; other keys ignored);
             required exactly when the file was created with contacts.
+
+        The frame's datasets and checksums are written and flushed first; only then is the
+        frame count (``/frames`` attribute ``n_frames``) advanced and flushed.
         """
-        f = self.file
         h = self._handles()
         n, e = self.model.n_nodes, self.model.n_elements
         pos = _array(positions, np.float64, (n, 2), "positions")
@@ -545,17 +807,28 @@ class RunWriter(_RunFile):
             m = len(np.reshape(contacts["element_a"], (-1,)))
             rows = {k: _array(np.reshape(contacts[k], (m,) + trailing), dtype, (m,) + trailing, f"contacts[{k!r}]")
                     for k, (trailing, dtype) in CONTACT_FIELDS.items()}
-        k = self.n_frames
-        for name, value in per_frame.items():  # overwrites what an interrupted write left beyond frame k
-            _write_at(h[name], k, value[None])
+        step, time = int(step), float(time)
+        sums = {name: _crc(value) for name, value in per_frame.items()}
+        sums["clock"] = _clock_crc(step, time)
         if rows is not None:
-            start = int(h["offsets"][k])
-            for name, value in rows.items():
-                _write_at(h["contacts/" + name], start, value)
-            _write_at(h["offsets"], k + 1, np.array([start + len(rows["element_a"])], dtype=np.int64))
-        _write_at(h["step"], k, np.array([int(step)], dtype=np.int64))
-        _write_at(h["time"], k, np.array([float(time)]))  # last: the frame is complete
-        f.flush()
+            sums["contacts"] = _crc(*rows.values())
+        payload = sum(v.nbytes for v in per_frame.values()) + sum(v.nbytes for v in (rows or {}).values())
+        k = self.n_frames
+        with self._writing(f"frame {k}", payload) as f:
+            for name, value in per_frame.items():  # overwrites what an interrupted write left beyond frame k
+                _write_at(h[name], k, value[None])
+            if rows is not None:
+                start = int(h["offsets"][k])
+                for name, value in rows.items():
+                    _write_at(h["contacts/" + name], start, value)
+                _write_at(h["offsets"], k + 1, np.array([start + len(rows["element_a"])], dtype=np.int64))
+            _write_at(h["step"], k, np.array([step], dtype=np.int64))
+            _write_at(h["time"], k, np.array([time]))
+            if "checksum" in h:
+                _write_at(h["checksum"], k, np.array([[sums.get(c, 0) for c in CHECKSUM_COLUMNS]], dtype=np.uint32))
+            f.flush()
+            f["frames"].attrs["n_frames"] = np.int64(k + 1)  # the commit: the frame now counts
+            f.flush()
         return k
 
     def append_energies(self, history: dict):
@@ -571,18 +844,21 @@ class RunWriter(_RunFile):
         k = len(np.reshape(history["step"], (-1,)))
         cols = {name: _array(np.reshape(v, (-1,)), np.int64 if name == "step" else np.float64, (k,),
                              f"energies[{name!r}]") for name, v in history.items()}
-        if "energies" not in f:
-            g = f.create_group("energies", track_order=True)
+        if "energies" in f:
+            table = self._columns("energies")
+            if set(cols) != set(table):
+                raise ValueError(f"energies: keys {sorted(cols)} differ from the file's {sorted(table)}")
+        with self._writing("the energy records", 8 * k * len(cols)):
+            if "energies" not in f:
+                g = f.create_group("energies", track_order=True)
+                for name, v in cols.items():
+                    _resizable(g, name, (), v.dtype, _ROWS_CHUNK, None)
+                self._h = None
+            table = self._columns("energies")
+            n = min(ds.shape[0] for ds in table.values())
             for name, v in cols.items():
-                _resizable(g, name, (), v.dtype, _ROWS_CHUNK, None)
-            self._h = None
-        table = self._columns("energies")
-        if set(cols) != set(table):
-            raise ValueError(f"energies: keys {sorted(cols)} differ from the file's {sorted(table)}")
-        n = min(ds.shape[0] for ds in table.values())
-        for name, v in cols.items():
-            _write_at(table[name], n, v)
-        f.flush()
+                _write_at(table[name], n, v)
+            f.flush()
 
     def append_track(self, rows: dict):
         """Append projectile track samples (``/track``).
@@ -598,11 +874,12 @@ class RunWriter(_RunFile):
         k = len(np.reshape(rows["time"], (-1,)))
         cols = {name: _array(np.reshape(rows[name], (k,) + trailing), dtype, (k,) + trailing, f"track[{name!r}]")
                 for name, (trailing, dtype) in TRACK_FIELDS.items()}
-        table = self._track_table()
-        n = min(ds.shape[0] for ds in table.values())
-        for name, v in cols.items():
-            _write_at(table[name], n, v)
-        f.flush()
+        with self._writing("the track", sum(v.nbytes for v in cols.values())):
+            table = self._track_table()
+            n = min(ds.shape[0] for ds in table.values())
+            for name, v in cols.items():
+                _write_at(table[name], n, v)
+            f.flush()
 
     def _track_table(self) -> dict:
         """The /track column datasets, created on first use."""
@@ -616,58 +893,63 @@ class RunWriter(_RunFile):
 
     def set_track_attrs(self, **attrs):
         """Set attributes of ``/track``: radius (m), angle_deg, speed (m/s), aim_x (m), surface_y (m), launch."""
-        self._track_table()
-        g = self.file["track"]
-        for key, value in attrs.items():
-            g.attrs[key] = value
-        self.file.flush()
+        with self._writing("the track attributes", 0) as f:
+            self._track_table()
+            g = f["track"]
+            for key, value in attrs.items():
+                g.attrs[key] = value
+            f.flush()
 
     def write_checkpoint(self, state: bytes, time, step, frame, **extra):
         """Replace ``/checkpoint``: the engine state (``Simulation.save_state()``) at ``frame``.
 
         time : s. step : step number. frame : index of the frame the state belongs to.
         extra : numbers or strings the run driver needs to resume (its own clocks), stored
-        as attributes. While the state is being rewritten step = frame = -1 (not valid).
+        as attributes. While the state is being rewritten step = frame = -1 (not valid);
+        the attribute ``crc32`` is the CRC-32 of the state bytes.
         """
-        f = self.file
         data = np.frombuffer(bytes(state), dtype=np.uint8)
-        g = f.require_group("checkpoint")
-        if "state" not in g:
-            g.create_dataset("state", shape=(0,), maxshape=(None,), dtype=np.uint8,
-                             chunks=(_STATE_CHUNK,))
-        g.attrs["time"] = float("nan")
-        g.attrs["step"] = -1
-        g.attrs["frame"] = -1
-        f.flush()
-        ds = g["state"]
-        ds.resize(len(data), axis=0)  # overwrite in place: the file does not grow per checkpoint
-        if len(data):
-            ds[:] = data
-        for k, v in extra.items():
-            g.attrs[k] = v
-        g.attrs["time"] = float(time)
-        g.attrs["step"] = int(step)
-        g.attrs["frame"] = int(frame)
-        f.flush()
+        with self._writing("the checkpoint", len(data)) as f:
+            g = f.require_group("checkpoint")
+            if "state" not in g:
+                g.create_dataset("state", shape=(0,), maxshape=(None,), dtype=np.uint8,
+                                 chunks=(_STATE_CHUNK,))
+            g.attrs["time"] = float("nan")
+            g.attrs["step"] = -1
+            g.attrs["frame"] = -1
+            f.flush()
+            ds = g["state"]
+            ds.resize(len(data), axis=0)  # overwrite in place: the file does not grow per checkpoint
+            if len(data):
+                ds[:] = data
+            for k, v in extra.items():
+                g.attrs[k] = v
+            g.attrs["crc32"] = np.uint32(_crc(data))
+            g.attrs["time"] = float(time)
+            g.attrs["step"] = int(step)
+            g.attrs["frame"] = int(frame)
+            f.flush()
 
     def write_summary(self, summary: dict):
         """Replace ``/summary`` with ``summary`` as JSON (numpy scalars and arrays converted)."""
-        f = self.file
         text = json.dumps(summary, default=_json_default, indent=1)
-        if "summary" in f:
-            del f["summary"]
-        f.create_dataset("summary", data=text, dtype=h5py.string_dtype())
-        f.flush()
+        with self._writing("the summary", len(text)) as f:
+            if "summary" in f:
+                del f["summary"]
+            ds = f.create_dataset("summary", data=text, dtype=h5py.string_dtype())
+            ds.attrs["crc32"] = np.uint32(_crc(text.encode()))
+            f.flush()
 
     def set_status(self, status, stop_reason=None):
         """Set the root ``status`` ("running", "complete" or "failed: <message>") and optionally ``stop_reason``."""
         status = str(status)
         if status not in ("running", "complete") and not status.startswith("failed"):
             raise ValueError(f"status = {status!r}: must be 'running', 'complete' or 'failed: <message>'")
-        self.file.attrs["status"] = status
-        if stop_reason is not None:
-            self.file.attrs["stop_reason"] = str(stop_reason)
-        self.file.flush()
+        with self._writing("the status", len(status)) as f:
+            f.attrs["status"] = status
+            if stop_reason is not None:
+                f.attrs["stop_reason"] = str(stop_reason)
+            f.flush()
 
     def truncate_after_step(self, step, time=None):
         """Drop everything recorded after ``step``, to resume from a checkpoint taken at ``step``.
@@ -690,7 +972,13 @@ class RunWriter(_RunFile):
         if time is None and "track" in f and f["track/time"].shape[0]:
             raise ValueError(f"truncate_after_step({step}): no frame, energy record or checkpoint at this "
                              "step gives the time to cut /track at; pass time=")
-        for name in ("time", "step", "positions", "velocities", "stress", "strain"):
+        with self._writing("the truncation", 0):
+            self._truncate(f, fr, k, step, time)
+
+    def _truncate(self, f, fr, k, step, time):
+        fr.attrs["n_frames"] = np.int64(k)  # uncommit first: a reader never sees a frame being dropped
+        f.flush()
+        for name in ("time", "step", "positions", "velocities", "stress", "strain", "checksum"):
             if name in fr:
                 fr[name].resize(k, axis=0)
         if "contacts" in fr:
@@ -788,11 +1076,13 @@ class Run(_RunFile):
         self._f = _open_h5(self.path, "r")
         try:
             _check_format(self._f, self.path)
-            self.model = _read_model(self._f["model"])
+            self.model = _read_model(self._f["model"], self.path)
+            self._n = _n_frames(self._f["frames"])
+            fr = self._f["frames"]
+            self._sums = fr["checksum"][: self._n] if "checksum" in fr else None
         except BaseException:
             self._f.close()
             raise
-        self._n = _n_frames(self._f["frames"])
 
     def __enter__(self):
         return self
@@ -824,8 +1114,14 @@ class Run(_RunFile):
 
     @property
     def scene_text(self) -> str:
-        """The scene, TOML."""
-        return self.file["scene"].asstr()[()]
+        """The scene, TOML (checked against its CRC-32)."""
+        ds = self.file["scene"]
+        try:
+            text = ds.asstr()[()]
+        except UnicodeDecodeError as e:
+            raise DamagedFileError(f"{self.path}: /scene is not valid UTF-8 ({e.reason} at byte {e.start})") from None
+        _verify(self.path, "/scene", ds.attrs.get("crc32"), _crc(text.encode()))
+        return text
 
     @property
     def n_frames(self) -> int:
@@ -852,9 +1148,17 @@ class Run(_RunFile):
             raise IndexError(f"frame {i} out of range: {self.path} has {self._n} frames")
         return j
 
+    def _check(self, j, column, computed):
+        """DamagedFileError unless ``computed`` matches the stored CRC-32 of ``column`` of frame ``j``."""
+        if self._sums is not None:
+            _verify(self.path, f"frame {j}: /frames/{column}", self._sums[j, CHECKSUM_COLUMNS.index(column)], computed)
+
     def positions(self, i) -> np.ndarray:
         """Node positions of frame ``i``, (n_nodes, 2) float64, m (negative indices allowed)."""
-        return self.file["frames/positions"][self._index(i)]
+        j = self._index(i)
+        p = self.file["frames/positions"][j]
+        self._check(j, "positions", _crc(p))
+        return p
 
     def frame(self, i) -> Frame:
         """Frame ``i`` (negative indices count from the end)."""
@@ -864,14 +1168,36 @@ class Run(_RunFile):
         if "contacts" in fr:
             c = fr["contacts"]
             a, b = (int(x) for x in c["offsets"][j: j + 2])
+            if not 0 <= a <= b <= c["element_a"].shape[0]:
+                raise DamagedFileError(f"{self.path}: frame {j}: /frames/contacts/offsets [{a}, {b}) is outside "
+                                       f"the {c['element_a'].shape[0]} contact rows")
             contacts = {name: c[name][a:b] for name in CONTACT_FIELDS}
-        return Frame(
+            self._check(j, "contacts", _crc(*contacts.values()))
+        frame = Frame(
             index=j, time=float(fr["time"][j]), step=int(fr["step"][j]),
             positions=fr["positions"][j], velocities=fr["velocities"][j],
             stress=fr["stress"][j] if "stress" in fr else None,
             strain=fr["strain"][j] if "strain" in fr else None,
             contacts=contacts,
         )
+        self._check(j, "clock", _clock_crc(frame.step, frame.time))
+        for name in ("positions", "velocities", "stress", "strain"):
+            value = getattr(frame, name)
+            if value is not None:
+                self._check(j, name, _crc(value))
+        return frame
+
+    def verify(self):
+        """Read and check every frame, the checkpoint, the scene and the summary (their
+        CRC-32s and consistency); DamagedFileError naming the first damaged part."""
+        for i in range(self._n):
+            self.frame(i)
+        self.checkpoint
+        self.scene_text
+        self.summary
+        steps = self.steps
+        if len(steps) and np.any(np.diff(steps) < 0):
+            raise DamagedFileError(f"{self.path}: /frames/step is not non-decreasing")
 
     def __iter__(self):
         for i in range(self._n):
@@ -912,23 +1238,49 @@ class Run(_RunFile):
         meta = {k: _plain(v) for k, v in g.attrs.items()}
         if "state" not in g or meta.get("step", -1) < 0:
             return None
-        return g["state"][()].tobytes(), meta
+        state = g["state"][()].tobytes()
+        _verify(self.path, "/checkpoint/state", meta.pop("crc32", None), _crc(state))
+        return state, meta
 
     @property
     def summary(self) -> dict | None:
         """The JSON summary as a dict, or None."""
         if "summary" not in self.file:
             return None
-        return json.loads(self.file["summary"].asstr()[()])
+        ds = self.file["summary"]
+        try:
+            text = ds.asstr()[()]
+            _verify(self.path, "/summary", ds.attrs.get("crc32"), _crc(text.encode()))
+            return json.loads(text)
+        except (UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise DamagedFileError(f"{self.path}: /summary is not valid JSON text ({e})") from None
 
     def __repr__(self):
         state = "closed" if not self._f else f"{self.kind}, {self._n} frames, status {self.status!r}"
         return f"<dfem Run {self.path} ({state})>"
 
 
+def check_resumable(run: Run, kind: str):
+    """RunFileError unless ``run`` can be resumed as a ``kind`` run: the right kind, not
+    complete, with a valid checkpoint (checked against its CRC-32). Returns the checkpoint."""
+    _check_resumable(run.file, run.path, kind)
+    ck = run.checkpoint
+    if ck is None:
+        raise RunFileError(f"{run.path}: has no valid checkpoint to resume from (status {run.status!r})")
+    return ck
+
+
 def open_run(path) -> Run:
-    """Open a run file for reading; raises ValueError if it is not a dfem run file."""
+    """Open a run file for reading; raises RunFileError (a ValueError) if it is not a dfem
+    run file, DamagedFileError if its model fails its checks."""
     return Run(path)
+
+
+def _verify(path, what, stored, computed):
+    """DamagedFileError if a stored CRC-32 (None: none stored, an older file) differs from ``computed``."""
+    if stored is not None and int(stored) != int(computed):
+        raise DamagedFileError(f"{path}: {what} does not match its checksum (stored {int(stored):08x}, "
+                               f"computed {int(computed):08x}): the file is damaged")
 
 
 # --------------------------------------------------------------------------- describe
@@ -1006,4 +1358,5 @@ def describe(path) -> str:
 
 
 __all__ = ["ModelInfo", "RunWriter", "Run", "Frame", "TrackData", "open_run", "describe", "FORMAT",
+           "RunFileError", "DamagedFileError", "check_resumable", "FileInUseError", "RunWriteError", "broken_files", "CHECKSUM_COLUMNS",
            "FORMAT_VERSION", "CONTACT_FIELDS", "TRACK_FIELDS", "ROLE_GRAIN", "ROLE_PROJECTILE"]

@@ -278,7 +278,7 @@ _RULES: dict[str, tuple[str, Any]] = {
     "bed.depth": ("must be finite and > 0 (m)", _positive),
     "bed.packing": ("must be in (0, 1)", lambda v: 0 < v < 1),
     "bed.lattice_spacing": ("must be None or finite and > 0 (m)", lambda v: v is None or _positive(v)),
-    "bed.seed": ("must be an integer >= 0", lambda v: isinstance(v, int) and v >= 0),
+    "bed.seed": ("must be an integer in [0, 2**63)", lambda v: isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2**63),
     "bed.wall_margin": ("must be finite and >= 0 (m)", _nonneg),
     "bed.grain.shape": ("must be 'right', 'equilateral' or 'custom'", lambda v: v in ("right", "equilateral", "custom")),
     "bed.grain.size": ("must be finite and > 0 (m)", _positive),
@@ -404,6 +404,24 @@ def to_dict(scene: Any) -> dict:
     return out
 
 
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def differences(given: Scene, stored: Scene, ignore: tuple[str, ...] = ()) -> list[str]:
+    """The fields where ``given`` differs from ``stored``, one ``"path = given (stored: value)"``
+    each, sorted; fields in ``ignore`` are left out."""
+    a, b = _flat(to_dict(given)), _flat(to_dict(stored))
+    return [f"{k} = {a.get(k)!r} (the file has {b.get(k)!r})" for k in sorted(set(a) | set(b))
+            if k not in ignore and a.get(k) != b.get(k)]
+
+
 def _convert(path: str, hint: Any, value: Any, problems: list[str]) -> Any:
     """`value` as the field's type, or a problem recorded."""
     origin = get_origin(hint)
@@ -499,11 +517,19 @@ def load(path_or_preset: str) -> Scene:
     if path_or_preset in PRESETS:
         return preset(path_or_preset)
     try:
-        with open(path_or_preset, encoding="utf-8") as f:
-            text = f.read()
+        with open(path_or_preset, "rb") as f:
+            raw = f.read()
     except OSError as e:
         raise SceneError([f"scene {path_or_preset!r}: not a preset ({', '.join(PRESETS)}) and not a readable file ({e.strerror})"]) from None
-    return from_toml(text)
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise SceneError([f"{path_or_preset}: not UTF-8 text (byte 0x{raw[e.start]:02x} at offset {e.start}); "
+                          "scene files are UTF-8 TOML"]) from None
+    try:
+        return from_toml(text)
+    except SceneError as e:
+        raise SceneError([f"{path_or_preset}: {p}" for p in e.problems]) from None
 
 
 def _toml_value(v: Any) -> str:

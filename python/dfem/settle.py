@@ -23,7 +23,7 @@ import numpy as np
 
 from . import _core
 from .bed import bulk_packing, lattice_top, pour, surface_profile
-from .io import ModelInfo, RunWriter, open_run
+from .io import ModelInfo, RunWriter, check_resumable, open_run
 from .progress import Interruptible, Progress
 from .scene import Scene, from_toml, to_toml
 from .simulation import bin_obstacles, file_kept_on_stop, gravity_rows, make_simulation, material_rows, next_frame_time, record_frame
@@ -116,12 +116,10 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
     wall0 = time.monotonic()
     if resume:
         with open_run(path) as old:
+            state, cp = check_resumable(old, "bed")
             scene = from_toml(old.scene_text)
-            state, cp = old.checkpoint or (None, None)
             model = old.model
-        if state is None:
-            raise ValueError(f"{path}: no checkpoint to resume from")
-        writer = RunWriter.append(path)
+        writer = RunWriter.append(path, "bed")
         writer.truncate_after_step(int(cp["step"]))
         phase = _Phase(str(cp["phase"]), float(cp["rest_since"]), float(cp["shake_start"]), float(cp["fall_end"]),
                        float(cp.get("unload_start", math.nan)))
