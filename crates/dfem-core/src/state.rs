@@ -4,6 +4,13 @@
 //! into the same model continues the run bit for bit; restoring into a model
 //! that extends the saved one (more bodies appended, e.g. a projectile added to
 //! a settled bed) carries the saved part over.
+//!
+//! Version 4 ends with a CRC-32 (the zlib / ISO-HDLC polynomial) of every byte
+//! before it. Loading checks each count against the model and the bytes left
+//! before allocating anything, refuses non-finite positions, velocities, clocks
+//! and friction history, and refuses a state whose checksum does not match:
+//! a damaged state is an error, never a crash or a silently different run.
+//! Version 3 (no checksum) is still read.
 
 use crate::contact::{History, MAX_POINTS, Pair};
 use crate::energy::{Accumulators, Energies};
@@ -13,7 +20,41 @@ use crate::model::Model;
 use crate::solver::{RestoredState, RigidState, Simulation};
 
 const MAGIC: &[u8; 8] = b"DFEMSTAT";
-const VERSION: u32 = 3;
+const VERSION: u32 = 4;
+/// The oldest version read (without a checksum).
+const VERSION_UNCHECKED: u32 = 3;
+/// Bytes of one node's saved kinematics: x, v and the previous v, two f64 each.
+const NODE_BYTES: usize = 48;
+/// Bytes of one rigid body's saved motion: centre, velocity, angle, spin.
+const RIGID_BYTES: usize = 48;
+/// Fewest bytes of one contact pair (a, b, n_hist with no history).
+const PAIR_MIN_BYTES: usize = 9;
+
+/// CRC-32 lookup table (reflected polynomial 0xEDB88320, as zlib's `crc32`).
+const CRC_TABLE: [u32; 256] = {
+    let mut t = [0u32; 256];
+    let mut i = 0;
+    while i < 256 {
+        let mut c = i as u32;
+        let mut k = 0;
+        while k < 8 {
+            c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
+            k += 1;
+        }
+        t[i] = c;
+        i += 1;
+    }
+    t
+};
+
+/// CRC-32 of `bytes` (equal to zlib's `crc32(bytes)`).
+pub fn crc32(bytes: &[u8]) -> u32 {
+    let mut c = !0u32;
+    for &b in bytes {
+        c = CRC_TABLE[((c ^ b as u32) & 0xff) as usize] ^ (c >> 8);
+    }
+    !c
+}
 
 /// FNV-1a hash of the first `n_nodes` reference nodes and `n_elements` element connectivities.
 fn fingerprint(m: &Model, n_nodes: usize, n_elements: usize) -> u64 {
@@ -76,8 +117,11 @@ struct Reader<'a> {
 }
 
 impl Reader<'_> {
+    fn left(&self) -> usize {
+        self.b.len() - self.at
+    }
     fn take(&mut self, n: usize) -> Result<&[u8], InputError> {
-        if self.at + n > self.b.len() {
+        if n > self.left() {
             return Err(InputError::new(format!("state is truncated at byte {} of {}", self.at, self.b.len())));
         }
         let s = &self.b[self.at..self.at + n];
@@ -96,8 +140,29 @@ impl Reader<'_> {
     fn f64(&mut self) -> Result<f64, InputError> {
         Ok(f64::from_le_bytes(self.take(8)?.try_into().unwrap()))
     }
-    fn vec2(&mut self) -> Result<Vec2, InputError> {
-        Ok(Vec2::new(self.f64()?, self.f64()?))
+    /// A finite f64 named `what` (for the error).
+    fn finite(&mut self, what: &str) -> Result<f64, InputError> {
+        let at = self.at;
+        let v = self.f64()?;
+        if !v.is_finite() {
+            return Err(InputError::new(format!("state: {what} = {v} at byte {at}: must be finite (the state is damaged)")));
+        }
+        Ok(v)
+    }
+    /// A finite vector named `what` (for the error).
+    fn finite2(&mut self, what: &str) -> Result<Vec2, InputError> {
+        Ok(Vec2::new(self.finite(what)?, self.finite(what)?))
+    }
+    /// Refuses a count whose items (`item_bytes` each) cannot fit in the bytes left.
+    fn fits(&self, count: usize, item_bytes: usize, what: &str) -> Result<(), InputError> {
+        match count.checked_mul(item_bytes) {
+            Some(n) if n <= self.left() => Ok(()),
+            _ => Err(InputError::new(format!(
+                "state: {count} {what} cannot fit in the {} bytes left at byte {} (the state is damaged or truncated)",
+                self.left(),
+                self.at
+            ))),
+        }
     }
 }
 
@@ -152,6 +217,8 @@ impl Simulation {
                 w.vec2(h.xi);
             }
         }
+        let crc = crc32(&w.0);
+        w.u32(crc);
         w.0
     }
 
@@ -166,12 +233,14 @@ impl Simulation {
             return Err(InputError::new("state: not a dfem state (bad magic bytes)"));
         }
         let version = r.u32()?;
-        if version != VERSION {
-            return Err(InputError::new(format!("state: version {version}, this dfem reads version {VERSION}")));
+        if version != VERSION && version != VERSION_UNCHECKED {
+            return Err(InputError::new(format!(
+                "state: version {version}, this dfem reads versions {VERSION_UNCHECKED} and {VERSION}"
+            )));
         }
         let m = self.model();
-        let (nn, ne, ns) = (r.u64()? as usize, r.u64()? as usize, r.u64()? as usize);
-        let (mn, me, ms) = (m.x0.len(), m.n_elements(), m.contact_elements.len());
+        let (nn, ne, ns) = (r.u64()?, r.u64()?, r.u64()?);
+        let (mn, me, ms) = (m.x0.len() as u64, m.n_elements() as u64, m.contact_elements.len() as u64);
         let same = nn == mn && ne == me && ns == ms;
         if !same && !(allow_extension && nn <= mn && ne <= me && ns <= ms) {
             return Err(InputError::new(format!(
@@ -179,36 +248,49 @@ impl Simulation {
                 if allow_extension { " (an extension must not be smaller)" } else { ": they must match (or allow extension)" }
             )));
         }
+        // Bounded by the model's counts, so they fit in usize.
+        let (nn, ne) = (nn as usize, ne as usize);
         let fp = r.u64()?;
         if fp != fingerprint(m, nn, ne) {
             return Err(InputError::new("state was saved from a different model (its nodes or elements differ)"));
         }
         let same_masses = r.u64()? == mass_fingerprint(m, nn);
         let n_rigid_model = self.rigid_states().len();
-        let time = r.f64()?;
+        let time = r.finite("time")?;
         let step = r.u64()?;
-        let dt = r.f64()?;
-        let stable0 = r.f64()?;
-        let max_depth_fraction_run = r.f64()?;
+        let dt = r.finite("dt")?;
+        if dt < 0.0 {
+            return Err(InputError::new(format!("state: dt = {dt}: must be >= 0 (the state is damaged)")));
+        }
+        let stable0 = r.finite("stable increment")?;
+        let max_depth_fraction_run = r.finite("max_depth_fraction_run")?;
+        r.fits(nn, NODE_BYTES, "nodes")?;
         let mut x = Vec::with_capacity(nn);
         for _ in 0..nn {
-            x.push(r.vec2()?);
+            x.push(r.finite2("node position")?);
         }
         let mut v = Vec::with_capacity(nn);
         for _ in 0..nn {
-            v.push(r.vec2()?);
+            v.push(r.finite2("node velocity")?);
         }
         let mut v_prev = Vec::with_capacity(nn);
         for _ in 0..nn {
-            v_prev.push(r.vec2()?);
+            v_prev.push(r.finite2("node velocity")?);
         }
-        let nr = r.u64()? as usize;
-        if nr > n_rigid_model {
+        let nr = r.u64()?;
+        if nr > n_rigid_model as u64 {
             return Err(InputError::new(format!("state holds {nr} rigid bodies, the model has {n_rigid_model}")));
         }
+        let nr = nr as usize;
+        r.fits(nr, RIGID_BYTES, "rigid bodies")?;
         let mut rigid = Vec::with_capacity(nr);
         for _ in 0..nr {
-            rigid.push(RigidState { centre: r.vec2()?, velocity: r.vec2()?, angle: r.f64()?, spin: r.f64()? });
+            rigid.push(RigidState {
+                centre: r.finite2("rigid body centre")?,
+                velocity: r.finite2("rigid body velocity")?,
+                angle: r.finite("rigid body angle")?,
+                spin: r.finite("rigid body spin")?,
+            });
         }
         let mut acc = [0.0; 9];
         for a in acc.iter_mut() {
@@ -218,17 +300,32 @@ impl Simulation {
         for a in last.iter_mut() {
             *a = r.f64()?;
         }
-        let np = r.u64()? as usize;
+        let np = r.u64()?;
+        let np = usize::try_from(np).unwrap_or(usize::MAX);
+        r.fits(np, PAIR_MIN_BYTES, "contact pairs")?;
         let mut pairs = Vec::with_capacity(np);
         for _ in 0..np {
             let mut p = Pair { a: r.u32()?, b: r.u32()?, n_hist: r.u8()?, hist: [History::default(); MAX_POINTS], axis: crate::contact::narrow_phase::NO_AXIS, sqrt_reduced_mass: 0.0 };
             if p.n_hist as usize > MAX_POINTS {
-                return Err(InputError::new("state: corrupt contact history"));
+                return Err(InputError::new(format!(
+                    "state: contact pair ({}, {}) has {} history points, at most {MAX_POINTS} (the state is damaged)",
+                    p.a, p.b, p.n_hist
+                )));
             }
             for k in 0..p.n_hist as usize {
-                p.hist[k] = History { key: r.u8()?, xi: r.vec2()? };
+                p.hist[k] = History { key: r.u8()?, xi: r.finite2("friction history")? };
             }
             pairs.push(p);
+        }
+        if version >= VERSION {
+            let body = r.at;
+            let stored = r.u32()?;
+            let computed = crc32(&bytes[..body]);
+            if stored != computed {
+                return Err(InputError::new(format!(
+                    "state: checksum mismatch (stored {stored:08x}, computed {computed:08x}): the state is damaged"
+                )));
+            }
         }
         if r.at != bytes.len() {
             return Err(InputError::new(format!("state has {} trailing bytes", bytes.len() - r.at)));
