@@ -72,7 +72,7 @@ _ROWS_CHUNK = 4096  # rows per chunk of the 1D-appended datasets (contacts, ener
 _STATE_CHUNK = 1 << 16  # bytes per chunk of /checkpoint/state
 #: per-frame checksum columns of /frames/checksum ("clock" covers step and time)
 CHECKSUM_COLUMNS = ("positions", "velocities", "stress", "strain", "contacts", "clock")
-_RESERVE_SLACK = 1 << 18  # bytes reserved beyond 1.25 times a write's payload (HDF5 metadata, status)
+_RESERVE_SLACK = 1 << 16  # bytes reserved beyond 1.25 times a write's payload (HDF5 metadata, status)
 _BROKEN: list[Path] = []  # files whose HDF5 write failed mid-way: the process must not close them
 
 
@@ -392,6 +392,8 @@ def _check_format(f, path):
                          "upgrade dfem")
     missing = [name for name in ("kind", "status") if name not in f.attrs]
     missing += [name for name in ("scene", "model", "frames") if name not in f]
+    if "frames" in f:
+        missing += [f"frames/{name}" for name in ("time", "step", "positions", "velocities") if name not in f["frames"]]
     if missing:
         raise DamagedFileError(f"{path}: dfem run file is missing {', '.join(missing)}")
     kind = _plain(f.attrs["kind"])
@@ -454,6 +456,18 @@ def _resizable(group, name, trailing, dtype, chunk_rows, compression):
     return group.create_dataset(name, shape=(0,) + tuple(trailing), maxshape=(None,) + tuple(trailing),
                                 dtype=dtype, chunks=chunk, compression=compression,
                                 shuffle=compression is not None)
+
+
+def _room(ds, rows) -> int:
+    """Bytes HDF5 may allocate to append ``rows`` rows to ``ds``: the rows plus one whole new
+    chunk (chunks are allocated whole). ``ds`` may be a (trailing shape, dtype, chunk rows) triple
+    for a dataset not yet created."""
+    if isinstance(ds, tuple):
+        trailing, dtype, chunk_rows = ds
+    else:
+        trailing, dtype, chunk_rows = ds.shape[1:], ds.dtype, (ds.chunks or (1,))[0]
+    row = int(np.prod(trailing, dtype=np.int64)) * np.dtype(dtype).itemsize
+    return (int(rows) + int(chunk_rows)) * row
 
 
 def _first_after(values, limit) -> int:
@@ -558,7 +572,8 @@ class RunWriter(_RunFile):
             self._release()
             raise
         text = str(scene_text)
-        with self._writing("the file header", 16 * model.n_nodes + len(text)):
+        header = sum(getattr(model, name).nbytes for name in _MODEL_ARRAYS) + len(text.encode())
+        with self._writing("the file header", header):
             f.attrs["format"] = FORMAT
             f.attrs["format_version"] = FORMAT_VERSION
             f.attrs["kind"] = kind
@@ -644,7 +659,8 @@ class RunWriter(_RunFile):
         return False
 
     def close(self):
-        """Flush and close the file, give back the unused reserved room, release the lock (idempotent)."""
+        """Flush and close the file and release the lock (idempotent). The room reserved for the
+        next write (at most 1.25 payloads + 64 KiB) stays at the end of the file: HDF5 ignores it."""
         if self.path in _BROKEN:  # HDF5 cannot close it without writing a damaged cache
             self._f = None
             return
@@ -652,14 +668,8 @@ class RunWriter(_RunFile):
             f, self._f = self._f, None
             try:
                 f.flush()
-                used = f.id.get_filesize()
             finally:
                 f.close()
-            try:
-                if os.path.getsize(self.path) > used:
-                    os.truncate(self.path, used)
-            except OSError:
-                pass
         self._release()
 
     def _release(self):
@@ -812,7 +822,10 @@ class RunWriter(_RunFile):
         sums["clock"] = _clock_crc(step, time)
         if rows is not None:
             sums["contacts"] = _crc(*rows.values())
-        payload = sum(v.nbytes for v in per_frame.values()) + sum(v.nbytes for v in (rows or {}).values())
+        payload = sum(_room(h[name], 1) for name in per_frame) + sum(_room(h[name], 1) for name in ("step", "time"))
+        payload += _room(h["checksum"], 1) if "checksum" in h else 0
+        if rows is not None:
+            payload += sum(_room(h["contacts/" + name], len(v)) for name, v in rows.items()) + _room(h["offsets"], 1)
         k = self.n_frames
         with self._writing(f"frame {k}", payload) as f:
             for name, value in per_frame.items():  # overwrites what an interrupted write left beyond frame k
@@ -848,7 +861,8 @@ class RunWriter(_RunFile):
             table = self._columns("energies")
             if set(cols) != set(table):
                 raise ValueError(f"energies: keys {sorted(cols)} differ from the file's {sorted(table)}")
-        with self._writing("the energy records", 8 * k * len(cols)):
+        room = sum(_room(((), np.float64, _ROWS_CHUNK), k) for _ in cols)
+        with self._writing("the energy records", room):
             if "energies" not in f:
                 g = f.create_group("energies", track_order=True)
                 for name, v in cols.items():
@@ -874,7 +888,8 @@ class RunWriter(_RunFile):
         k = len(np.reshape(rows["time"], (-1,)))
         cols = {name: _array(np.reshape(rows[name], (k,) + trailing), dtype, (k,) + trailing, f"track[{name!r}]")
                 for name, (trailing, dtype) in TRACK_FIELDS.items()}
-        with self._writing("the track", sum(v.nbytes for v in cols.values())):
+        room = sum(_room((trailing, dtype, _ROWS_CHUNK), k) for trailing, dtype in TRACK_FIELDS.values())
+        with self._writing("the track", room):
             table = self._track_table()
             n = min(ds.shape[0] for ds in table.values())
             for name, v in cols.items():
@@ -893,7 +908,8 @@ class RunWriter(_RunFile):
 
     def set_track_attrs(self, **attrs):
         """Set attributes of ``/track``: radius (m), angle_deg, speed (m/s), aim_x (m), surface_y (m), launch."""
-        with self._writing("the track attributes", 0) as f:
+        room = sum(_room((trailing, dtype, _ROWS_CHUNK), 0) for trailing, dtype in TRACK_FIELDS.values())
+        with self._writing("the track attributes", room) as f:
             self._track_table()
             g = f["track"]
             for key, value in attrs.items():
@@ -909,7 +925,7 @@ class RunWriter(_RunFile):
         the attribute ``crc32`` is the CRC-32 of the state bytes.
         """
         data = np.frombuffer(bytes(state), dtype=np.uint8)
-        with self._writing("the checkpoint", len(data)) as f:
+        with self._writing("the checkpoint", len(data) + _STATE_CHUNK) as f:
             g = f.require_group("checkpoint")
             if "state" not in g:
                 g.create_dataset("state", shape=(0,), maxshape=(None,), dtype=np.uint8,

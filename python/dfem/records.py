@@ -17,11 +17,13 @@ MAX_FIELD_FRAMES = 4
 def impact_record(path: str | Path, label: str | None = None) -> ImpactRecord:
     """Everything the analysis needs from the impact file `path`.
 
-    Grains are the triangles whose body is a grain; the pre-impact bed is frame 0
+    The whole file is verified first (:meth:`dfem.io.Run.verify`). Grains are the
+    triangles whose body is a grain; the pre-impact bed is frame 0
     and the post-impact bed the last frame; up to four evenly spaced frames with
     stress (or contacts) become field frames.
     """
     with open_run(path) as run:
+        run.verify()  # every checksum: a damaged file is refused, not analysed
         if run.kind != "impact":
             raise ValueError(f"{path}: is a {run.kind!r} file; analysis needs an impact file (dfem impact)")
         if run.track is None or run.n_frames < 2:

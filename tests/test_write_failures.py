@@ -1,0 +1,335 @@
+"""Nothing lost: write failures, damaged files, resume misuse, two writers.
+
+A run that cannot write (file-size limit under ``ulimit -f``, a full disk) exits
+3 with one line, never crashes, and leaves a file that opens with every complete
+frame intact; ``--resume`` then completes it to the frames of an uninterrupted
+run. A damaged part of a file is refused by name; resume refuses what does not
+match; a second writer is refused while the first holds the file.
+"""
+
+import errno
+import os
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+
+from dfem import cli, io
+from dfem.impact import impact
+from dfem.scene import from_dict, from_toml
+from dfem.settle import settle
+
+from test_workflow import SHOT, TINY
+
+FRAME_INTERVAL = 0.0005  # s: many frames, so that a size limit falls in the middle of the run
+
+
+@pytest.fixture(scope="module")
+def bed(tmp_path_factory):
+    path = tmp_path_factory.mktemp("bed") / "bed.h5"
+    settle(from_toml(TINY), path, quiet=True)
+    return path
+
+
+def shot_args(bed, out):
+    return ["impact", str(bed), "-o", str(out), "--angle", "70", "--speed", "3", "--aim-x", "0.03",
+            "--duration", "0.012", "--scene", str(out.parent / "shot.toml"), "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def full(bed, tmp_path_factory):
+    """The uninterrupted impact, and the scene file its command line uses."""
+    d = tmp_path_factory.mktemp("full")
+    with io.open_run(bed) as b:
+        scene = from_dict({**SHOT, "outputs": {"frame_interval": FRAME_INTERVAL}}, base=from_toml(b.scene_text))
+    from dfem.scene import to_toml
+
+    (d / "shot.toml").write_text(to_toml(scene))
+    path = d / "full.h5"
+    assert cli.main(shot_args(bed, path)) == 0
+    return path
+
+
+def frames_of(path):
+    with io.open_run(path) as run:
+        run.verify()
+        return [run.frame(i) for i in range(run.n_frames)]
+
+
+def same_frames(cut, whole):
+    for a, b in zip(cut, whole):
+        assert a.step == b.step and a.time == b.time
+        for name in ("positions", "velocities", "stress", "strain"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), (a.index, name)
+        for name in io.CONTACT_FIELDS:
+            assert np.array_equal(a.contacts[name], b.contacts[name]), (a.index, name)
+
+
+def run_limited(args, limit_bytes, cwd, pre=""):
+    """`dfem ARGS` in a child process under ``ulimit -f`` (KiB blocks)."""
+    code = pre + "import sys; from dfem.cli import main; sys.exit(main(sys.argv[1:]))"
+    quoted = " ".join("'" + a + "'" for a in args)
+    cmd = f"ulimit -f {max(1, limit_bytes // 1024)}; exec '{sys.executable}' -c \"{code}\" {quoted}"
+    return subprocess.run(["bash", "-c", cmd], cwd=cwd, capture_output=True, text=True, timeout=300)
+
+
+def copy_scene(full, d):
+    (d / "shot.toml").write_text((full.parent / "shot.toml").read_text())
+
+
+@pytest.mark.parametrize("fraction", [0.6, 0.85])
+def test_a_size_limit_exits_3_keeps_complete_frames_and_resume_completes(bed, full, tmp_path, fraction):
+    copy_scene(full, tmp_path)
+    cut = tmp_path / "cut.h5"
+    whole = frames_of(full)
+    p = run_limited(shot_args(bed, cut), int(fraction * os.path.getsize(full)), tmp_path)
+    assert p.returncode == cli.EXIT_RUN, p.stderr
+    lines = [line for line in p.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "file size limit" in lines[0] and str(cut) in lines[0], p.stderr
+    with io.open_run(cut) as run:
+        assert run.status.startswith("failed: write: file size limit")
+        n = run.n_frames
+    assert 1 <= n < len(whole)
+    same_frames(frames_of(cut), whole)
+    # Resume (no limit now) gives the frames of the uninterrupted run.
+    assert cli.main(shot_args(bed, cut)[:-1] + ["--resume", "--quiet"]) == 0
+    got = frames_of(cut)
+    assert len(got) == len(whole)
+    same_frames(got, whole)
+
+
+def test_a_failure_during_resume_is_handled_the_same_way(bed, full, tmp_path):
+    copy_scene(full, tmp_path)
+    cut = tmp_path / "cut.h5"
+    size = os.path.getsize(full)
+    assert run_limited(shot_args(bed, cut), int(0.55 * size), tmp_path).returncode == cli.EXIT_RUN
+    with io.open_run(cut) as run:
+        first = run.n_frames
+    p = run_limited(shot_args(bed, cut) + ["--resume"], int(0.8 * size), tmp_path)
+    assert p.returncode == cli.EXIT_RUN and "file size limit" in p.stderr
+    with io.open_run(cut) as run:
+        assert run.status.startswith("failed: write") and first < run.n_frames < len(frames_of(full))
+    same_frames(frames_of(cut), frames_of(full))
+    assert cli.main(shot_args(bed, cut) + ["--resume"]) == 0
+    same_frames(frames_of(cut), frames_of(full))
+    assert len(frames_of(cut)) == len(frames_of(full))
+
+
+def test_hdf5_failing_mid_write_exits_3_without_a_crash(bed, full, tmp_path):
+    """Where room cannot be reserved (a filesystem without fallocate), HDF5 itself meets the
+    limit: still one line and exit 3, never a segmentation fault."""
+    copy_scene(full, tmp_path)
+    cut = tmp_path / "cut.h5"
+    pre = ("import os, errno; "
+           "os.posix_fallocate = lambda *a: (_ for _ in ()).throw(OSError(errno.EOPNOTSUPP, 'unsupported')); ")
+    p = run_limited(shot_args(bed, cut), int(0.5 * os.path.getsize(full)), tmp_path, pre=pre)
+    assert p.returncode == cli.EXIT_RUN, (p.returncode, p.stderr)
+    lines = [line for line in p.stderr.splitlines() if line.startswith("dfem:")]
+    assert len(lines) == 1 and "file size limit" in lines[0], p.stderr
+
+
+def test_a_full_disk_marks_the_file_failed_and_keeps_its_frames(bed, full, tmp_path, monkeypatch, capsys):
+    copy_scene(full, tmp_path)
+    cut = tmp_path / "cut.h5"
+    real = os.posix_fallocate
+    room = 0.5 * os.path.getsize(full)  # bytes "on the disk"
+
+    def fallocate(fd, offset, length):
+        if offset + length > room:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(fd, offset, length)
+
+    monkeypatch.setattr(os, "posix_fallocate", fallocate)
+    assert cli.main(shot_args(bed, cut)) == cli.EXIT_RUN
+    assert "no space left" in capsys.readouterr().err
+    monkeypatch.undo()
+    with io.open_run(cut) as run:
+        assert run.status.startswith("failed: write: no space left")
+        assert 0 < run.n_frames
+    same_frames(frames_of(cut), frames_of(full))
+    assert cli.main(shot_args(bed, cut) + ["--resume"]) == 0
+    assert len(frames_of(cut)) == len(frames_of(full))
+
+
+def test_a_partial_frame_is_never_counted(full, tmp_path):
+    """Datasets one frame ahead of the commit count (a write cut between its two flushes)."""
+    path = tmp_path / "run.h5"
+    path.write_bytes(full.read_bytes())
+    with h5py.File(path, "a") as f:
+        n = int(f["frames"].attrs["n_frames"])
+        f["frames"].attrs["n_frames"] = n - 1
+    with io.open_run(path) as run:
+        assert run.n_frames == n - 1 and len(run.times) == n - 1
+        with pytest.raises(IndexError):
+            run.frame(n - 1)
+
+
+# ----- damaged files -----------------------------------------------------------------
+
+
+def damage(path, dataset, index):
+    with h5py.File(path, "a") as f:
+        ds = f[dataset]
+        flat = ds[()].reshape(-1).view(np.uint8).copy()
+        flat[index % len(flat)] ^= 0x10
+        ds[...] = flat.view(ds.dtype).reshape(ds.shape)
+
+
+@pytest.mark.parametrize("dataset, expect", [
+    ("frames/positions", "frames/positions"),
+    ("frames/velocities", "frames/velocities"),
+    ("frames/stress", "frames/stress"),
+    ("frames/strain", "frames/strain"),
+    ("frames/time", "frames/clock"),
+    ("frames/step", "frames/clock"),
+    ("frames/contacts/normal_force", "frames/contacts"),
+    ("frames/contacts/point", "frames/contacts"),
+    ("checkpoint/state", "/checkpoint/state"),
+])
+def test_a_damaged_frame_or_checkpoint_is_refused_by_name(full, tmp_path, dataset, expect):
+    path = tmp_path / "run.h5"
+    path.write_bytes(full.read_bytes())
+    damage(path, dataset, 12345)
+    with io.open_run(path) as run, pytest.raises(io.DamagedFileError, match=expect):
+        run.verify()
+    assert cli.main(["analyze", str(path), "-o", str(tmp_path / "a"), "--quiet"]) == cli.EXIT_INPUT
+
+
+@pytest.mark.parametrize("dataset", ["model/nodes0", "model/triangles", "model/materials"])
+def test_a_damaged_model_is_refused_on_open(full, tmp_path, dataset):
+    path = tmp_path / "run.h5"
+    path.write_bytes(full.read_bytes())
+    damage(path, dataset, 7)
+    with pytest.raises(io.DamagedFileError, match="/model"):
+        io.open_run(path)
+
+
+def test_every_flipped_byte_of_a_small_state_is_refused_by_the_engine():
+    """Every byte of a saved state flipped (three patterns): refused with an error, none
+    accepted, none crashes; the intact state restores to the same bytes."""
+    from test_io import build_engine_run
+
+    _, make_sim = build_engine_run()
+    sim = make_sim()
+    sim.step(300)
+    state = sim.save_state()
+    refused = 0
+    for pattern in (0x01, 0x80, 0xFF):
+        for i in range(len(state)):
+            bad = bytearray(state)
+            bad[i] ^= pattern
+            with pytest.raises(ValueError):
+                make_sim().load_state(bytes(bad))
+            refused += 1
+    assert refused == 3 * len(state)
+    ok = make_sim()
+    ok.load_state(state)
+    assert ok.save_state() == state
+
+
+def test_flipped_bytes_of_a_stored_checkpoint_are_refused_by_name(full, tmp_path):
+    path = tmp_path / "run.h5"
+    path.write_bytes(full.read_bytes())
+    with io.open_run(path) as run:
+        n = len(run.checkpoint[0])
+    for i in np.linspace(0, n - 1, 25).astype(int):
+        damage(path, "checkpoint/state", int(i))
+        with io.open_run(path) as run, pytest.raises(io.DamagedFileError, match="/checkpoint/state does not match"):
+            run.checkpoint
+        damage(path, "checkpoint/state", int(i))  # flipped back: intact again
+        with io.open_run(path) as run:
+            assert run.checkpoint is not None
+
+
+def test_a_bed_missing_its_parts_is_named(bed, tmp_path, capsys):
+    for part in ("model/triangles", "frames/positions", "summary"):
+        path = tmp_path / (part.replace("/", "_") + ".h5")
+        path.write_bytes(bed.read_bytes())
+        with h5py.File(path, "a") as f:
+            del f[part]
+        status = cli.main(["impact", str(path), "-o", str(tmp_path / "out.h5"), "--quiet"])
+        err = capsys.readouterr().err
+        assert status == cli.EXIT_INPUT, err
+        assert err.count("\n") == 1 and part.split("/")[-1] in err and "Traceback" not in err
+
+
+# ----- resume misuse, output = input, two writers ---------------------------------------
+
+
+def test_resume_refuses_a_complete_run_the_other_kind_and_other_options(bed, full, tmp_path, capsys):
+    copy_scene(full, tmp_path)
+    before = full.read_bytes()
+    assert cli.main(shot_args(bed, full) + ["--resume"]) == cli.EXIT_INPUT
+    assert "complete" in capsys.readouterr().err
+    assert full.read_bytes() == before
+    bed_copy = tmp_path / "bed.h5"
+    bed_copy.write_bytes(bed.read_bytes())
+    assert cli.main(shot_args(bed, bed_copy) + ["--resume"]) == cli.EXIT_INPUT
+    assert "is a bed file, not an impact file" in capsys.readouterr().err
+    with io.open_run(bed_copy) as b:
+        assert b.status == "complete"
+    cut = tmp_path / "cut.h5"
+    assert run_limited(shot_args(bed, cut), int(0.5 * os.path.getsize(full)), tmp_path).returncode == cli.EXIT_RUN
+    args = shot_args(bed, cut) + ["--resume"]
+    args[args.index("--angle") + 1] = "40"
+    args[args.index("--speed") + 1] = "4"
+    assert cli.main(args) == cli.EXIT_INPUT
+    err = capsys.readouterr().err
+    assert "projectile.angle_deg = 40.0 (the file has 70.0)" in err and "projectile.speed = 4.0" in err
+    assert cli.main(["impact", str(tmp_path / "nowhere.h5"), "-o", str(cut), "--resume", "--quiet"]) == cli.EXIT_INPUT
+    assert "nowhere.h5: no such file" in capsys.readouterr().err
+    assert cli.main(["settle", "small", "-o", str(cut), "--resume", "--quiet"]) == cli.EXIT_INPUT
+    assert "is an impact file, not a bed file" in capsys.readouterr().err
+    with io.open_run(cut) as run:
+        assert run.status.startswith("failed: write")
+
+
+def test_settle_resume_refuses_other_options(tmp_path, capsys):
+    scene_file = tmp_path / "tiny.toml"
+    scene_file.write_text(TINY)
+    path = tmp_path / "bed.h5"
+    assert cli.main(["settle", str(scene_file), "-o", str(path), "--quiet"]) == 0
+    assert cli.main(["settle", str(scene_file), "-o", str(path), "--resume", "--quiet"]) == cli.EXIT_INPUT
+    assert "complete" in capsys.readouterr().err
+    with h5py.File(path, "a") as f:
+        f.attrs["status"] = "running"
+    assert cli.main(["settle", str(scene_file), "-o", str(path), "--resume", "--seed", "7", "--quiet"]) == cli.EXIT_INPUT
+    assert "bed.seed = 7 (the file has 1)" in capsys.readouterr().err
+
+
+def test_output_equal_to_an_input_is_refused(bed, full, tmp_path, capsys):
+    copy_scene(full, tmp_path)
+    b = tmp_path / "bed.h5"
+    b.write_bytes(bed.read_bytes())
+    before = b.read_bytes()
+    assert cli.main(["impact", str(b), "-o", str(b), "--quiet"]) == cli.EXIT_INPUT
+    assert "is the input bed file" in capsys.readouterr().err
+    assert cli.main(["impact", str(b), "-o", str(tmp_path / "shot.toml"), "--scene", str(tmp_path / "shot.toml")]) == cli.EXIT_INPUT
+    assert "--scene file" in capsys.readouterr().err
+    assert b.read_bytes() == before
+    assert cli.main(["analyze", str(full), "-o", str(full)]) == cli.EXIT_INPUT
+    assert cli.main(["export", str(full), "--movie", str(full)]) == cli.EXIT_INPUT
+    assert "is the run file" in capsys.readouterr().err
+
+
+def test_a_second_writer_is_refused_while_the_first_holds_the_file(bed, full, tmp_path, capsys):
+    copy_scene(full, tmp_path)
+    path = tmp_path / "run.h5"
+    with io.open_run(full) as run:
+        model = run.model
+    first = io.RunWriter(path, "impact", "", model, 0)
+    try:
+        with pytest.raises(io.FileInUseError, match="in use by another process"):
+            io.RunWriter(path, "impact", "", model, 0)
+        with pytest.raises(io.FileInUseError):
+            io.RunWriter.append(path)
+        code = ("import sys; from dfem.cli import main; sys.exit(main(sys.argv[1:]))")
+        p = subprocess.run([sys.executable, "-c", code] + shot_args(bed, path), cwd=tmp_path, capture_output=True,
+                           text=True, timeout=120)
+        assert p.returncode == cli.EXIT_INPUT and "in use by another process" in p.stderr, p.stderr
+        assert first.file.attrs["status"] == "running"  # untouched by the refused writers
+    finally:
+        first.close()
+    assert cli.main(shot_args(bed, path)) == 0  # free again once the first has closed
