@@ -17,10 +17,11 @@
 //! (face on face) are solved exactly (2x2); three or more use the diagonal.
 //!
 //! **Integration.** Within one step the dashpot acts on nodes, whose effective
-//! mass `m_node` (lumped masses through the face's shape functions; the body's
-//! for a rigid body) may be far smaller than the body's. With `y = |f| dt /
-//! (m_node |v|)` the fraction of the nodes' relative normal velocity that one
-//! step of `f = -c v` removes, the force is applied as it is while `y <= 1/2`
+//! mass (lumped masses through the face's shape functions, in a node-level
+//! Delassus matrix `W_node`; the body's own terms for a rigid body) may be far
+//! smaller than the body's. With `y` the largest fraction of a point's relative
+//! normal velocity that one step of the forces removes together
+//! (`dt W_node f / v`), the forces are applied as they are while `y <= 1/2`
 //! (explicit, second order: the grain contacts of a bed have `y ~ 0.3`) and
 //! capped smoothly above, `y -> 1/2 + (1 - exp(-2 (y - 1/2))) / 2 < 1`, so the
 //! dashpot never removes more than the nodes' whole relative motion in a step:
@@ -46,8 +47,9 @@ pub struct ManifoldMobility {
     pub n: usize,
     /// Body-level Delassus matrix `W` (1/kg), see the module docs.
     pub w: [[f64; MAX_POINTS]; MAX_POINTS],
-    /// Node-level inverse effective mass of each point, 1/kg.
-    pub inv_node_mass: [f64; MAX_POINTS],
+    /// Node-level Delassus matrix (1/kg): the same with the lumped masses of the nodes
+    /// each point's force reaches through its shape functions (a rigid body's own terms).
+    pub node: [[f64; MAX_POINTS]; MAX_POINTS],
 }
 
 /// Normal damping forces on A (N, along the normal from B to A) at the points of
@@ -72,7 +74,7 @@ pub fn manifold_damping(
     let mut vd = [0.0; MAX_POINTS];
     for p in 0..m.n {
         let c_pp = if m.w[p][p] > 0.0 { coef / m.w[p][p].sqrt() } else { 0.0 };
-        let y = capped(c_pp * dt * m.inv_node_mass[p]);
+        let y = capped(c_pp * dt * m.node[p][p]);
         let beta = if y <= 0.5 { 1.0 } else { 2.0 * (1.0 - y) };
         vd[p] = v[p] + beta * 0.5 * (v[p] - v_prev[p]);
     }
@@ -113,14 +115,19 @@ pub fn manifold_damping(
             f[p] *= 0.5 + (depth[p] / (-vd[p] * dt)).min(1.0);
         }
     }
-    // Never more than the nodes' own relative motion in one step.
+    // Never more than the nodes' own relative motion in one step: the velocity change
+    // the forces make together, dt W_node f, against the velocity they damp.
+    let mut y_max = 0.0f64;
     for p in 0..m.n {
-        let (fp, vp) = (f[p], vd[p]);
-        if fp != 0.0 && vp != 0.0 {
-            let y = fp.abs() * dt * m.inv_node_mass[p] / vp.abs();
-            if y > 0.5 {
-                f[p] = fp * capped(y) / y;
-            }
+        let dv: f64 = (0..m.n).map(|q| m.node[p][q] * f[q]).sum::<f64>() * dt;
+        if vd[p] != 0.0 {
+            y_max = y_max.max((dv / vd[p]).abs());
+        }
+    }
+    if y_max > 0.5 {
+        let scale = capped(y_max) / y_max;
+        for fp in f.iter_mut().take(m.n) {
+            *fp *= scale;
         }
     }
     f
@@ -144,7 +151,7 @@ mod tests {
         let kn = 1e6;
         let zeta = damping_ratio_for_restitution(e);
         let dt = std::f64::consts::PI * (m / kn).sqrt() / steps_per_contact;
-        let mob = ManifoldMobility { n: 1, w: [[1.0 / m, 0.0, 0.0, 0.0]; MAX_POINTS], inv_node_mass: [1.0 / m_node; MAX_POINTS] };
+        let mob = ManifoldMobility { n: 1, w: [[1.0 / m, 0.0, 0.0, 0.0]; MAX_POINTS], node: [[1.0 / m_node, 0.0, 0.0, 0.0]; MAX_POINTS] };
         // x is the gap (negative = overlap); v at half steps.
         let (mut x, mut v, mut v_prev) = (0.0, -1.0, -1.0);
         let mut touched = false;
@@ -185,7 +192,7 @@ mod tests {
         let kn = 1e6;
         let c = 2.0 * 0.9 * (kn * 1.0f64).sqrt();
         let dt = 4.0 * 0.01 / c;
-        let mob = ManifoldMobility { n: 1, w: [[1.0, 0.0, 0.0, 0.0]; MAX_POINTS], inv_node_mass: [100.0; MAX_POINTS] };
+        let mob = ManifoldMobility { n: 1, w: [[1.0, 0.0, 0.0, 0.0]; MAX_POINTS], node: [[100.0, 0.0, 0.0, 0.0]; MAX_POINTS] };
         let f = manifold_damping(&mob, &[1.0; MAX_POINTS], &[-1.0; MAX_POINTS], &[-1.0; MAX_POINTS], kn, 0.9, dt)[0];
         let v_new = -1.0 + dt * f * 100.0;
         assert!(v_new < 0.0 && v_new > -1.0, "velocity after one step: {v_new}");
@@ -214,7 +221,7 @@ mod tests {
         w[1][1] = a;
         w[0][1] = b;
         w[1][0] = b;
-        let mob = ManifoldMobility { n: 2, w, inv_node_mass: [0.0; MAX_POINTS] };
+        let mob = ManifoldMobility { n: 2, w, node: w };
         let f = manifold_damping(&mob, &[1.0; MAX_POINTS], &[-1.0; MAX_POINTS], &[-1.0; MAX_POINTS], kn, zeta, 1e-9);
         let expected = 2.0 * zeta * (2.0 * kn * mm).sqrt();
         assert!((f[0] + f[1] - expected).abs() < 1e-9 * expected, "{:?} vs {expected}", f);

@@ -130,16 +130,16 @@ impl NarrowContext<'_> {
         (s, p)
     }
 
-    /// Node-level inverse mass of a point on a body through weights `w` along `n`.
+    /// Node-level mobility between two points on one deformable body through weights
+    /// `p` and `q`: the lumped inverse masses of the nodes they share, 1/kg (times n_p . n_q).
     #[inline(always)]
-    fn node_mobility(&self, body: &BodyInfo, w: &NodeWeights, body_level: f64) -> f64 {
-        if body.rigid {
-            return body_level;
-        }
+    fn shared_mobility(&self, p: &NodeWeights, q: &NodeWeights) -> f64 {
         let mut s = 0.0;
-        for k in 0..2 {
-            if w.w[k] != 0.0 {
-                s += w.w[k] * w.w[k] * self.inv_node_mass[w.nodes[k] as usize];
+        for i in 0..2 {
+            for j in 0..2 {
+                if p.w[i] != 0.0 && q.w[j] != 0.0 && p.nodes[i] == q.nodes[j] {
+                    s += p.w[i] * q.w[j] * self.inv_node_mass[p.nodes[i] as usize];
+                }
             }
         }
         s
@@ -234,19 +234,21 @@ impl NarrowContext<'_> {
             let sa_k = cross(pa - body_a.centre, pt.normal);
             let sb_k = body_b.map(|b| cross(pb - b.centre, pt.normal)).unwrap_or(0.0);
             arm[k] = (sa_k, sb_k);
-            let wa = body_a.inv_mass + sa_k * sa_k * body_a.inv_inertia;
-            let wb = body_b.map(|b| b.inv_mass + sb_k * sb_k * b.inv_inertia).unwrap_or(0.0);
-            mob.inv_node_mass[k] = self.node_mobility(body_a, &on_a[k], wa) + body_b.map(|b| self.node_mobility(b, &on_b[k], wb)).unwrap_or(0.0);
         }
         let damping = if self.damping && law.damping_ratio > 0.0 {
             for pi in 0..n {
                 for qi in 0..n {
                     let nn = points[pi].normal.dot(&points[qi].normal);
-                    let mut w = body_a.inv_mass * nn + body_a.inv_inertia * arm[pi].0 * arm[qi].0;
+                    let wa = body_a.inv_mass * nn + body_a.inv_inertia * arm[pi].0 * arm[qi].0;
+                    let mut w = wa;
+                    let mut node = if body_a.rigid { wa } else { nn * self.shared_mobility(&on_a[pi], &on_a[qi]) };
                     if let Some(b) = body_b {
-                        w += b.inv_mass * nn + b.inv_inertia * arm[pi].1 * arm[qi].1;
+                        let wb = b.inv_mass * nn + b.inv_inertia * arm[pi].1 * arm[qi].1;
+                        w += wb;
+                        node += if b.rigid { wb } else { nn * self.shared_mobility(&on_b[pi], &on_b[qi]) };
                     }
                     mob.w[pi][qi] = w;
+                    mob.node[pi][qi] = node;
                 }
             }
             manifold_damping(&mob, &depth, &vn, &vn_prev, law.kn, law.damping_ratio, self.dt)
