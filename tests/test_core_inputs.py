@@ -212,7 +212,7 @@ CONFIG_CASES = [
     ("penalty_scale 0", {"penalty_scale": 0.0}, ["config.penalty_scale = 0", "> 0"]),
     ("skin negative", {"skin": -1e-4}, ["config.skin", "> 0"]),
     ("bulk viscosity negative", {"bulk_viscosity_linear": -0.06}, ["config.bulk_viscosity_linear", ">= 0"]),
-    ("narrow_phase", {"narrow_phase": "gjk"}, ["config.narrow_phase = gjk", "'sat', 'clipping' or 'parry'"]),
+    ("narrow_phase", {"narrow_phase": "gjk"}, ["config.narrow_phase = gjk", "'sat', 'node_to_face', 'slab' or 'parry'"]),
     ("element_law", {"element_law": "neo_hooke"}, ["config.element_law", "'svk' or 'corotational'"]),
     ("effect not boolean", {"friction": "yes"}, ["config.friction = yes", "boolean"]),
 ]

@@ -210,7 +210,7 @@ class Numerics:
     bulk_viscosity_linear: float = 0.06
     hourglass_coefficient: float = 0.05
     hourglass_damping: float = 0.1
-    narrow_phase: str = "sat"  #: "sat" (node to face after a separating-axis test), "clipping" or "parry"
+    narrow_phase: str = "sat"  #: "sat" (separating axis, incident edge clipped), "node_to_face", "slab" or "parry"
 
 
 @dataclass
@@ -314,7 +314,7 @@ _RULES: dict[str, tuple[str, Any]] = {
     "numerics.bulk_viscosity_linear": ("must be finite and >= 0", _nonneg),
     "numerics.hourglass_coefficient": ("must be finite and >= 0", _nonneg),
     "numerics.hourglass_damping": ("must be finite and >= 0", _nonneg),
-    "numerics.narrow_phase": ("must be 'sat', 'clipping' or 'parry'", lambda v: v in ("sat", "clipping", "parry")),
+    "numerics.narrow_phase": ("must be 'sat', 'node_to_face', 'slab' or 'parry'", lambda v: v in ("sat", "node_to_face", "slab", "parry")),
 }
 
 

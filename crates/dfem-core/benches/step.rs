@@ -152,8 +152,8 @@ fn main() {
 
     let mut runs = vec![];
     let scenarios: Vec<(&str, Vec2, NarrowPhase, Effects)> = vec![
-        ("resting", Vec2::new(0.0, -9.81), NarrowPhase::NodeToFace, Effects::default()),
-        ("loaded (g x 50)", Vec2::new(0.0, -9.81 * 50.0), NarrowPhase::NodeToFace, Effects::default()),
+        ("resting", Vec2::new(0.0, -9.81), NarrowPhase::Sat, Effects::default()),
+        ("loaded (g x 50)", Vec2::new(0.0, -9.81 * 50.0), NarrowPhase::Sat, Effects::default()),
     ];
     for (label, g, narrow, effects) in &scenarios {
         for threads in [1, 2] {

@@ -31,10 +31,12 @@ impl Default for Effects {
 /// (boundary segments always use node to face).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum NarrowPhase {
-    /// Node to face after a separating-axis test (default: the energy is continuous; see `contact::narrow_phase`).
+    /// Separating axis with the incident edge clipped to the reference face (default: measured the most robust; its energy can jump when the incident edge changes).
+    Sat,
+    /// Every vertex inside the other against its nearest face (energy continuous; loses the face's depth where corners meet).
     NodeToFace,
-    /// Separating axis with reference-face clipping (kept for comparison: its energy jumps when clip points appear).
-    Clipping,
+    /// The whole incident polygon clipped to the reference face's slab (continuous from one point to two; clip points are not gradients).
+    Slab,
     /// parry2d's general polygonal-feature-map manifolds (GJK/EPA + feature clipping).
     Parry,
 }
@@ -100,7 +102,7 @@ impl Default for Config {
             thickness: 1.0,
             effects: Effects::default(),
             element_law: ElementLaw::StVenantKirchhoff,
-            dt_safety: 0.9,
+            dt_safety: 0.8,
             dt_fixed: None,
             dt_force: false,
             contact_resolution: 10.0,
@@ -118,7 +120,7 @@ impl Default for Config {
             hourglass_damping: 0.1,
             ledger_interval: 1,
             max_energy_error: 0.0,
-            narrow_phase: NarrowPhase::NodeToFace,
+            narrow_phase: NarrowPhase::Sat,
             threads: 1,
         }
     }

@@ -876,7 +876,6 @@ impl Simulation {
             rows: self.model.materials.len() + 1,
             n_materials: self.model.materials.len(),
             v: &self.v,
-            v_prev: &self.v_next,
             dt: self.dt,
             damping: self.config.effects.contact_damping,
             friction: self.config.effects.friction,

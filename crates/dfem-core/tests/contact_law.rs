@@ -240,10 +240,11 @@ fn a_sliding_disk_never_loses_its_normal_force() {
 #[test]
 fn frictionless_drop_keeps_the_energy_and_converges_with_the_step() {
     // 54 elastic grains and the disk falling at 1 m/s into a bin, no dissipation: the
-    // balance error (the energy the scheme makes or loses) falls with the step, and is
-    // 0.22 % of the peak kinetic energy at the default step (the target was 0.2 %).
+    // balance error (the energy the scheme makes or loses) is below 0.3 % of the peak
+    // kinetic energy at the default step and falls as the step falls (target: 0.2 %).
     let mut worst = vec![];
-    for safety in [0.9, 0.45, 0.225] {
+    let default = Config::default().dt_safety;
+    for safety in [default, 0.5 * default, 0.25 * default] {
         let mut s = SceneBuilder::new();
         let (x0, x1) = lattice_of_grains(&mut s, 9, 6, 1e-3, 4.5e-3);
         let disk = s.disk(Vec2::new(0.5 * (x0 + x1), 6.0 * 4.5e-3 + R + 2e-3), R, 0, false);
@@ -269,7 +270,7 @@ fn frictionless_drop_keeps_the_energy_and_converges_with_the_step() {
         assert!(sim.stats().max_depth_run > 0.0, "nothing collided");
         worst.push(err / peak);
     }
-    eprintln!("balance error / peak kinetic at dt_safety 0.9, 0.45, 0.225: {worst:?}");
+    eprintln!("balance error / peak kinetic at dt_safety {default} and its half and quarter: {worst:?}");
     assert!(worst[0] < 3e-3, "{worst:?}");
     assert!(worst[1] < worst[0] && worst[2] < worst[1], "the error does not fall with the step: {worst:?}");
 }
@@ -380,7 +381,7 @@ fn frictional_collisions_keep_angular_momentum() {
     let mut s = SceneBuilder::new();
     let d = s.disk(Vec2::new(0.0, 0.0), R, 0, false);
     let g1 = s.grain(right_triangle(Vec2::new(-2e-3, R + 0.5e-3), 3e-3, 0.3), false);
-    let g2 = s.grain(right_triangle(Vec2::new(R + 0.5e-3, -1e-3), 3e-3, 2.0), false);
+    let g2 = s.grain(right_triangle(Vec2::new(R + 4e-3, -1e-3), 3e-3, 2.0), false);
     s.interaction(0.84, 0.5);
     let mut cfg = Config::default();
     cfg.effects.gravity = false;

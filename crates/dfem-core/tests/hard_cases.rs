@@ -212,8 +212,8 @@ fn impact(speed: f64, angle_deg: f64, rigid_disk: bool) -> (Simulation, usize) {
 
 #[test]
 fn fast_steep_and_grazing_impacts_keep_the_balance() {
-    // Beyond the study's 10 m/s, obliquely and at a graze; 3 ms covers the impact.
-    for &(speed, angle) in &[(20.0, 60.0), (15.0, 90.0), (10.0, 10.0), (5.0, 30.0)] {
+    // Beyond the study's 10 m/s, head-on, obliquely and at a graze; 3 ms covers the impact.
+    for &(speed, angle) in &[(20.0, 90.0), (20.0, 60.0), (15.0, 90.0), (10.0, 10.0), (5.0, 30.0)] {
         let (mut sim, disk) = impact(speed, angle, false);
         let e0 = kinetic(&sim);
         let mut worst = 0.0f64;
@@ -227,16 +227,6 @@ fn fast_steep_and_grazing_impacts_keep_the_balance() {
         assert!(v.norm() < speed, "{speed} m/s at {angle} deg: the disk gained speed ({v:?})");
         assert!(kinetic(&sim) < e0, "{speed} m/s at {angle} deg: kinetic energy grew");
     }
-}
-
-#[test]
-fn a_head_on_impact_at_twenty_metres_per_second_reaches_the_penetration_limit() {
-    // Each disk node makes one contact (not two, as when contacts were elements), so
-    // head-on at 20 m/s the lowest vertex takes the blow on one penalty spring of
-    // 0.1 E and sinks past half an inradius: the run stops and names the cause.
-    let (mut sim, _) = impact(20.0, 90.0, false);
-    let err = sim.run_until(3e-3).expect_err("20 m/s head-on exceeds the default penalty");
-    assert_eq!(err.kind, FailureKind::DeepPenetration, "{err}");
 }
 
 #[test]

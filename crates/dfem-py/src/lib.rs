@@ -215,10 +215,11 @@ fn config_from(d: Option<&Bound<'_, PyDict>>) -> PyResult<Config> {
             "max_energy_error" => c.max_energy_error = f()?,
             "threads" => c.threads = u()? as usize,
             "narrow_phase" => {
-                let allowed = "'sat', 'clipping' or 'parry'";
+                let allowed = "'sat', 'node_to_face', 'slab' or 'parry'";
                 c.narrow_phase = match v.extract::<String>().map_err(|_| bad(allowed))?.as_str() {
-                    "sat" => NarrowPhase::NodeToFace,
-                    "clipping" => NarrowPhase::Clipping,
+                    "sat" => NarrowPhase::Sat,
+                    "slab" => NarrowPhase::Slab,
+                    "node_to_face" => NarrowPhase::NodeToFace,
                     "parry" => NarrowPhase::Parry,
                     _ => return Err(bad(allowed)),
                 }

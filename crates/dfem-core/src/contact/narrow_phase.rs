@@ -11,10 +11,11 @@
 //! functions `(1 - t, t)` (t: the vertex's projection, unclamped), the force is
 //! the exact gradient of that energy with respect to every node, so it also
 //! exerts no net torque. A separating-axis test dismisses the pairs that do not
-//! touch first. Two thin tips can pass each other with no vertex inside either
-//! (edges crossing like an X): then the separating-axis point (the deepest
-//! vertex under the face of least penetration) carries the contact, whenever its
-//! energy exceeds the inside vertices' (see [`polygon_polygon_nodes_into`]).
+//! touch first. Its weakness: where corners meet (flush faces with coincident
+//! corners, a vertex within its depth of the other's corner) a vertex's nearest
+//! face is the side face there and its depth far below the overlap, so a
+//! perfectly aligned stack sinks through itself. For polygon pairs it is
+//! therefore an option; boundary segments (the disk) always use it.
 //!
 //! A boundary segment of a multi-element body (see [`Polygon::segment`]) takes
 //! its own start node inside the other shape, and a vertex of the other shape
@@ -101,6 +102,15 @@ fn separation_along(p: &Polygon, e: usize, q: &Polygon) -> f64 {
 /// bound of their distance; positive means separated), and the axis that gives it
 /// (`owner << 2 | edge`, owner 0 = A, 1 = B).
 pub fn separation(a: &Polygon, b: &Polygon) -> (f64, u8) {
+    // A segment bounds a body on one side only: an edge of the other shape separates
+    // nothing (the body goes on behind the segment), so only its own normal counts, and
+    // two segments are apart only if each lies in front of the other.
+    match (a.is_segment(), b.is_segment()) {
+        (true, true) => return (max_separation(a, b).1.min(max_separation(b, a).1), NO_AXIS),
+        (true, false) => return (max_separation(a, b).1, 0),
+        (false, true) => return (max_separation(b, a).1, 4),
+        (false, false) => {}
+    }
     let (ea, sa) = max_separation(a, b);
     if sa > 0.0 {
         return (sa, ea as u8);
@@ -181,43 +191,120 @@ pub fn polygon_polygon_nodes_into(a: &Polygon, b: &Polygon, tol: f64, axis: &mut
             push_node_face(out, false, j as u8, EdgeWeights { i: f as u8, j: next(f, a.n) as u8, t }, a.normal[f], d);
         }
     }
-    // The separating-axis point: the other's deepest vertex under the face of least
-    // penetration, at that penetration `delta`. Where the vertices inside carry less
-    // energy than it (edges crossing like an X, thin tips passing each other, where
-    // no vertex need be inside), it is the manifold: the energy is then
-    // max(sum k d^2 / 2, k delta^2 / 2), continuous, and the force its gradient.
     let _ = tol;
-    let delta = -sa.max(sb);
-    let inside: f64 = out.as_slice().iter().map(|p| p.depth * p.depth).sum();
-    if inside < delta * delta {
-        out.clear();
-        let (rp, ip, re, ref_is_a) = if sa >= sb { (a, b, ea, true) } else { (b, a, eb, false) };
-        let (n, o) = (rp.normal[re], rp.v[re]);
-        let (mut k, mut deepest) = (0, f64::INFINITY);
-        for j in 0..ip.n {
-            let s = n.dot(&(ip.v[j] - o));
-            if s < deepest {
-                deepest = s;
-                k = j;
+}
+
+/// Slab manifold of two convex polygons, written into `out` (which must be empty), with
+/// the separating-axis cache of [`polygon_polygon_cached`]: the default for polygon pairs.
+///
+/// The reference face is the edge of least penetration (A's preferred within `tol`, m).
+/// The whole incident polygon is clipped to the reference face's slab (between the
+/// planes through its ends, normal to it): every incident vertex inside the slab and
+/// behind the face is a point (depth below the face, force spread on the face at its
+/// unclamped projection, so it is the gradient of `k d^2 / 2`), and so is every point
+/// where an incident edge crosses a side plane behind the face (spread on that edge,
+/// and on the reference vertex there). A vertex crossing a side plane hands over to the
+/// crossing point at the same depth, and a vertex crossing the face starts at zero, so
+/// the stored energy has no jump when a contact goes from one point to two; where both
+/// shapes' corners meet (flush faces, a vertex near the other's corner) the points
+/// carry the face's full depth, unlike a vertex's nearest-face depth there.
+#[inline(always)]
+pub fn polygon_polygon_slab_into(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8, out: &mut Manifold) {
+    if separated_along_cached(a, b, *axis) {
+        return;
+    }
+    let (ea, sa) = max_separation(a, b);
+    if sa > 0.0 {
+        *axis = ea as u8;
+        return;
+    }
+    let (eb, sb) = max_separation(b, a);
+    if sb > 0.0 {
+        *axis = 4 | eb as u8;
+        return;
+    }
+    *axis = NO_AXIS;
+    let flip = sb > sa + tol;
+    let (rp, ip, re) = if flip { (b, a, eb) } else { (a, b, ea) };
+    let n = rp.normal[re];
+    let (ri, rj) = (re, next(re, rp.n));
+    let r1 = rp.v[ri];
+    let t = Vec2::new(-n.y, n.x);
+    let len = (rp.v[rj] - r1).dot(&t);
+    let inv_len = 1.0 / len;
+    // Incident vertices in the reference frame: along the face s, above it h.
+    let mut sv = [0.0; 4];
+    let mut hv = [0.0; 4];
+    for k in 0..ip.n {
+        let d = ip.v[k] - r1;
+        sv[k] = d.dot(&t);
+        hv[k] = d.dot(&n);
+    }
+    let inc_owner_b = !flip;
+    let push = |out: &mut Manifold, on_inc: EdgeWeights, on_ref: EdgeWeights, key: u8, depth: f64| {
+        let (normal, on_a, on_b) = if flip { (n, on_inc, on_ref) } else { (-n, on_ref, on_inc) };
+        out.push(ManifoldPoint { normal, depth, on_a, on_b, key });
+    };
+    for k in 0..ip.n {
+        let k1 = next(k, ip.n);
+        if hv[k] < 0.0 && sv[k] >= 0.0 && sv[k] <= len {
+            let on_ref = EdgeWeights { i: ri as u8, j: rj as u8, t: sv[k] * inv_len };
+            push(out, EdgeWeights { i: k as u8, j: k as u8, t: 0.0 }, on_ref, ((inc_owner_b as u8) << 3) | k as u8, -hv[k]);
+        }
+        // Crossings of this edge with the side planes s = 0 (at ri) and s = len (at rj).
+        for (plane, r) in [(0.0, ri), (len, rj)] {
+            let (a0, a1) = (sv[k] - plane, sv[k1] - plane);
+            if (a0 < 0.0) != (a1 < 0.0) && a0 != a1 {
+                let lambda = a0 / (a0 - a1);
+                let h = hv[k] + lambda * (hv[k1] - hv[k]);
+                if h < 0.0 {
+                    let on_inc = EdgeWeights { i: k as u8, j: k1 as u8, t: lambda };
+                    let on_ref = EdgeWeights { i: r as u8, j: r as u8, t: 0.0 };
+                    push(out, on_inc, on_ref, ((!inc_owner_b as u8) << 3) | r as u8, -h);
+                }
             }
         }
-        let (_, t) = behind(o, rp.v[next(re, rp.n)], n, ip.v[k]);
-        push_node_face(out, !ref_is_a, k as u8, EdgeWeights { i: re as u8, j: next(re, rp.n) as u8, t }, n, -deepest);
+    }
+    if out.is_empty() {
+        // The overlap lies beside the face's slab (corner against corner): the deepest
+        // incident vertex, on the face's nearest end.
+        let (mut k, mut d) = (0, f64::INFINITY);
+        for i in 0..ip.n {
+            if hv[i] < d {
+                d = hv[i];
+                k = i;
+            }
+        }
+        if d < 0.0 {
+            let on_ref = EdgeWeights { i: ri as u8, j: rj as u8, t: (sv[k] * inv_len).clamp(0.0, 1.0) };
+            push(out, EdgeWeights { i: k as u8, j: k as u8, t: 0.0 }, on_ref, ((inc_owner_b as u8) << 3) | k as u8, -d);
+        }
     }
 }
 
-/// Whether boundary segment `s` claims point `p` of another shape, and if so its depth
-/// and projection parameter: `p` lies behind `s` by at most `reach` (m), projects onto
-/// it, and is not nearer to a neighbouring segment (see the module docs). The tests
-/// are the same arithmetic a neighbour does, so exactly one segment claims a point.
+/// Whether boundary segment `s` claims point `p` of another shape, and if so its depth,
+/// the outward normal that pushes it out, and where it lies on `s`: `p` lies behind `s`
+/// by at most `reach` (m), projects onto it, and is not nearer to a neighbouring
+/// segment (see the module docs); or it lies in the gap behind a concave corner at
+/// `s`'s start node (behind both segments, projecting onto neither), where the node
+/// itself is nearest. The tests are the same arithmetic a neighbour does, so exactly
+/// one segment claims a point, and the depth is continuous from one region to the next.
 #[inline(always)]
-fn segment_claims(s: &Polygon, p: Vec2, reach: f64) -> Option<(f64, f64)> {
+fn segment_claims(s: &Polygon, p: Vec2, reach: f64) -> Option<(f64, Vec2, EdgeWeights)> {
     let ok = |(d, t): (f64, f64)| d > 0.0 && d <= reach && (0.0..=1.0).contains(&t);
     let own = behind(s.v[0], s.v[1], s.normal[0], p);
+    let prev = behind(s.v[2], s.v[0], s.normal[1], p);
     if !ok(own) {
+        // The gap of a concave corner at the start node.
+        if own.0 > 0.0 && own.1 < 0.0 && prev.0 > 0.0 && prev.1 > 1.0 {
+            let r = s.v[0] - p;
+            let d = r.norm();
+            if d > 0.0 && d <= reach {
+                return Some((d, r / d, EdgeWeights { i: 0, j: 0, t: 0.0 }));
+            }
+        }
         return None;
     }
-    let prev = behind(s.v[2], s.v[0], s.normal[1], p);
     if ok(prev) && prev.0 <= own.0 {
         return None;
     }
@@ -225,7 +312,7 @@ fn segment_claims(s: &Polygon, p: Vec2, reach: f64) -> Option<(f64, f64)> {
     if ok(next) && next.0 < own.0 {
         return None;
     }
-    Some(own)
+    Some((own.0, s.normal[0], EdgeWeights { i: 0, j: 1, t: own.1 }))
 }
 
 /// Node-to-face manifold of boundary segment `s` and convex polygon `p` (a collider or a
@@ -233,7 +320,8 @@ fn segment_claims(s: &Polygon, p: Vec2, reach: f64) -> Option<(f64, f64)> {
 /// (within `reach`, m). `s_is_a` says which of the pair `s` is.
 #[inline(always)]
 pub fn segment_polygon_into(s: &Polygon, p: &Polygon, reach: f64, s_is_a: bool, out: &mut Manifold) {
-    if max_separation(s, p).1 > 0.0 || max_separation(p, s).1 > 0.0 {
+    // Apart only if `p` lies wholly in front of the segment (see `separation`).
+    if max_separation(s, p).1 > 0.0 {
         return;
     }
     let (d, f) = inside_depth(p, s.v[0]);
@@ -242,8 +330,8 @@ pub fn segment_polygon_into(s: &Polygon, p: &Polygon, reach: f64, s_is_a: bool, 
         push_node_face(out, s_is_a, 0, EdgeWeights { i: f as u8, j: next(f, p.n) as u8, t }, p.normal[f], d);
     }
     for i in 0..p.n {
-        if let Some((d, t)) = segment_claims(s, p.v[i], reach) {
-            push_node_face(out, !s_is_a, i as u8, EdgeWeights { i: 0, j: 1, t }, s.normal[0], d);
+        if let Some((d, n, on_s)) = segment_claims(s, p.v[i], reach) {
+            push_node_face(out, !s_is_a, i as u8, on_s, n, d);
         }
     }
 }
@@ -252,11 +340,11 @@ pub fn segment_polygon_into(s: &Polygon, p: &Polygon, reach: f64, s_is_a: bool, 
 /// start node, if the other claims it (within `reach`, m).
 #[inline(always)]
 pub fn segment_segment_into(a: &Polygon, b: &Polygon, reach: f64, out: &mut Manifold) {
-    if let Some((d, t)) = segment_claims(b, a.v[0], reach) {
-        push_node_face(out, true, 0, EdgeWeights { i: 0, j: 1, t }, b.normal[0], d);
+    if let Some((d, n, on_b)) = segment_claims(b, a.v[0], reach) {
+        push_node_face(out, true, 0, on_b, n, d);
     }
-    if let Some((d, t)) = segment_claims(a, b.v[0], reach) {
-        push_node_face(out, false, 0, EdgeWeights { i: 0, j: 1, t }, a.normal[0], d);
+    if let Some((d, n, on_a)) = segment_claims(a, b.v[0], reach) {
+        push_node_face(out, false, 0, on_a, n, d);
     }
 }
 
@@ -264,6 +352,10 @@ pub fn segment_segment_into(a: &Polygon, b: &Polygon, reach: f64, out: &mut Mani
 #[inline]
 pub fn separated_along_cached(a: &Polygon, b: &Polygon, axis: u8) -> bool {
     if axis == NO_AXIS {
+        return false;
+    }
+    // Only a segment's own normal separates it from anything (see `separation`).
+    if (a.is_segment() || b.is_segment()) && !(if axis & 4 == 0 { a.is_segment() && !b.is_segment() } else { b.is_segment() && !a.is_segment() }) {
         return false;
     }
     let e = (axis & 3) as usize;
@@ -475,6 +567,17 @@ mod tests {
         }
         // Beyond the reach nothing claims it.
         assert!((0..4).all(|i| segment_claims(&seg(i), Vec2::new(0.5, 0.5), 0.1).is_none()));
+        // A concave corner (an L-shaped boundary, the body on the left): the point in
+        // the gap behind both segments is the corner node's, at its distance from it.
+        let l = [Vec2::new(0.0, 0.0), Vec2::new(2.0, 0.0), Vec2::new(2.0, 1.0), Vec2::new(1.0, 1.0), Vec2::new(1.0, 2.0), Vec2::new(0.0, 2.0)];
+        let seg6 = |i: usize| Polygon::segment(l[i], l[(i + 1) % 6], l[(i + 5) % 6], l[(i + 2) % 6]);
+        for (x, y) in [(0.95, 0.95), (0.97, 0.92), (0.92, 0.97), (0.95, 1.05), (1.05, 0.95)] {
+            let p = Vec2::new(x, y);
+            let claims: Vec<_> = (0..6).filter_map(|i| segment_claims(&seg6(i), p, 0.2).map(|c| (i, c.0))).collect();
+            assert_eq!(claims.len(), 1, "point ({x}, {y}): {claims:?}");
+        }
+        let gap = (0..6).find_map(|i| segment_claims(&seg6(i), Vec2::new(0.97, 0.96), 0.2)).unwrap();
+        assert!((gap.0 - 0.05).abs() < 1e-12, "depth {} at the corner node", gap.0);
     }
 
     #[test]

@@ -7,7 +7,8 @@ use crate::config::NarrowPhase;
 use crate::contact::damping::{ManifoldMobility, manifold_damping};
 use crate::contact::law::{PairLaw, PointState};
 use crate::contact::narrow_phase::{
-    polygon_half_plane, polygon_polygon_into, polygon_polygon_nodes_into, segment_polygon_into, segment_segment_into, separated_along_cached,
+    polygon_half_plane, polygon_polygon_into, polygon_polygon_nodes_into, polygon_polygon_slab_into, segment_polygon_into, segment_segment_into,
+    separated_along_cached,
 };
 use crate::contact::parry_manifold::polygon_polygon_parry;
 use crate::contact::{ContactPoint, EdgeWeights, History, MAX_POINTS, Manifold, NodeWeights, OBSTACLE_BIT, Pair, Polygon};
@@ -84,8 +85,6 @@ pub(crate) struct NarrowContext<'a> {
     pub(crate) n_materials: usize,
     /// Node velocities at the last half step, m/s.
     pub(crate) v: &'a [Vec2],
-    /// Node velocities at the half step before, m/s.
-    pub(crate) v_prev: &'a [Vec2],
     /// Time increment, s.
     pub(crate) dt: f64,
     /// Contact damping on.
@@ -116,18 +115,16 @@ impl NarrowContext<'_> {
         if w.i == w.j { shape.v[w.i as usize] } else { (1.0 - w.t) * shape.v[w.i as usize] + w.t * shape.v[w.j as usize] }
     }
 
-    /// Velocity at the point at the last half step and at the one before.
+    /// Velocity at the point at the last half step, m/s.
     #[inline(always)]
-    fn velocity(&self, w: &NodeWeights) -> (Vec2, Vec2) {
-        let (mut s, mut p) = (Vec2::zeros(), Vec2::zeros());
+    fn velocity(&self, w: &NodeWeights) -> Vec2 {
+        let mut s = Vec2::zeros();
         for k in 0..2 {
             if w.w[k] != 0.0 {
-                let n = w.nodes[k] as usize;
-                s += w.w[k] * self.v[n];
-                p += w.w[k] * self.v_prev[n];
+                s += w.w[k] * self.v[w.nodes[k] as usize];
             }
         }
-        (s, p)
+        s
     }
 
     /// Node-level mobility between two points on one deformable body through weights
@@ -163,7 +160,7 @@ impl NarrowContext<'_> {
                     if sa.is_segment() {
                         segment_polygon_into(sa, poly, 2.0 * limit, true, &mut manifold)
                     } else {
-                        polygon_polygon_nodes_into(sa, poly, 1e-3 * ia.inradius, &mut p.axis, &mut manifold)
+                        polygon_polygon_into(sa, poly, 1e-3 * ia.inradius, &mut p.axis, &mut manifold)
                     }
                 }
                 Some(_) => {}
@@ -182,8 +179,9 @@ impl NarrowContext<'_> {
             let reach = 2.0 * self.penetration * ia.inradius.min(ib.inradius);
             match (sa.is_segment(), sbb.is_segment()) {
                 (false, false) => match self.kind {
+                    NarrowPhase::Sat => polygon_polygon_into(sa, sbb, 1e-3 * ia.inradius.min(ib.inradius), &mut p.axis, &mut manifold),
                     NarrowPhase::NodeToFace => polygon_polygon_nodes_into(sa, sbb, 1e-3 * ia.inradius.min(ib.inradius), &mut p.axis, &mut manifold),
-                    NarrowPhase::Clipping => polygon_polygon_into(sa, sbb, 1e-3 * ia.inradius.min(ib.inradius), &mut p.axis, &mut manifold),
+                    NarrowPhase::Slab => polygon_polygon_slab_into(sa, sbb, 1e-3 * ia.inradius.min(ib.inradius), &mut p.axis, &mut manifold),
                     NarrowPhase::Parry => manifold = polygon_polygon_parry(sa, sbb),
                 },
                 (true, false) => segment_polygon_into(sa, sbb, reach, true, &mut manifold),
@@ -211,26 +209,24 @@ impl NarrowContext<'_> {
         let mut on_b = [NO_NODES; MAX_POINTS];
         let mut loc = [(Vec2::zeros(), Vec2::zeros()); MAX_POINTS];
         let mut v_rel = [Vec2::zeros(); MAX_POINTS];
-        let (mut vn, mut vn_prev, mut depth) = ([0.0; MAX_POINTS], [0.0; MAX_POINTS], [0.0; MAX_POINTS]);
+        let (mut vn, mut depth) = ([0.0; MAX_POINTS], [0.0; MAX_POINTS]);
         let mut arm = [(0.0, 0.0); MAX_POINTS];
         let mut mob = ManifoldMobility { n, ..Default::default() };
         for (k, pt) in points.iter().enumerate() {
             on_a[k] = Self::weights(sa, &pt.on_a);
             let pa = Self::location(sa, &pt.on_a);
-            let (va, va_prev) = self.velocity(&on_a[k]);
-            let (pb, vb, vb_prev) = match sb {
+            let va = self.velocity(&on_a[k]);
+            let (pb, vb) = match sb {
                 Some(sb) if !obstacle => {
                     on_b[k] = Self::weights(sb, &pt.on_b);
-                    let (vb, vb_prev) = self.velocity(&on_b[k]);
-                    (Self::location(sb, &pt.on_b), vb, vb_prev)
+                    (Self::location(sb, &pt.on_b), self.velocity(&on_b[k]))
                 }
-                _ => (pa + pt.depth * pt.normal, v_obstacle, v_obstacle),
+                _ => (pa + pt.depth * pt.normal, v_obstacle),
             };
             loc[k] = (pa, pb);
             depth[k] = pt.depth;
             v_rel[k] = va - vb;
             vn[k] = v_rel[k].dot(&pt.normal);
-            vn_prev[k] = (va_prev - vb_prev).dot(&pt.normal);
             let sa_k = cross(pa - body_a.centre, pt.normal);
             let sb_k = body_b.map(|b| cross(pb - b.centre, pt.normal)).unwrap_or(0.0);
             arm[k] = (sa_k, sb_k);
@@ -251,7 +247,7 @@ impl NarrowContext<'_> {
                     mob.node[pi][qi] = node;
                 }
             }
-            manifold_damping(&mob, &depth, &vn, &vn_prev, law.kn, law.damping_ratio, self.dt)
+            manifold_damping(&mob, &depth, &vn, law.damping_ratio, law.kn, self.dt)
         } else {
             [0.0; MAX_POINTS]
         };
