@@ -133,6 +133,8 @@ pub struct Simulation {
     time: f64,
     step: u64,
     rigid_bodies: Vec<u32>,
+    /// Index into `rigid` of each body (`u32::MAX` if deformable).
+    rigid_index: Vec<u32>,
     rigid_offsets: Vec<Vec<Vec2>>,
     rigid: Vec<RigidState>,
     slot_force: Vec<Vec2>,
@@ -140,6 +142,10 @@ pub struct Simulation {
     quad_hg_visc: Vec<Vec2>,
     node_force: Vec<Vec2>,
     inv_mass: Vec<f64>,
+    /// The dashpots' force on each body (N) and torque about its centre (N m) this step.
+    body_damping: Vec<(Vec2, f64)>,
+    /// Those forces spread over the nodes (see `contact::damping`), N.
+    node_damping: Vec<Vec2>,
     tri_sums: Vec<ElemSum>,
     ledger_sums: Vec<[f64; 2]>,
     quad_sums: Vec<ElemSum>,
@@ -205,6 +211,10 @@ impl Simulation {
             }
         }
         let elem_deformable = (0..ne).map(|e| !model.bodies[model.elem_body[e] as usize].rigid).collect();
+        let mut rigid_index = vec![u32::MAX; model.bodies.len()];
+        for (k, &b) in rigid_bodies.iter().enumerate() {
+            rigid_index[b as usize] = k as u32;
+        }
         let shape_body: Vec<u32> = model.colliders.iter().map(|c| c.body).collect();
         let shape_info: Vec<ShapeInfo> = model
             .colliders
@@ -214,7 +224,7 @@ impl Simulation {
         let body_info: Vec<BodyInfo> = model
             .bodies
             .iter()
-            .map(|b| BodyInfo { inv_mass: 1.0 / b.mass, inv_inertia: 1.0 / b.inertia, centre: b.centroid0, rigid: b.rigid })
+            .map(|b| BodyInfo { inv_mass: 1.0 / b.mass, inv_inertia: 1.0 / b.inertia, centre: b.centroid0, ..Default::default() })
             .collect();
         let skin = config.skin.unwrap_or_else(|| {
             // 0.1 x the median element size, taken as 4 inradii (3.5 mm for the 3 mm right triangle).
@@ -252,6 +262,7 @@ impl Simulation {
             time: 0.0,
             step: 0,
             rigid_bodies,
+            rigid_index,
             rigid_offsets,
             rigid,
             slot_force: vec![Vec2::zeros(); model.n_slots()],
@@ -259,6 +270,8 @@ impl Simulation {
             quad_hg_visc: vec![Vec2::zeros(); 4 * nq],
             node_force: vec![Vec2::zeros(); nn],
             inv_mass: model.mass.iter().map(|m| 1.0 / m).collect(),
+            body_damping: vec![(Vec2::zeros(), 0.0); nb],
+            node_damping: vec![Vec2::zeros(); nn],
             tri_sums: vec![ElemSum::default(); nt.div_ceil(ELEM_CHUNK)],
             ledger_sums: vec![[0.0; 2]; (nt + nq).div_ceil(ELEM_CHUNK)],
             quad_sums: vec![ElemSum::default(); nq.div_ceil(ELEM_CHUNK)],
@@ -821,21 +834,34 @@ impl Simulation {
                     s.nodes = *cn;
                 }
             });
-            // Centres of mass, for the dashpot's lever arms.
-            let rigid_centre = |b: usize| self.rigid_bodies.iter().position(|&r| r as usize == b).map(|k| self.rigid[k].centre);
+            // Centres of mass, velocities and spins, for the dashpot.
+            let (rigid_index, rigid, v) = (&self.rigid_index, &self.rigid, &self.v);
             self.body_info.par_chunks_mut(NODE_CHUNK).enumerate().for_each(|(ci, bs)| {
                 for (k, bi) in bs.iter_mut().enumerate() {
                     let b = ci * NODE_CHUNK + k;
                     let body = &m.bodies[b];
-                    bi.centre = if body.rigid {
-                        rigid_centre(b).unwrap_or(body.centroid0)
-                    } else {
-                        let mut c = Vec2::zeros();
-                        for &n in &body.nodes {
-                            c += m.mass[n as usize] * x[n as usize];
-                        }
-                        c * bi.inv_mass
-                    };
+                    if body.rigid {
+                        let r = &rigid[rigid_index[b] as usize];
+                        (bi.centre, bi.velocity, bi.spin) = (r.centre, r.velocity, r.spin);
+                        bi.polar = body.nodes.iter().map(|&n| m.mass[n as usize] * (x[n as usize] - r.centre).norm_squared()).sum();
+                        continue;
+                    }
+                    let (mut c, mut p) = (Vec2::zeros(), Vec2::zeros());
+                    for &n in &body.nodes {
+                        let (mass, n) = (m.mass[n as usize], n as usize);
+                        c += mass * x[n];
+                        p += mass * v[n];
+                    }
+                    c *= bi.inv_mass;
+                    p *= bi.inv_mass;
+                    let (mut l, mut j) = (0.0, 0.0);
+                    for &n in &body.nodes {
+                        let (mass, n) = (m.mass[n as usize], n as usize);
+                        let r = x[n] - c;
+                        l += mass * cross(r, v[n] - p);
+                        j += mass * r.norm_squared();
+                    }
+                    (bi.centre, bi.velocity, bi.spin, bi.polar) = (c, p, if j > 0.0 { l / j } else { 0.0 }, j);
                 }
             });
         });
@@ -869,7 +895,6 @@ impl Simulation {
             shapes: &self.shapes,
             info: &self.shape_info,
             bodies: &self.body_info,
-            inv_node_mass: &self.inv_mass,
             obstacles: &self.obstacle_now,
             laws: &self.laws,
             obstacle_laws: &self.obstacle_laws,
@@ -906,9 +931,26 @@ impl Simulation {
             *r = Vec2::zeros();
         }
         let nf = &mut self.node_force;
+        let damping = self.config.effects.contact_damping;
+        if damping {
+            self.body_damping.iter_mut().for_each(|b| *b = (Vec2::zeros(), 0.0));
+        }
+        let (bd, bodies) = (&mut self.body_damping, &self.body_info);
         for o in &self.out[..self.n_out] {
             for c in &o.points {
-                let f = c.force();
+                let fd = c.damping_force();
+                if fd != 0.0 {
+                    let f = fd * c.normal;
+                    let (a, ca) = (&mut bd[c.body_a as usize], bodies[c.body_a as usize].centre);
+                    a.0 += f;
+                    a.1 += cross(c.point_a - ca, f);
+                    if c.body_b != u32::MAX {
+                        let (b, cb) = (&mut bd[c.body_b as usize], bodies[c.body_b as usize].centre);
+                        b.0 -= f;
+                        b.1 -= cross(c.point_b - cb, f);
+                    }
+                }
+                let f = c.fn_elastic * c.normal + c.ft;
                 for k in 0..2 {
                     if c.on_a.w[k] != 0.0 {
                         nf[c.on_a.nodes[k] as usize] += c.on_a.w[k] * f;
@@ -920,7 +962,7 @@ impl Simulation {
                     nf[face.nodes[1] as usize] -= c.couple * c.normal;
                 }
                 if c.b & OBSTACLE_BIT != 0 {
-                    self.reactions[(c.b & !OBSTACLE_BIT) as usize] -= f;
+                    self.reactions[(c.b & !OBSTACLE_BIT) as usize] -= c.force();
                 } else {
                     for k in 0..2 {
                         if c.on_b.w[k] != 0.0 {
@@ -930,10 +972,26 @@ impl Simulation {
                 }
                 elastic += c.normal_energy() + c.spring_energy;
                 springs += c.spring_energy;
-                work_old[0] += c.work[0];
-                work_old[1] += c.work[1];
+                work_old[1] += c.work[0];
                 max_depth = max_depth.max(c.depth);
                 count += 1;
+            }
+        }
+        if damping {
+            // The dashpots' forces on each body, spread over its nodes as a rigid motion.
+            let (m, v, nd) = (&self.model, &self.v, &mut self.node_damping);
+            let x = &self.x;
+            for (b, body) in m.bodies.iter().enumerate() {
+                let (f, tau) = bd[b];
+                let info = &bodies[b];
+                let (lin, rot) = (f * info.inv_mass, if info.polar > 0.0 { tau / info.polar } else { 0.0 });
+                for &n in &body.nodes {
+                    let n = n as usize;
+                    let fn_ = m.mass[n] * (lin + rot * crate::math::perp(x[n] - info.centre));
+                    nd[n] = fn_;
+                    nf[n] += fn_;
+                    work_old[0] -= self.dt * fn_.dot(&v[n]);
+                }
             }
         }
         for o in &self.out[..self.n_out] {
@@ -1115,15 +1173,13 @@ impl Simulation {
             self.out[..n_out].par_iter_mut().for_each(|o| {
                 for c in o.points.iter_mut() {
                     let vb = if c.b & OBSTACLE_BIT != 0 { obstacles[(c.b & !OBSTACLE_BIT) as usize].velocity } else { Vec2::zeros() };
-                    let w = c.power(vel, vb);
-                    c.work = [-dt * w[0], -dt * w[1]];
+                    c.work[1] = -dt * c.friction_power(vel, vb);
                 }
             });
         });
         let (mut damping, mut friction, mut boundary) = (0.0, 0.0, 0.0);
         for o in &self.out[..n_out] {
             for c in &o.points {
-                damping += c.work[0];
                 friction += c.work[1];
                 if c.b & OBSTACLE_BIT != 0 {
                     boundary += dt * c.force().dot(&obstacles[(c.b & !OBSTACLE_BIT) as usize].velocity);
@@ -1132,6 +1188,11 @@ impl Simulation {
         }
         work[0].contact_damping += self.contact_work_old[0];
         work[0].friction += self.contact_work_old[1];
+        if self.config.effects.contact_damping {
+            for (f, u) in self.node_damping.iter().zip(vel.iter()) {
+                damping -= dt * f.dot(u);
+            }
+        }
         work[1].contact_damping += damping;
         work[1].friction += friction;
         // The obstacle velocity is that of t_n in both halves.

@@ -16,25 +16,32 @@
 //! body, so a vertex impact rebounds as the set restitution says. Two points
 //! (face on face) are solved exactly (2x2); three or more use the diagonal.
 //!
-//! **Integration.** Within one step the dashpot acts on nodes, whose effective
-//! mass (lumped masses through the face's shape functions, in a node-level
-//! Delassus matrix `W_node`; the body's own terms for a rigid body) may be far
-//! smaller than the body's. With `y` the largest fraction of a point's relative
-//! normal velocity that one step of the forces removes together
-//! (`dt W_node f / v`), the forces are applied as they are while `y <= 1/2`
-//! (explicit, second order: the grain contacts of a bed have `y ~ 0.3`) and
-//! capped smoothly above, `y -> 1/2 + (1 - exp(-2 (y - 1/2))) / 2 < 1`, so the
-//! dashpot never removes more than the nodes' whole relative motion in a step:
-//! it cannot reverse it, however light the nodes.
-//! The damped velocity is the last half step's, as in most explicit codes: it
-//! needs no differencing of old velocities (an extrapolation from the two last
-//! half steps amplifies the highest modes: a column of grains then rang at
-//! 0.5 mm/s rms instead of settling). Its half-step delay lowers the rebound to
-//! first order in `dt` (e = 0.2 gave 0.176 at 10 steps per contact); each mode's
-//! dashpot is corrected for it, `c (1 - 0.4 zeta omega dt)` with `omega` the
-//! mode's contact frequency. The 0.4 is fitted on the discrete one-point contact
-//! over the phase of first touch within a step: with it e = 0.2 / 0.5 / 0.9 come
-//! within 1.5 % at 10 steps per contact and converge as the step falls.
+//! **Where it acts.** The dashpot damps the bodies' relative normal velocity at
+//! the point from their rigid motion (centre velocity and spin; mass-weighted
+//! for a deformable body), and its force acts on each body as a whole: spread
+//! over its nodes as the rigid motion it would give (`m_n (F / M + tau / J
+//! perp(r_n))`, `J = sum m_n |r_n|^2`), with the force and torque a point force
+//! would have. For a one-element grain that is close to a force at its vertex;
+//! for the 32-quad disk it is what makes its rebound the set one: on a 13 g
+//! boundary node, a dashpot sized on the 0.5 kg disk either freezes the node
+//! (the impact then stored in the disk's elasticity and returned: e = 0.62 for
+//! a set 0.5) or, explicitly, throws it. Its power is exactly `F . v_rigid` at
+//! the point, so it only dissipates, and no light node has to carry it.
+//!
+//! **Integration.** The damped velocity is the last half step's, as in most
+//! explicit codes: it needs no differencing of old velocities (an extrapolation
+//! from the two last half steps amplifies the highest modes: a column of grains
+//! then rang at 0.5 mm/s rms instead of settling). Its half-step delay lowers
+//! the rebound to first order in `dt` (e = 0.2 gave 0.176 at 10 steps per
+//! contact); each mode's dashpot is corrected for it, `c (1 - 0.4 zeta omega dt)`
+//! with `omega` the mode's contact frequency. The 0.4 is fitted on the discrete
+//! one-point contact over the phase of first touch within a step: with it
+//! e = 0.2 / 0.5 / 0.9 come within 1.5 % at 10 steps per contact and converge
+//! as the step falls. With `y` the largest fraction of a point's relative
+//! normal velocity that one step of the forces removes together (`dt W f / v`),
+//! the forces are applied as they are while `y <= 1/2` and capped smoothly
+//! above, `y -> 1/2 + (1 - exp(-2 (y - 1/2))) / 2 < 1`: the dashpot cannot
+//! reverse the approach it damps.
 
 //! **Onset.** Unlike the spring's, the dashpot's force jumps at first touch: a
 //! point whose contact began `tau = depth / |v| < dt` ago gets `1/2 + tau/dt`
@@ -54,9 +61,13 @@ pub struct ManifoldMobility {
     pub n: usize,
     /// Body-level Delassus matrix `W` (1/kg), see the module docs.
     pub w: [[f64; MAX_POINTS]; MAX_POINTS],
-    /// Node-level Delassus matrix (1/kg): the same with the lumped masses of the nodes
-    /// each point's force reaches through its shape functions (a rigid body's own terms).
-    pub node: [[f64; MAX_POINTS]; MAX_POINTS],
+}
+
+/// The diagonal dashpot of a point of mobility `w` (1/kg, its `W_pp`), N s/m, with the
+/// delay correction (see the module docs).
+#[inline(always)]
+pub fn point_dashpot(w: f64, zeta: f64, kn: f64, dt: f64) -> f64 {
+    if w > 0.0 { (2.0 * zeta * (kn / w).sqrt() * (1.0 - LAG * zeta * (kn * w).sqrt() * dt)).max(0.0) } else { 0.0 }
 }
 
 /// Normal damping forces on A (N, along the normal from B to A) at the points of
@@ -112,7 +123,7 @@ pub fn manifold_damping(m: &ManifoldMobility, depth: &[f64; MAX_POINTS], v: &[f6
     // the forces make together, dt W_node f, against the velocity they damp.
     let mut y_max = 0.0f64;
     for p in 0..m.n {
-        let dv: f64 = (0..m.n).map(|q| m.node[p][q] * f[q]).sum::<f64>() * dt;
+        let dv: f64 = (0..m.n).map(|q| m.w[p][q] * f[q]).sum::<f64>() * dt;
         if vd[p] != 0.0 {
             y_max = y_max.max((dv / vd[p]).abs());
         }
@@ -129,7 +140,7 @@ pub fn manifold_damping(m: &ManifoldMobility, depth: &[f64; MAX_POINTS], v: &[f6
 /// The fraction `y` of a velocity that one explicit damping step removes, capped
 /// smoothly below 1 (identity up to 1/2, same slope there).
 #[inline(always)]
-fn capped(y: f64) -> f64 {
+pub fn capped(y: f64) -> f64 {
     if y <= 0.5 { y } else { 0.5 + 0.5 * (1.0 - (-2.0 * (y - 0.5)).exp()) }
 }
 
@@ -149,7 +160,7 @@ mod tests {
         let kn = 1e6;
         let zeta = damping_ratio_for_restitution(e);
         let dt = std::f64::consts::PI * (m / kn).sqrt() / steps_per_contact;
-        let mob = ManifoldMobility { n: 1, w: [[1.0 / m, 0.0, 0.0, 0.0]; MAX_POINTS], node: [[1.0 / m_node, 0.0, 0.0, 0.0]; MAX_POINTS] };
+        let mob = ManifoldMobility { n: 1, w: [[1.0 / m, 0.0, 0.0, 0.0]; MAX_POINTS] };
         // x is the gap (negative = overlap); v at half steps.
         let (mut x, mut v) = (phase * dt, -1.0);
         let mut touched = false;
@@ -190,7 +201,7 @@ mod tests {
         let kn = 1e6;
         let c = 2.0 * 0.9 * (kn * 1.0f64).sqrt();
         let dt = 4.0 * 0.01 / c;
-        let mob = ManifoldMobility { n: 1, w: [[1.0, 0.0, 0.0, 0.0]; MAX_POINTS], node: [[100.0, 0.0, 0.0, 0.0]; MAX_POINTS] };
+        let mob = ManifoldMobility { n: 1, w: [[1.0, 0.0, 0.0, 0.0]; MAX_POINTS] };
         let f = manifold_damping(&mob, &[1.0; MAX_POINTS], &[-1.0; MAX_POINTS], 0.9, kn, dt)[0];
         let v_new = -1.0 + dt * f * 100.0;
         assert!(v_new < 0.0 && v_new > -1.0, "velocity after one step: {v_new}");
@@ -220,7 +231,7 @@ mod tests {
         w[1][1] = a;
         w[0][1] = b;
         w[1][0] = b;
-        let mob = ManifoldMobility { n: 2, w, node: w };
+        let mob = ManifoldMobility { n: 2, w };
         let f = manifold_damping(&mob, &[1.0; MAX_POINTS], &[-1.0; MAX_POINTS], zeta, kn, 1e-9);
         let expected = 2.0 * zeta * (2.0 * kn * mm).sqrt();
         // (less the delay correction, 0.4 zeta omega dt ~ 1e-7 at this dt)

@@ -269,7 +269,9 @@ pub struct NodeWeights {
 /// An active contact point after the force law: everything the force scatter,
 /// the energy ledger and the output need.
 ///
-/// The force `F` acts on A through `on_a` and `-F` on B through `on_b`. On the side
+/// The elastic and friction force `F` acts on A through `on_a` and `-F` on B through
+/// `on_b`; the dashpot's normal force acts on the two bodies as a whole (spread over
+/// their nodes as a rigid motion, see `contact::damping`). On the side
 /// whose weights span a face (two nodes), a couple `+couple n` on its first node and
 /// `-couple n` on its second moves the tangential force's line of action onto the
 /// node of the other side, so the pair exerts no net torque: friction conserves
@@ -281,6 +283,14 @@ pub struct ContactPoint {
     pub a: u32,
     /// Element B or `OBSTACLE_BIT | obstacle`.
     pub b: u32,
+    /// Body of A.
+    pub body_a: u32,
+    /// Body of B (`u32::MAX` for an obstacle).
+    pub body_b: u32,
+    /// The point on A and on B, m (the dashpot's force acts there on the bodies).
+    pub point_a: Vec2,
+    /// See `point_a`.
+    pub point_b: Vec2,
     /// Nodes of A carrying the force.
     pub on_a: NodeWeights,
     /// Nodes of B carrying the opposite force (unused for obstacles).
@@ -301,9 +311,9 @@ pub struct ContactPoint {
     pub couple_on_a: bool,
     /// Energy of the tangential spring `|f_t|^2 / (2 k_t)` after this step's update, J.
     pub spring_energy: f64,
-    /// Work of the dashpot and of friction (its couple included) over this step, J, with
-    /// the old half-step velocities after the narrow phase and with the new ones after
-    /// the ledger pass: the two halves of the trapezoid of the energy ledger.
+    /// Work of friction (its couple included) over this step, J, with the old half-step
+    /// velocities (`[0]`, after the narrow phase) and the new ones (`[1]`, after the
+    /// ledger pass): the two halves of the trapezoid of the energy ledger.
     pub work: [f64; 2],
 }
 
@@ -331,11 +341,16 @@ impl ContactPoint {
         0.5 * self.fn_elastic * self.depth
     }
 
-    /// Work rate of the dashpot and of friction at node velocities `vel` (B's point moving
-    /// at `vb_obstacle` when B is an obstacle), W: `[damping, friction]`, both <= 0 for a
-    /// dissipative law.
+    /// Normal force of the dashpot on A, N (on the bodies as a whole).
     #[inline]
-    pub fn power(&self, vel: &[Vec2], vb_obstacle: Vec2) -> [f64; 2] {
+    pub fn damping_force(&self) -> f64 {
+        self.fn_total - self.fn_elastic
+    }
+
+    /// Work rate of friction (its couple included) at node velocities `vel` (B's point
+    /// moving at `vb_obstacle` when B is an obstacle), W (<= 0 when it dissipates).
+    #[inline]
+    pub fn friction_power(&self, vel: &[Vec2], vb_obstacle: Vec2) -> f64 {
         let at = |nw: &NodeWeights| {
             let mut s = Vec2::zeros();
             for k in 0..2 {
@@ -352,6 +367,6 @@ impl ContactPoint {
             let f = if self.couple_on_a { &self.on_a } else { &self.on_b };
             friction += self.couple * self.normal.dot(&(vel[f.nodes[0] as usize] - vel[f.nodes[1] as usize]));
         }
-        [(self.fn_total - self.fn_elastic) * rel.dot(&self.normal), friction]
+        friction
     }
 }

@@ -59,8 +59,13 @@ pub(crate) struct BodyInfo {
     pub(crate) inv_inertia: f64,
     /// Centre of mass now, m.
     pub(crate) centre: Vec2,
-    /// Rigid body (its nodes move with it, so its node-level mass is its own).
-    pub(crate) rigid: bool,
+    /// Velocity of the centre of mass at the last half step, m/s.
+    pub(crate) velocity: Vec2,
+    /// Spin (mass-weighted for a deformable body) at the last half step, rad/s.
+    pub(crate) spin: f64,
+    /// Polar moment `sum m |x - centre|^2` of its nodes now, kg m^2 (the dashpot's torque
+    /// is spread with it).
+    pub(crate) polar: f64,
 }
 
 /// Read-only context of the narrow phase.
@@ -71,8 +76,6 @@ pub(crate) struct NarrowContext<'a> {
     pub(crate) info: &'a [ShapeInfo],
     /// Bodies now.
     pub(crate) bodies: &'a [BodyInfo],
-    /// 1 / lumped mass of each node, 1/kg.
-    pub(crate) inv_node_mass: &'a [f64],
     /// Obstacles now.
     pub(crate) obstacles: &'a [ObstacleNow],
     /// Law of each material pair (`rows x rows`, last row obstacles).
@@ -122,21 +125,6 @@ impl NarrowContext<'_> {
         for k in 0..2 {
             if w.w[k] != 0.0 {
                 s += w.w[k] * self.v[w.nodes[k] as usize];
-            }
-        }
-        s
-    }
-
-    /// Node-level mobility between two points on one deformable body through weights
-    /// `p` and `q`: the lumped inverse masses of the nodes they share, 1/kg (times n_p . n_q).
-    #[inline(always)]
-    fn shared_mobility(&self, p: &NodeWeights, q: &NodeWeights) -> f64 {
-        let mut s = 0.0;
-        for i in 0..2 {
-            for j in 0..2 {
-                if p.w[i] != 0.0 && q.w[j] != 0.0 && p.nodes[i] == q.nodes[j] {
-                    s += p.w[i] * q.w[j] * self.inv_node_mass[p.nodes[i] as usize];
-                }
             }
         }
         s
@@ -226,7 +214,12 @@ impl NarrowContext<'_> {
             loc[k] = (pa, pb);
             depth[k] = pt.depth;
             v_rel[k] = va - vb;
-            vn[k] = v_rel[k].dot(&pt.normal);
+            // The dashpot damps the bodies' approach at the point (their rigid motion there),
+            // not the contact nodes' own ringing: for a one-element grain the two agree, for
+            // the disk only the body's motion carries the impact (see `contact::damping`).
+            let rigid_at = |b: &BodyInfo, p: Vec2| b.velocity + b.spin * crate::math::perp(p - b.centre);
+            let vb_body = body_b.map(|b| rigid_at(b, pb)).unwrap_or(v_obstacle);
+            vn[k] = (rigid_at(body_a, pa) - vb_body).dot(&pt.normal);
             let sa_k = cross(pa - body_a.centre, pt.normal);
             let sb_k = body_b.map(|b| cross(pb - b.centre, pt.normal)).unwrap_or(0.0);
             arm[k] = (sa_k, sb_k);
@@ -235,16 +228,11 @@ impl NarrowContext<'_> {
             for pi in 0..n {
                 for qi in 0..n {
                     let nn = points[pi].normal.dot(&points[qi].normal);
-                    let wa = body_a.inv_mass * nn + body_a.inv_inertia * arm[pi].0 * arm[qi].0;
-                    let mut w = wa;
-                    let mut node = if body_a.rigid { wa } else { nn * self.shared_mobility(&on_a[pi], &on_a[qi]) };
+                    let mut w = body_a.inv_mass * nn + body_a.inv_inertia * arm[pi].0 * arm[qi].0;
                     if let Some(b) = body_b {
-                        let wb = b.inv_mass * nn + b.inv_inertia * arm[pi].1 * arm[qi].1;
-                        w += wb;
-                        node += if b.rigid { wb } else { nn * self.shared_mobility(&on_b[pi], &on_b[qi]) };
+                        w += b.inv_mass * nn + b.inv_inertia * arm[pi].1 * arm[qi].1;
                     }
                     mob.w[pi][qi] = w;
-                    mob.node[pi][qi] = node;
                 }
             }
             manifold_damping(&mob, &depth, &vn, law.damping_ratio, law.kn, self.dt)
@@ -286,7 +274,7 @@ impl NarrowContext<'_> {
                     let (f0, f1) = (shape.v[w.i as usize], shape.v[w.j as usize]);
                     let den = cross(f0 - f1, pt.normal);
                     if den != 0.0 {
-                        couple = -cross(loc[k].0 - loc[k].1, f.fn_total * pt.normal + f.ft) / den;
+                        couple = -cross(loc[k].0 - loc[k].1, f.fn_elastic * pt.normal + f.ft) / den;
                         couple_on_a = on_a_face;
                     }
                 }
@@ -294,6 +282,10 @@ impl NarrowContext<'_> {
             let mut c = ContactPoint {
                 a: ia.element,
                 b: eb,
+                body_a: ia.body,
+                body_b: if obstacle { u32::MAX } else { self.info[p.b as usize].body },
+                point_a: loc[k].0,
+                point_b: loc[k].1,
                 on_a: on_a[k],
                 on_b: on_b[k],
                 normal: pt.normal,
@@ -306,8 +298,7 @@ impl NarrowContext<'_> {
                 spring_energy: f.ft.norm_squared() * inv_kt,
                 work: [0.0; 2],
             };
-            let w = c.power(self.v, v_obstacle);
-            c.work = [-self.dt * w[0], -self.dt * w[1]];
+            c.work[0] = -self.dt * c.friction_power(self.v, v_obstacle);
             out.points.push(c);
         }
         p.hist = hist;
