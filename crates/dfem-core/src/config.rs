@@ -90,6 +90,9 @@ pub struct Config {
     pub ledger_interval: u32,
     /// Energy balance error above this fraction of the largest term stops the run (0 = never).
     pub max_energy_error: f64,
+    /// Damping ratio of the contact nodes' own ringing against the bodies' motion (the
+    /// local dashpot of `contact::damping`; 0 = off).
+    pub local_damping: f64,
     /// Narrow phase for polygon pairs.
     pub narrow_phase: NarrowPhase,
     /// Worker threads (results are bitwise identical for any count).
@@ -120,6 +123,7 @@ impl Default for Config {
             hourglass_damping: 0.1,
             ledger_interval: 1,
             max_energy_error: 0.0,
+            local_damping: 0.05,
             narrow_phase: NarrowPhase::Sat,
             threads: 1,
         }
@@ -166,6 +170,9 @@ impl Config {
         non_negative("hourglass_coefficient", self.hourglass_coefficient)?;
         non_negative("hourglass_damping", self.hourglass_damping)?;
         non_negative("max_energy_error", self.max_energy_error)?;
+        if !(self.local_damping >= 0.0 && self.local_damping <= 1.0) {
+            return Err(InputError::new(format!("config.local_damping = {}: must be in [0, 1]", self.local_damping)));
+        }
         if self.ledger_interval == 0 {
             return Err(InputError::new("config.ledger_interval = 0: must be >= 1"));
         }

@@ -224,7 +224,7 @@ impl Simulation {
         let body_info: Vec<BodyInfo> = model
             .bodies
             .iter()
-            .map(|b| BodyInfo { inv_mass: 1.0 / b.mass, inv_inertia: 1.0 / b.inertia, centre: b.centroid0, ..Default::default() })
+            .map(|b| BodyInfo { inv_mass: 1.0 / b.mass, inv_inertia: 1.0 / b.inertia, centre: b.centroid0, rigid: b.rigid, ..Default::default() })
             .collect();
         let skin = config.skin.unwrap_or_else(|| {
             // 0.1 x the median element size, taken as 4 inradii (3.5 mm for the 3 mm right triangle).
@@ -507,9 +507,10 @@ impl Simulation {
                 kn = kn.max(l.kn);
             }
         }
-        // The dashpot is integrated exactly over the step (`contact::damping`): it does not
-        // lower the stable increment.
-        let dt_contact = if m.colliders.is_empty() { f64::INFINITY } else { contact_estimate(m_min, kn) };
+        // The bodies' dashpot is capped so that it cannot reverse an approach; the local
+        // one (on the nodes' ringing) shortens the contact's limit by sqrt(1 + z^2) - z.
+        let zl = if cfg.effects.contact_damping { cfg.local_damping } else { 0.0 };
+        let dt_contact = if m.colliders.is_empty() { f64::INFINITY } else { contact_estimate(m_min, kn) * ((1.0 + zl * zl).sqrt() - zl) };
         let m_body = m.colliders.iter().map(|c| m.bodies[c.body as usize].mass).fold(f64::INFINITY, f64::min);
         let resolution = resolution_estimate(m_body, kn, cfg.contact_resolution);
         let (dt_e, idx) = self.element_estimate();
@@ -895,6 +896,7 @@ impl Simulation {
             shapes: &self.shapes,
             info: &self.shape_info,
             bodies: &self.body_info,
+            inv_node_mass: &self.inv_mass,
             obstacles: &self.obstacle_now,
             laws: &self.laws,
             obstacle_laws: &self.obstacle_laws,
@@ -903,6 +905,7 @@ impl Simulation {
             v: &self.v,
             dt: self.dt,
             damping: self.config.effects.contact_damping,
+            local_damping: self.config.local_damping,
             friction: self.config.effects.friction,
             penetration: self.config.max_penetration_fraction,
             kind: self.config.narrow_phase,
@@ -938,7 +941,8 @@ impl Simulation {
         let (bd, bodies) = (&mut self.body_damping, &self.body_info);
         for o in &self.out[..self.n_out] {
             for c in &o.points {
-                let fd = c.damping_force();
+                // The bodies' dashpot, less the local one's reaction (see `contact::damping`).
+                let fd = c.damping_force() - c.fn_local;
                 if fd != 0.0 {
                     let f = fd * c.normal;
                     let (a, ca) = (&mut bd[c.body_a as usize], bodies[c.body_a as usize].centre);
@@ -978,19 +982,35 @@ impl Simulation {
             }
         }
         if damping {
-            // The dashpots' forces on each body, spread over its nodes as a rigid motion.
+            // The dashpots' forces on each body, spread over its nodes as a rigid motion,
+            // and the local dashpots at the contact nodes.
             let (m, v, nd) = (&self.model, &self.v, &mut self.node_damping);
             let x = &self.x;
+            nd.iter_mut().for_each(|f| *f = Vec2::zeros());
+            for o in &self.out[..self.n_out] {
+                for c in &o.points {
+                    if c.fn_local != 0.0 {
+                        let f = c.fn_local * c.normal;
+                        for k in 0..2 {
+                            if c.on_a.w[k] != 0.0 {
+                                nd[c.on_a.nodes[k] as usize] += c.on_a.w[k] * f;
+                            }
+                            if c.on_b.w[k] != 0.0 && c.b & OBSTACLE_BIT == 0 {
+                                nd[c.on_b.nodes[k] as usize] -= c.on_b.w[k] * f;
+                            }
+                        }
+                    }
+                }
+            }
             for (b, body) in m.bodies.iter().enumerate() {
                 let (f, tau) = bd[b];
                 let info = &bodies[b];
                 let (lin, rot) = (f * info.inv_mass, if info.polar > 0.0 { tau / info.polar } else { 0.0 });
                 for &n in &body.nodes {
                     let n = n as usize;
-                    let fn_ = m.mass[n] * (lin + rot * crate::math::perp(x[n] - info.centre));
-                    nd[n] = fn_;
-                    nf[n] += fn_;
-                    work_old[0] -= self.dt * fn_.dot(&v[n]);
+                    nd[n] += m.mass[n] * (lin + rot * crate::math::perp(x[n] - info.centre));
+                    nf[n] += nd[n];
+                    work_old[0] -= self.dt * nd[n].dot(&v[n]);
                 }
             }
         }

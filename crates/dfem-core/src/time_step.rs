@@ -6,8 +6,8 @@
 //! `sqrt(1 + b1^2) - b1` when bulk viscosity is on.
 //! Contact estimate: `2 sqrt(m_min / (2 k_n))`, two points of the smallest mass
 //! a contact moves (a lumped node; a rigid body's effective mass at its farthest
-//! point) on the stiffest penalty spring. The dashpot is integrated exactly over
-//! the step (`contact::damping`) and does not lower it.
+//! point) on the stiffest penalty spring, shortened by `sqrt(1 + z^2) - z` for the
+//! local dashpot's ratio `z` (`contact::damping`; the bodies' dashpot is capped).
 //! The two act on the same nodes, so their frequencies add in quadrature:
 //! `1/dt_crit^2 = 1/dt_element^2 + 1/dt_contact^2` (Weyl's bound on the largest
 //! eigenvalue of the summed stiffness; more conservative than their minimum).

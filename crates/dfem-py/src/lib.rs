@@ -171,6 +171,7 @@ const CONFIG_KEYS: &[&str] = &[
     "hourglass_damping",
     "ledger_interval",
     "max_energy_error",
+    "local_damping",
     "narrow_phase",
     "element_law",
     "threads",
@@ -213,6 +214,7 @@ fn config_from(d: Option<&Bound<'_, PyDict>>) -> PyResult<Config> {
             "hourglass_damping" => c.hourglass_damping = f()?,
             "ledger_interval" => c.ledger_interval = u()?,
             "max_energy_error" => c.max_energy_error = f()?,
+            "local_damping" => c.local_damping = f()?,
             "threads" => c.threads = u()? as usize,
             "narrow_phase" => {
                 let allowed = "'sat', 'node_to_face', 'slab' or 'parry'";

@@ -28,6 +28,20 @@
 //! a set 0.5) or, explicitly, throws it. Its power is exactly `F . v_rigid` at
 //! the point, so it only dissipates, and no light node has to carry it.
 //!
+//! **The nodes' own motion.** Acting on the bodies alone, the dashpot leaves the
+//! contact nodes' ringing against each other undamped (a column of grains rang at
+//! 1 mm/s rms; the disk's boundary nodes fed its hourglass modes). A second,
+//! local dashpot `2 zeta_local sqrt(k_n m_node)` (`1/m_node` the lumped inverse
+//! masses through the shape functions, deformable sides only) damps what the
+//! nodes' approach adds to the bodies': it pushes the contact nodes and pulls
+//! the bodies' rigid motion back by as much, so it changes neither body's
+//! momentum, spin nor rebound, and its power is `-c u^2` (`u` that extra
+//! approach). It is a numerical damper, like the hourglass one: `zeta_local`
+//! (`Config::local_damping`, 0.05) is small because it acts on modes near the
+//! stability limit, where a lagged dashpot of a quarter of the contact's own
+//! ratio already kept a grain rocking on a sliver; the stable step carries its
+//! factor `sqrt(1 + zeta^2) - zeta`.
+//!
 //! **Integration.** The damped velocity is the last half step's, as in most
 //! explicit codes: it needs no differencing of old velocities (an extrapolation
 //! from the two last half steps amplifies the highest modes: a column of grains
@@ -61,6 +75,17 @@ pub struct ManifoldMobility {
     pub n: usize,
     /// Body-level Delassus matrix `W` (1/kg), see the module docs.
     pub w: [[f64; MAX_POINTS]; MAX_POINTS],
+}
+
+/// Force of the local dashpot on A (N): `-2 zeta sqrt(k_n m) u` for the nodes' own
+/// approach `u` (m/s) and their inverse mass `inv_m` (1/kg), with the delay correction
+/// and capped like the bodies' dashpot (see the module docs).
+#[inline(always)]
+pub fn local_damping(u: f64, inv_m: f64, zeta: f64, kn: f64, dt: f64) -> f64 {
+    let c = point_dashpot(inv_m, zeta, kn, dt);
+    let y = c * dt * inv_m;
+    let f = -c * u;
+    if y > 0.5 { f * capped(y) / y } else { f }
 }
 
 /// The diagonal dashpot of a point of mobility `w` (1/kg, its `W_pp`), N s/m, with the
@@ -152,11 +177,11 @@ mod tests {
     /// Integrates one point mass `m` on the spring-dashpot from first touch to separation
     /// with the central-difference scheme of the solver, the touch falling at 20 phases
     /// within a step; returns the mean rebound ratio.
-    fn rebound(m: f64, m_node: f64, e: f64, steps_per_contact: f64) -> f64 {
-        (0..20).map(|k| rebound_at(m, m_node, e, steps_per_contact, k as f64 / 20.0)).sum::<f64>() / 20.0
+    fn rebound(m: f64, e: f64, steps_per_contact: f64) -> f64 {
+        (0..20).map(|k| rebound_at(m, e, steps_per_contact, k as f64 / 20.0)).sum::<f64>() / 20.0
     }
 
-    fn rebound_at(m: f64, m_node: f64, e: f64, steps_per_contact: f64, phase: f64) -> f64 {
+    fn rebound_at(m: f64, e: f64, steps_per_contact: f64, phase: f64) -> f64 {
         let kn = 1e6;
         let zeta = damping_ratio_for_restitution(e);
         let dt = std::f64::consts::PI * (m / kn).sqrt() / steps_per_contact;
@@ -182,11 +207,10 @@ mod tests {
 
     #[test]
     fn a_point_mass_rebounds_with_the_set_restitution() {
-        // The closed form holds as the step goes to zero; 50 steps per contact are close.
         // Within 3 % at the solver's 10 steps per contact for e >= 0.2 (e = 0.1, the
         // heaviest damping, is 11 % high there), within 1.5 % at 40.
         for e in [0.1, 0.2, 0.5, 0.9] {
-            let (coarse, fine) = (rebound(1.0, 1.0, e, 10.0), rebound(1.0, 1.0, e, 40.0));
+            let (coarse, fine) = (rebound(1.0, e, 10.0), rebound(1.0, e, 40.0));
             let tol = if e < 0.15 { 0.15 } else { 0.03 };
             assert!((coarse - e).abs() < tol * e, "e {e}: {coarse} at 10 steps per contact");
             assert!((fine - e).abs() < 0.015 * e, "e {e}: {fine} at 40 steps per contact");
@@ -195,26 +219,18 @@ mod tests {
     }
 
     #[test]
-    fn heavy_damping_on_a_light_node_never_reverses_the_velocity() {
-        // A dashpot sized on 1 kg acting on 10 g for one step: explicitly, c dt / m_node = 4
-        // would throw the velocity past zero.
-        let kn = 1e6;
-        let c = 2.0 * 0.9 * (kn * 1.0f64).sqrt();
-        let dt = 4.0 * 0.01 / c;
-        let mob = ManifoldMobility { n: 1, w: [[1.0, 0.0, 0.0, 0.0]; MAX_POINTS] };
-        let f = manifold_damping(&mob, &[1.0; MAX_POINTS], &[-1.0; MAX_POINTS], 0.9, kn, dt)[0];
-        let v_new = -1.0 + dt * f * 100.0;
-        assert!(v_new < 0.0 && v_new > -1.0, "velocity after one step: {v_new}");
-        // The cap: 1 - capped(y) of the velocity is left, y = c' dt / m_node.
-        let y = 4.0 * (1.0 - LAG * 0.9 * (kn / 1.0f64).sqrt() * dt);
-        assert!((v_new + 1.0 - capped(y)).abs() < 1e-12, "{v_new}");
-        // And a velocity damped on its own decays without changing sign.
+    fn heavy_damping_never_reverses_the_approach() {
+        // A dashpot that, applied explicitly, would remove four times the approach
+        // velocity in one step: capped, it slows the approach and never reverses it.
+        let (kn, zeta, m): (f64, f64, f64) = (1e6, 0.9, 1.0);
+        let dt = 4.0 * m / (2.0 * zeta * (kn * m).sqrt());
+        let mob = ManifoldMobility { n: 1, w: [[1.0 / m, 0.0, 0.0, 0.0]; MAX_POINTS] };
         let mut v: f64 = -1.0;
         for _ in 0..50 {
-            let f = manifold_damping(&mob, &[1.0; MAX_POINTS], &[v; MAX_POINTS], 0.9, kn, dt)[0];
-            let vp = v;
-            v += dt * f * 100.0;
-            assert!(v <= 0.0 && v.abs() <= vp.abs(), "{vp} -> {v}");
+            let f = manifold_damping(&mob, &[1.0; MAX_POINTS], &[v; MAX_POINTS], zeta, kn, dt)[0];
+            let before = v;
+            v += dt * f / m;
+            assert!(v <= 0.0 && v.abs() < before.abs().max(1e-300), "{before} -> {v}");
         }
     }
 

@@ -303,6 +303,9 @@ pub struct ContactPoint {
     pub fn_elastic: f64,
     /// Total normal force (elastic + damping, clamped >= 0), N.
     pub fn_total: f64,
+    /// Normal force of the local dashpot on A's contact nodes, N (its opposite acts on
+    /// A's rigid motion, so it is internal to each body; see `contact::damping`).
+    pub fn_local: f64,
     /// Tangential (friction) force on A, N.
     pub ft: Vec2,
     /// Normal force of the torque-free couple on the face side, N (see the type's docs).

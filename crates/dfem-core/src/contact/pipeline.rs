@@ -4,7 +4,7 @@
 //! force scatter and the energy ledger read afterwards.
 
 use crate::config::NarrowPhase;
-use crate::contact::damping::{ManifoldMobility, manifold_damping};
+use crate::contact::damping::{ManifoldMobility, local_damping, manifold_damping};
 use crate::contact::law::{PairLaw, PointState};
 use crate::contact::narrow_phase::{
     polygon_half_plane, polygon_polygon_into, polygon_polygon_nodes_into, polygon_polygon_slab_into, segment_polygon_into, segment_segment_into,
@@ -57,6 +57,8 @@ pub(crate) struct BodyInfo {
     pub(crate) inv_mass: f64,
     /// 1 / polar moment of inertia about the centre of mass, 1/(kg m^2).
     pub(crate) inv_inertia: f64,
+    /// Rigid body (its nodes have no motion of their own).
+    pub(crate) rigid: bool,
     /// Centre of mass now, m.
     pub(crate) centre: Vec2,
     /// Velocity of the centre of mass at the last half step, m/s.
@@ -76,6 +78,8 @@ pub(crate) struct NarrowContext<'a> {
     pub(crate) info: &'a [ShapeInfo],
     /// Bodies now.
     pub(crate) bodies: &'a [BodyInfo],
+    /// 1 / lumped mass of each node, 1/kg.
+    pub(crate) inv_node_mass: &'a [f64],
     /// Obstacles now.
     pub(crate) obstacles: &'a [ObstacleNow],
     /// Law of each material pair (`rows x rows`, last row obstacles).
@@ -92,6 +96,8 @@ pub(crate) struct NarrowContext<'a> {
     pub(crate) dt: f64,
     /// Contact damping on.
     pub(crate) damping: bool,
+    /// Damping ratio of the contact nodes' own ringing (`Config::local_damping`).
+    pub(crate) local_damping: f64,
     /// Friction on.
     pub(crate) friction: bool,
     /// Allowed overlap as a fraction of the smaller inradius.
@@ -198,6 +204,7 @@ impl NarrowContext<'_> {
         let mut loc = [(Vec2::zeros(), Vec2::zeros()); MAX_POINTS];
         let mut v_rel = [Vec2::zeros(); MAX_POINTS];
         let (mut vn, mut depth) = ([0.0; MAX_POINTS], [0.0; MAX_POINTS]);
+        let mut local = [0.0; MAX_POINTS];
         let mut arm = [(0.0, 0.0); MAX_POINTS];
         let mut mob = ManifoldMobility { n, ..Default::default() };
         for (k, pt) in points.iter().enumerate() {
@@ -220,6 +227,9 @@ impl NarrowContext<'_> {
             let rigid_at = |b: &BodyInfo, p: Vec2| b.velocity + b.spin * crate::math::perp(p - b.centre);
             let vb_body = body_b.map(|b| rigid_at(b, pb)).unwrap_or(v_obstacle);
             vn[k] = (rigid_at(body_a, pa) - vb_body).dot(&pt.normal);
+            // What the nodes' approach adds to the bodies' (their own ringing), and the
+            // lumped mass it moves: damped at the contact, against the bodies' rigid motion.
+            local[k] = v_rel[k].dot(&pt.normal) - vn[k];
             let sa_k = cross(pa - body_a.centre, pt.normal);
             let sb_k = body_b.map(|b| cross(pb - b.centre, pt.normal)).unwrap_or(0.0);
             arm[k] = (sa_k, sb_k);
@@ -240,6 +250,26 @@ impl NarrowContext<'_> {
             [0.0; MAX_POINTS]
         };
 
+        // The local dashpot (see `contact::damping`): 2 zeta_local sqrt(k_n m_node) on the
+        // nodes' own approach, capped like the bodies' one.
+        let mut local_force = [0.0; MAX_POINTS];
+        if self.damping && self.local_damping > 0.0 {
+            for k in 0..n {
+                let mut inv_m = 0.0;
+                for (w, rigid) in [(&on_a[k], body_a.rigid), (&on_b[k], body_b.map(|b| b.rigid).unwrap_or(true))] {
+                    if !rigid {
+                        for j in 0..2 {
+                            if w.w[j] != 0.0 {
+                                inv_m += w.w[j] * w.w[j] * self.inv_node_mass[w.nodes[j] as usize];
+                            }
+                        }
+                    }
+                }
+                if inv_m > 0.0 {
+                    local_force[k] = local_damping(local[k], inv_m, self.local_damping, law.kn, self.dt);
+                }
+            }
+        }
         let mut hist = [History::default(); MAX_POINTS];
         let mut n_hist = 0;
         for (k, pt) in points.iter().enumerate() {
@@ -292,6 +322,7 @@ impl NarrowContext<'_> {
                 depth: pt.depth,
                 fn_elastic: f.fn_elastic,
                 fn_total: f.fn_total,
+                fn_local: local_force[k],
                 ft: f.ft,
                 couple,
                 couple_on_a,
