@@ -216,12 +216,13 @@ def test_every_flipped_byte_of_a_small_state_is_refused_by_the_engine():
     sim.step(300)
     state = sim.save_state()
     refused = 0
+    target = make_sim()  # a refused state leaves it as it was
     for pattern in (0x01, 0x80, 0xFF):
         for i in range(len(state)):
             bad = bytearray(state)
             bad[i] ^= pattern
             with pytest.raises(ValueError):
-                make_sim().load_state(bytes(bad))
+                target.load_state(bytes(bad))
             refused += 1
     assert refused == 3 * len(state)
     ok = make_sim()

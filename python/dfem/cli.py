@@ -282,9 +282,16 @@ def _seed(text: str) -> int:
     return v
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit 2), like every other failure of the command."""
+
+    def error(self, message):
+        self.exit(EXIT_INPUT, f"dfem: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def parser() -> argparse.ArgumentParser:
     """The argument parser of the ``dfem`` command."""
-    p = argparse.ArgumentParser(prog="dfem", description="Discrete finite element impacts into beds of angular grains.")
+    p = _Parser(prog="dfem", description="Discrete finite element impacts into beds of angular grains.")
     p.add_argument("--version", action="version", version=f"dfem {__version__}")
     p.add_argument("--debug", action="store_true", help="print the traceback of a failure (anywhere on the line)")
     sub = p.add_subparsers(dest="command", required=True)

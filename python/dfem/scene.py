@@ -258,6 +258,10 @@ def preset(name: str) -> Scene:
 
 # ----- validation ----------------------------------------------------------
 
+def _finite_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
 def _positive(v: Any) -> bool:
     return isinstance(v, (int, float)) and math.isfinite(v) and v > 0
 
@@ -355,10 +359,15 @@ def check(scene: Scene) -> list[str]:
         return problems
     # Cross-field checks, once every field is of the right kind.
     g = scene.bed.grain
-    if g.shape == "custom":
+    if g.shape == "custom" or g.vertices is not None:
         v = g.vertices
-        if not (isinstance(v, list) and len(v) == 3 and all(isinstance(p, list) and len(p) == 2 for p in v)):
+        if g.shape != "custom":
+            problems.append(f"bed.grain.vertices = {v!r}: only used with bed.grain.shape = 'custom' "
+                            f"(the shape is {g.shape!r}); remove it or set the shape to 'custom'")
+        elif not (isinstance(v, list) and len(v) == 3 and all(isinstance(p, list) and len(p) == 2 for p in v)):
             problems.append(f"bed.grain.vertices = {v!r}: must be three [x, y] pairs (m) for a custom grain")
+        elif not all(_finite_number(x) for p in v for x in p):
+            problems.append(f"bed.grain.vertices = {v!r}: every coordinate must be a finite number (m)")
         elif g.area() <= 0:
             problems.append(f"bed.grain.vertices = {v!r}: must be counter-clockwise and not collinear (signed area {g.area():.3e} m^2)")
     if not problems:
@@ -371,19 +380,27 @@ def check(scene: Scene) -> list[str]:
             problems.append(f"bed.width = {scene.bed.width!r}: must hold at least 3 lattice cells ({3 * scene.bed.spacing():.4g} m)")
         if scene.bed.depth < 3 * g.size:
             problems.append(f"bed.depth = {scene.bed.depth!r}: must be at least 3 grain sizes ({3 * g.size:.4g} m)")
-    if scene.gravity.schedule == "table":
+    if scene.gravity.schedule == "table" or scene.gravity.table is not None:
         t = scene.gravity.table
-        if not (isinstance(t, list) and t and all(isinstance(r, list) and len(r) == 2 for r in t)):
+        if scene.gravity.schedule != "table":
+            problems.append(f"gravity.table = {t!r}: only used with gravity.schedule = 'table' "
+                            f"(the schedule is {scene.gravity.schedule!r}); remove it or set the schedule to 'table'")
+        elif not (isinstance(t, list) and t and all(isinstance(r, list) and len(r) == 2 for r in t)):
             problems.append(f"gravity.table = {t!r}: must be a list of [time s, acceleration m/s^2] rows")
         else:
             times = [r[0] for r in t]
-            if any(not (isinstance(x, (int, float)) and math.isfinite(x)) for r in t for x in r):
-                problems.append(f"gravity.table = {t!r}: all values must be finite numbers")
+            bad = [i for i, r in enumerate(t) if not all(_finite_number(x) for x in r)]
+            if bad:
+                problems.append(f"gravity.table rows {bad}: all values must be finite numbers (got {[t[i] for i in bad]!r})")
             elif any(b <= a for a, b in zip(times, times[1:])):
                 problems.append(f"gravity.table times = {times!r}: must be strictly increasing")
     s = scene.settle
     if s.min_time is not None and s.min_time > s.max_time:
         problems.append(f"settle.min_time = {s.min_time!r}: must not exceed settle.max_time = {s.max_time!r}")
+    o, r = scene.outputs, scene.run
+    if o.track_interval > r.duration:  # the stop tests run once per track sample: the run would overshoot
+        problems.append(f"outputs.track_interval = {o.track_interval!r}: must not exceed run.duration = {r.duration!r} s "
+                        "(the run is checked for its end once per track sample)")
     p = scene.projectile
     if p.aim_x is not None and not (0 < p.aim_x < scene.bed.width):
         problems.append(f"projectile.aim_x = {p.aim_x!r}: must be inside the bin, in (0, {scene.bed.width!r})")
@@ -422,6 +439,9 @@ def differences(given: Scene, stored: Scene, ignore: tuple[str, ...] = ()) -> li
             if k not in ignore and a.get(k) != b.get(k)]
 
 
+_SKIP = object()  # a sub-table that could not be read (its problem recorded): keep the default
+
+
 def _convert(path: str, hint: Any, value: Any, problems: list[str]) -> Any:
     """`value` as the field's type, or a problem recorded."""
     origin = get_origin(hint)
@@ -429,7 +449,7 @@ def _convert(path: str, hint: Any, value: Any, problems: list[str]) -> Any:
     if dataclasses.is_dataclass(hint):
         if not isinstance(value, dict):
             problems.append(f"{path} = {value!r}: must be a table")
-            return hint()
+            return _SKIP
         return _from_dict(hint, value, path + ".", problems)
     if origin is not None and type(None) in args:  # Optional[X]
         if value is None:
@@ -469,7 +489,9 @@ def _from_dict(cls: type, data: dict, prefix: str, problems: list[str]):
     kwargs = {}
     for f in fields(cls):
         if f.name in data:
-            kwargs[f.name] = _convert(prefix + f.name, hints[f.name], data[f.name], problems)
+            value = _convert(prefix + f.name, hints[f.name], data[f.name], problems)
+            if value is not _SKIP and value is not None or not dataclasses.is_dataclass(hints[f.name]):
+                kwargs[f.name] = value
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             problems.append(f"{prefix}{f.name}: missing (required)")
     try:
