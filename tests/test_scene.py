@@ -25,7 +25,7 @@ from dfem.scene import SceneError, from_dict, from_toml, preset, to_toml
         ("[materials]\nfriction = -0.1", "materials.friction = -0.1: must be finite and >= 0"),
         ("[bed]\nwidth = 0", "bed.width = 0.0: must be finite and > 0 (m)"),
         ("[bed]\npacking = 1.2", "bed.packing = 1.2: must be in (0, 1)"),
-        ("[bed]\nseed = -3", "bed.seed = -3: must be an integer >= 0"),
+        ("[bed]\nseed = -3", "bed.seed = -3: must be an integer in [0, 2**63)"),
         ("[bed]\nlattice_spacing = 0.001", "bed.lattice_spacing = 0.001: must be >= "),
         ("[bed.grain]\nshape = 'hexagon'", "bed.grain.shape = 'hexagon': must be 'right', 'equilateral' or 'custom'"),
         ("[bed.grain]\nshape = 'custom'\nvertices = [[0.0, 0.0], [0.0, 0.003], [0.003, 0.0]]", "must be counter-clockwise"),
