@@ -205,8 +205,9 @@ impl BroadPhase {
         self.builds += 1;
     }
 
-    /// History entries dropped by the last rebuild would be lost; the list keeps
-    /// every overlapping pair, so only separated pairs (whose history is empty) drop.
+    /// Number of friction history entries held by the pairs of the list (the
+    /// points of every pair). A rebuild keeps every overlapping pair, so only
+    /// separated pairs, whose history is empty, drop out of it.
     pub fn total_history(&self) -> usize {
         self.pairs.iter().map(|p| p.n_hist as usize).sum()
     }

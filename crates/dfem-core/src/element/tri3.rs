@@ -1,5 +1,7 @@
-//! Three-node constant-strain triangle in plane strain (Abaqus CPE3),
-//! corotational, lumped mass. A grain is one of these.
+//! Three-node constant-strain triangle in plane strain (Abaqus CPE3), lumped
+//! mass, with either element law of [`ElementLaw`]: St. Venant–Kirchhoff
+//! (total Lagrangian, the default) or corotational linear elasticity. A grain
+//! is one of these.
 
 use super::{ElasticConstants, ElementLaw, ElementOptions, bulk_viscous_stress, first_piola, spatial_stress_strain};
 use crate::error::{Failure, FailureKind};
@@ -51,7 +53,8 @@ impl<const N: usize> ElementForces<N> {
 }
 
 impl Tri3 {
-    /// Builds the reference data; `None` if the triangle is degenerate (returns its signed area otherwise).
+    /// Builds the reference data; `Err(signed area, m²)` if the triangle is degenerate or
+    /// clockwise (its edge determinant is not above 1e-9 times its longest edge squared).
     pub fn new(nodes: [u32; 3], x: [Vec2; 3], thickness: f64, material: u32) -> Result<Self, f64> {
         let dm = Mat2::from_columns(&[x[1] - x[0], x[2] - x[0]]);
         let det = dm.determinant();
