@@ -334,3 +334,36 @@ def test_a_second_writer_is_refused_while_the_first_holds_the_file(bed, full, tm
     finally:
         first.close()
     assert cli.main(shot_args(bed, path)) == 0  # free again once the first has closed
+
+
+def test_a_burst_of_ctrl_c_exits_130_with_one_line_and_a_resumable_file(bed, full, tmp_path):
+    import signal
+    import time
+
+    copy_scene(full, tmp_path)
+    path = tmp_path / "run.h5"
+    args = shot_args(bed, path)
+    args[args.index("--duration") + 1] = "0.3"
+    code = "import sys; from dfem.cli import main; sys.exit(main(sys.argv[1:]))"
+    p = subprocess.Popen([sys.executable, "-c", code] + args, cwd=tmp_path, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and p.poll() is None:
+        try:
+            with io.open_run(path) as run:
+                if run.n_frames >= 3:
+                    break
+        except (OSError, ValueError):
+            pass
+        time.sleep(0.05)
+    if p.poll() is not None:
+        pytest.skip("the run ended before it could be interrupted")
+    for _ in range(8):
+        p.send_signal(signal.SIGINT)
+        time.sleep(0.01)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == cli.EXIT_INTERRUPT, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert lines == ["dfem: interrupted; the output file is left readable (resume with --resume)"], err
+    with io.open_run(path) as run:
+        assert run.status == "running" and run.checkpoint is not None
+        run.verify()

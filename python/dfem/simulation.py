@@ -128,6 +128,22 @@ def next_frame_time(t: float, next_frame: float, interval: float) -> float:
 
 
 @contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """SIGINT ignored inside (main thread only; elsewhere a no-op)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+@contextmanager
 def file_kept_on_stop(writer, sim: _core.Simulation, write_checkpoint: Callable[[int], None],
                       write_frame: Callable[[], int], flush: Callable[[], None] = lambda: None) -> Iterator[None]:
     """Runs the body of a settle or impact loop so that a stop leaves its file readable.
@@ -139,9 +155,10 @@ def file_kept_on_stop(writer, sim: _core.Simulation, write_checkpoint: Callable[
     try:
         yield
     except KeyboardInterrupt:
-        write_checkpoint(max(writer.n_frames - 1, 0))
-        writer.set_status("running", f"interrupted at t = {sim.time:.6g} s (resume with --resume)")
-        writer.close()
+        with _sigint_ignored():  # a burst of Ctrl-C must not cut the checkpoint short
+            write_checkpoint(max(writer.n_frames - 1, 0))
+            writer.set_status("running", f"interrupted at t = {sim.time:.6g} s (resume with --resume)")
+            writer.close()
         raise
     except _core.SimulationError as e:
         flush()
