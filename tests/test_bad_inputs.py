@@ -5,15 +5,13 @@ option or file it names); none may end in another exception type, a traceback
 or a crash. The engine face has its own list in ``test_core_inputs.py``.
 """
 
-import json
-import subprocess
-import sys
+import re
 
 import h5py
 import numpy as np
 import pytest
 
-from dfem import cli, io
+from dfem import cli
 from dfem.scene import SceneError, from_toml, load
 
 # ----- scene fields ----------------------------------------------------------------
@@ -398,3 +396,73 @@ def test_count_of_named_bad_inputs():
     """The list above is long enough to mean something (the issue asks for 200 and more)."""
     n = len(FIELD_CASES) + len(STRUCTURE) + 4 + 1 + len(OPTIONS) + len(FILE_EDITS) + 5 * 4
     assert n >= 200, n
+
+
+# ----- silent ones, now refused ----------------------------------------------------------
+
+
+def _engine_model(**over):
+    L = 3e-3
+    kw = dict(nodes=np.array([[0, 0], [L, 0], [0, L], [2 * L, 0], [3 * L, 0], [2 * L, L]], dtype=float),
+              materials=np.array([[2600.0, 7e9, 0.2], [2500.0, 4.5e9, 0.2]]), body_material=np.array([0, 1]),
+              triangles=np.array([[0, 1, 2], [3, 4, 5]]), triangle_body=np.array([0, 1]))
+    kw.update(over)
+    return kw
+
+
+@pytest.mark.parametrize("rows, expect", [
+    pytest.param([[0, 1, 0.5, 0.5], [0, 1, 0.1, 0.5]], "interactions[1]: materials (0, 1) are already given by row 0",
+                 id="same-order"),
+    pytest.param([[0, 1, 0.5, 0.5], [1, 0, 0.1, 0.5]], "interactions[1]: materials (0, 1)", id="swapped"),
+    pytest.param([[0, 0, 0.5, 0.5], [1, 1, 0.5, 0.5], [0, 0, 0.2, 0.5]], "interactions[2]: materials (0, 0)",
+                 id="third-row"),
+])
+def test_duplicate_interaction_rows_are_refused(rows, expect):
+    import dfem._core as core
+
+    with pytest.raises(ValueError, match=re.escape(expect)):
+        core.Simulation(**_engine_model(interactions=np.array(rows, dtype=float)))
+
+
+@pytest.mark.parametrize("centre", [(float("nan"), 0.0), (0.0, float("inf")), (-float("inf"), float("nan"))])
+def test_a_non_finite_disk_centre_is_refused(centre):
+    import dfem._core as core
+
+    with pytest.raises(ValueError, match="disk_mesh: centre"):
+        core.disk_mesh(centre, 0.01)
+
+
+@pytest.mark.parametrize("fps", [0, -1, float("nan"), float("inf"), True, "20"])
+def test_a_movie_needs_a_positive_frame_rate(fps, tmp_path):
+    from dfem.export import export_movie
+
+    with pytest.raises(ValueError, match="fps"):
+        export_movie(tmp_path / "no-such-run.h5", tmp_path / "m.gif", fps=fps)
+
+
+@pytest.mark.parametrize("column, row", [("position", 3), ("velocity", 0), ("spin", 7), ("time", 9),
+                                         ("contact_force", 5)])
+def test_a_track_with_non_finite_rows_names_them(column, row):
+    from dfem.analysis import Track
+
+    n = 10
+    cols = dict(time=np.linspace(0, 1e-3, n), position=np.zeros((n, 2)), velocity=np.ones((n, 2)), spin=np.zeros(n),
+                in_contact=np.zeros(n, bool), contact_force=np.zeros((n, 2)))
+    cols[column] = cols[column].copy()
+    cols[column][row] = np.nan
+    with pytest.raises(ValueError, match=rf"rows {row} \(of {n}\) hold non-finite values in {column}"):
+        Track(**cols, radius=0.008)
+
+
+def test_a_sliver_grain_is_warned_about():
+    from dfem.scene import from_dict
+
+    s = from_dict({"bed": {"grain": {"shape": "custom", "vertices": [[0.0, 0.0], [0.003, 0.0], [0.0015, 1e-5]]}}})
+    with pytest.warns(RuntimeWarning, match="sliver"):
+        s.validate()
+    fine = from_dict({"bed": {"grain": {"shape": "custom", "vertices": [[0.0, 0.0], [0.003, 0.0], [0.0015, 1e-3]]}}})
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fine.validate()

@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 
 from dfem import cli, io
-from dfem.impact import impact
 from dfem.scene import from_dict, from_toml
 from dfem.settle import settle
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import shutil
 import subprocess
 import tempfile
@@ -476,6 +477,8 @@ def export_movie(run, path, field="speed", fps=20, dpi=100, frames=None, xlim=No
     fps : frames per second. dpi : pixels per inch. frames : indices (default all).
     Returns the path written.
     """
+    if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not math.isfinite(fps) or fps <= 0:
+        raise ValueError(f"fps = {fps!r}: must be a finite number > 0 (frames per second)")
     path = Path(path)
     if path.suffix == "":
         path = path.with_suffix(".mp4")

@@ -233,11 +233,39 @@ class Scene:
         return from_dict(to_dict(self))
 
     def validate(self) -> Scene:
-        """Raises :class:`SceneError` listing every problem; returns self when valid."""
+        """Raises :class:`SceneError` listing every problem; returns self when valid.
+        Warns (RuntimeWarning) about a custom sliver grain that cuts the stable step more than 100x."""
         problems = check(self)
         if problems:
             raise SceneError(problems)
+        _warn_sliver(self.bed.grain)
         return self
+
+
+SLIVER_FACTOR = 100.0  #: warn when a grain's smallest altitude is this many times below an equilateral one's
+
+
+def sliver_factor(grain: Grain) -> float:
+    """How many times smaller the grain's smallest altitude is than that of an equilateral
+    triangle with the same longest side: about how much it cuts the element's stable step."""
+    v = grain.corners()
+    sides = [math.dist(v[i], v[(i + 1) % 3]) for i in range(3)]
+    area = abs(grain.area())
+    if area == 0.0:
+        return math.inf
+    return (0.5 * math.sqrt(3.0) * max(sides)) / (2.0 * area / max(sides))
+
+
+def _warn_sliver(grain: Grain) -> None:
+    if grain.shape != "custom":
+        return
+    f = sliver_factor(grain)
+    if f > SLIVER_FACTOR:
+        import warnings
+
+        warnings.warn(f"bed.grain.vertices = {grain.vertices!r}: a sliver (smallest altitude {f:.3g} times below an "
+                      f"equilateral grain's of the same size): the stable step shrinks about {f:.3g} times",
+                      RuntimeWarning, stacklevel=3)
 
 
 # ----- presets -------------------------------------------------------------

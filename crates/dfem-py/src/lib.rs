@@ -390,6 +390,13 @@ impl Simulation {
                     if ma < 0.0 || mb < 0.0 || ma.fract() != 0.0 || mb.fract() != 0.0 {
                         return Err(PyValueError::new_err(format!("interactions[{i}]: material indices must be non-negative integers")));
                     }
+                    let key = (ma.min(mb) as usize, ma.max(mb) as usize);
+                    if let Some(j) = pairs.iter().position(|&(x, y, _): &(usize, usize, Interaction)| (x.min(y), x.max(y)) == key) {
+                        return Err(PyValueError::new_err(format!(
+                            "interactions[{i}]: materials ({}, {}) are already given by row {j}; each pair once",
+                            key.0, key.1
+                        )));
+                    }
                     pairs.push((ma as usize, mb as usize, Interaction { friction: a[(i, 2)], restitution: a[(i, 3)] }));
                 }
             }
@@ -754,6 +761,9 @@ impl Simulation {
 fn disk_mesh<'py>(py: Python<'py>, centre: (f64, f64), radius: f64, level: u32) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>)> {
     if !(radius.is_finite() && radius > 0.0) || level > 6 {
         return Err(PyValueError::new_err(format!("disk_mesh: radius = {radius} must be > 0 and level = {level} in [0, 6]")));
+    }
+    if !(centre.0.is_finite() && centre.1.is_finite()) {
+        return Err(PyValueError::new_err(format!("disk_mesh: centre = ({}, {}) must be finite (m)", centre.0, centre.1)));
     }
     let (nodes, quads) = dfem_core::mesh::disk(Vec2::new(centre.0, centre.1), radius, level);
     let mut q = Array2::<i64>::zeros((quads.len(), 4));

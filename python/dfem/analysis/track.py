@@ -7,6 +7,7 @@ output times.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,8 +51,22 @@ class Track:
             if arr.shape != shape:
                 raise ValueError(f"Track.{name} must have shape {shape}, got {arr.shape}")
             object.__setattr__(self, name, arr)
-        if not self.radius > 0:
-            raise ValueError(f"Track.radius must be positive, got {self.radius}")
+        bad = np.zeros(n, dtype=bool)
+        for name in ("time", "position", "velocity", "spin", "contact_force"):
+            a = getattr(self, name)
+            bad |= ~np.isfinite(a.reshape(n, -1)).all(axis=1)
+        if bad.any():
+            rows = np.flatnonzero(bad)
+            cols = [name for name in ("time", "position", "velocity", "spin", "contact_force")
+                    if not np.isfinite(getattr(self, name)[rows]).all()]
+            shown = ", ".join(str(r) for r in rows[:10]) + (f" and {len(rows) - 10} more" if len(rows) > 10 else "")
+            raise ValueError(f"Track: rows {shown} (of {n}) hold non-finite values in {', '.join(cols)}; "
+                             "the analysis needs a finite track")
+        if n > 1 and np.any(np.diff(self.time) < 0):
+            k = int(np.flatnonzero(np.diff(self.time) < 0)[0]) + 1
+            raise ValueError(f"Track.time must be non-decreasing: row {k} ({self.time[k]!r} s) is before row {k - 1}")
+        if not (isinstance(self.radius, (int, float, np.floating)) and self.radius > 0 and math.isfinite(self.radius)):
+            raise ValueError(f"Track.radius must be finite and positive, got {self.radius}")
         object.__setattr__(self, "radius", float(self.radius))
 
     @property
