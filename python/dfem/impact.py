@@ -26,7 +26,8 @@ import numpy as np
 
 from . import _core
 from .bed import surface_height, surface_profile
-from .io import ModelInfo, RunFileError, RunWriter, check_resumable, open_run
+from .io import RunFileError, RunWriter, check_resumable, open_run
+from .model import ModelInfo
 from .progress import Interruptible, Progress
 from .projectile import launch, mesh
 from .scene import Scene, from_toml, to_toml

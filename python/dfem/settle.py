@@ -23,7 +23,8 @@ import numpy as np
 
 from . import _core
 from .bed import bulk_packing, lattice_top, pour, surface_profile
-from .io import ModelInfo, RunWriter, check_resumable, open_run
+from .io import RunWriter, check_resumable, open_run
+from .model import ModelInfo
 from .progress import Interruptible, Progress
 from .scene import Scene, from_toml, to_toml
 from .simulation import bin_obstacles, file_kept_on_stop, gravity_rows, make_simulation, material_rows, next_frame_time, record_frame

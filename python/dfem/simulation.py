@@ -16,7 +16,7 @@ from contextlib import contextmanager
 import numpy as np
 
 from . import _core
-from .io import ModelInfo
+from .model import ModelInfo
 from .scene import Scene
 
 GRAIN_MATERIAL, DISK_MATERIAL, OBSTACLES = 0, 1, 2
