@@ -74,16 +74,35 @@ def run_limited(args, limit_bytes, cwd, pre=""):
     return subprocess.run(["bash", "-c", cmd], cwd=cwd, capture_output=True, text=True, timeout=300)
 
 
+def limit_before_end(full, frames_left):
+    """A file size (bytes) that the run of ``full`` reaches about ``frames_left`` frames before its
+    end: late enough that checkpoints exist, early enough that frames are lost."""
+    with h5py.File(full, "r") as f:
+        fr = f["frames"]
+        n = int(fr.attrs["n_frames"])
+        per_frame = sum(ds.id.get_storage_size() for ds in _datasets(fr)) / n
+    size = os.path.getsize(full)
+    limit = int(size - frames_left * per_frame)
+    assert 0.5 * size < limit < size, (size, per_frame)
+    return limit
+
+
+def _datasets(group):
+    out = []
+    group.visititems(lambda name, obj: out.append(obj) if isinstance(obj, h5py.Dataset) else None)
+    return out
+
+
 def copy_scene(full, d):
     (d / "shot.toml").write_text((full.parent / "shot.toml").read_text())
 
 
-@pytest.mark.parametrize("fraction", [0.6, 0.85])
-def test_a_size_limit_exits_3_keeps_complete_frames_and_resume_completes(bed, full, tmp_path, fraction):
+@pytest.mark.parametrize("frames_left", [12, 4])
+def test_a_size_limit_exits_3_keeps_complete_frames_and_resume_completes(bed, full, tmp_path, frames_left):
     copy_scene(full, tmp_path)
     cut = tmp_path / "cut.h5"
     whole = frames_of(full)
-    p = run_limited(shot_args(bed, cut), int(fraction * os.path.getsize(full)), tmp_path)
+    p = run_limited(shot_args(bed, cut), limit_before_end(full, frames_left), tmp_path)
     assert p.returncode == cli.EXIT_RUN, p.stderr
     lines = [line for line in p.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "file size limit" in lines[0] and str(cut) in lines[0], p.stderr
@@ -102,11 +121,10 @@ def test_a_size_limit_exits_3_keeps_complete_frames_and_resume_completes(bed, fu
 def test_a_failure_during_resume_is_handled_the_same_way(bed, full, tmp_path):
     copy_scene(full, tmp_path)
     cut = tmp_path / "cut.h5"
-    size = os.path.getsize(full)
-    assert run_limited(shot_args(bed, cut), int(0.55 * size), tmp_path).returncode == cli.EXIT_RUN
+    assert run_limited(shot_args(bed, cut), limit_before_end(full, 14), tmp_path).returncode == cli.EXIT_RUN
     with io.open_run(cut) as run:
         first = run.n_frames
-    p = run_limited(shot_args(bed, cut) + ["--resume"], int(0.8 * size), tmp_path)
+    p = run_limited(shot_args(bed, cut) + ["--resume"], limit_before_end(full, 5), tmp_path)
     assert p.returncode == cli.EXIT_RUN and "file size limit" in p.stderr
     with io.open_run(cut) as run:
         assert run.status.startswith("failed: write") and first < run.n_frames < len(frames_of(full))
@@ -123,17 +141,26 @@ def test_hdf5_failing_mid_write_exits_3_without_a_crash(bed, full, tmp_path):
     cut = tmp_path / "cut.h5"
     pre = ("import os, errno; "
            "os.posix_fallocate = lambda *a: (_ for _ in ()).throw(OSError(errno.EOPNOTSUPP, 'unsupported')); ")
-    p = run_limited(shot_args(bed, cut), int(0.5 * os.path.getsize(full)), tmp_path, pre=pre)
+    p = run_limited(shot_args(bed, cut), limit_before_end(full, 12), tmp_path, pre=pre)
     assert p.returncode == cli.EXIT_RUN, (p.returncode, p.stderr)
     lines = [line for line in p.stderr.splitlines() if line.startswith("dfem:")]
     assert len(lines) == 1 and "file size limit" in lines[0], p.stderr
+    # HDF5 left the file shorter than it expects: readers say so; --resume repairs and completes it.
+    try:
+        io.open_run(cut).close()
+    except io.DamagedFileError as e:
+        assert "truncated" in str(e) and "--resume" in str(e)
+    assert cli.main(shot_args(bed, cut) + ["--resume"]) == 0
+    got, whole = frames_of(cut), frames_of(full)
+    assert len(got) == len(whole)
+    same_frames(got, whole)
 
 
 def test_a_full_disk_marks_the_file_failed_and_keeps_its_frames(bed, full, tmp_path, monkeypatch, capsys):
     copy_scene(full, tmp_path)
     cut = tmp_path / "cut.h5"
     real = os.posix_fallocate
-    room = 0.5 * os.path.getsize(full)  # bytes "on the disk"
+    room = limit_before_end(full, 10)  # bytes "on the disk"
 
     def fallocate(fd, offset, length):
         if offset + length > room:
@@ -271,7 +298,7 @@ def test_resume_refuses_a_complete_run_the_other_kind_and_other_options(bed, ful
     with io.open_run(bed_copy) as b:
         assert b.status == "complete"
     cut = tmp_path / "cut.h5"
-    assert run_limited(shot_args(bed, cut), int(0.5 * os.path.getsize(full)), tmp_path).returncode == cli.EXIT_RUN
+    assert run_limited(shot_args(bed, cut), limit_before_end(full, 10), tmp_path).returncode == cli.EXIT_RUN
     args = shot_args(bed, cut) + ["--resume"]
     args[args.index("--angle") + 1] = "40"
     args[args.index("--speed") + 1] = "4"

@@ -58,9 +58,10 @@ class UsageError(ValueError):
 def _check_resume(output, kind: str, given, what: str) -> None:
     """Refuses ``--resume`` of ``output`` unless it is a resumable ``kind`` file whose scene
     equals ``given`` (the scene the command line describes; threads may differ)."""
-    from .io import check_resumable, open_run
+    from .io import check_resumable, open_run, repair_truncated
     from .scene import differences, from_toml
 
+    repair_truncated(output)
     with open_run(output) as old:
         check_resumable(old, kind)
         stored = from_toml(old.scene_text)
@@ -103,13 +104,14 @@ def cmd_settle(args) -> int:
 
 def cmd_impact(args) -> int:
     from .impact import impact
-    from .io import open_run
+    from .io import open_run, repair_truncated
     from .scene import from_toml
 
     _distinct(args.output, args.bed, "the input bed file")
     if getattr(args, "scene", None):
         _distinct(args.output, args.scene, "the --scene file")
     if args.resume:
+        repair_truncated(args.output)
         with open_run(args.output) as old:
             base = from_toml(old.scene_text)
             source = old.attrs.get("bed_source_abs")

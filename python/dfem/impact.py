@@ -26,7 +26,7 @@ import numpy as np
 
 from . import _core
 from .bed import surface_height, surface_profile
-from .io import RunFileError, RunWriter, check_resumable, open_run
+from .io import RunFileError, RunWriter, check_resumable, open_run, repair_truncated
 from .model import ModelInfo
 from .progress import Interruptible, Progress
 from .projectile import launch, mesh
@@ -72,6 +72,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
     wall0 = time.monotonic()
     path = Path(path)
     if resume:
+        repair_truncated(path)
         with open_run(path) as old:
             state, cp = check_resumable(old, "impact")
             scene = from_toml(old.scene_text)

@@ -23,7 +23,7 @@ import numpy as np
 
 from . import _core
 from .bed import bulk_packing, lattice_top, pour, surface_profile
-from .io import RunWriter, check_resumable, open_run
+from .io import RunWriter, check_resumable, open_run, repair_truncated
 from .model import ModelInfo
 from .progress import Interruptible, Progress
 from .scene import Scene, from_toml, to_toml
@@ -116,6 +116,7 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
     path = Path(path)
     wall0 = time.monotonic()
     if resume:
+        repair_truncated(path)
         with open_run(path) as old:
             state, cp = check_resumable(old, "bed")
             scene = from_toml(old.scene_text)

@@ -35,8 +35,8 @@ from .layout import (
     RunFileError, RunWriteError,
 )
 from .reader import Frame, Run, TrackData, open_run
-from .writer import RunWriter, broken_files, check_resumable
+from .writer import RunWriter, broken_files, check_resumable, repair_truncated
 
 __all__ = ["ModelInfo", "RunWriter", "Run", "Frame", "TrackData", "open_run", "describe", "FORMAT",
-           "RunFileError", "DamagedFileError", "check_resumable", "FileInUseError", "RunWriteError", "broken_files", "CHECKSUM_COLUMNS",
+           "RunFileError", "DamagedFileError", "check_resumable", "FileInUseError", "RunWriteError", "broken_files", "repair_truncated", "CHECKSUM_COLUMNS",
            "FORMAT_VERSION", "CONTACT_FIELDS", "TRACK_FIELDS", "ROLE_GRAIN", "ROLE_PROJECTILE", "KINDS"]

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import errno
 import os
+import re
 import zlib
 from pathlib import Path
 
@@ -181,12 +182,25 @@ def _open_h5(path, mode):
         raise FileNotFoundError(f"{path}: no such file")
     if not h5py.is_hdf5(path):
         raise RunFileError(f"{path}: not a dfem run file (not an HDF5 file)")
-    if mode != "r":
-        return h5py.File(path, mode, locking=False)
     try:
-        return h5py.File(path, "r")
-    except OSError:
-        return h5py.File(path, "r", locking=False)
+        if mode != "r":
+            return h5py.File(path, mode, locking=False)
+        try:
+            return h5py.File(path, "r")
+        except OSError:
+            return h5py.File(path, "r", locking=False)
+    except OSError as e:
+        cut = truncation(e)
+        if cut is None:
+            raise
+        raise DamagedFileError(f"{path}: truncated ({cut[0]} of {cut[1]} bytes: a write failed mid-way); "
+                               "`--resume` repairs it and continues from its checkpoint") from None
+
+
+def truncation(error: BaseException) -> tuple[int, int] | None:
+    """(bytes on disk, bytes HDF5 expects) when ``error`` is HDF5's "truncated file"; else None."""
+    m = re.search(r"truncated file: eof = (\d+).*stored_eof = (\d+)", str(error))
+    return (int(m.group(1)), int(m.group(2))) if m else None
 
 
 def _check_format(f, path):
@@ -254,15 +268,17 @@ def _resizable(group, name, trailing, dtype, chunk_rows, compression):
 
 
 def _room(ds, rows) -> int:
-    """Bytes HDF5 may allocate to append ``rows`` rows to ``ds``: the rows plus one whole new
-    chunk (chunks are allocated whole). ``ds`` may be a (trailing shape, dtype, chunk rows) triple
-    for a dataset not yet created."""
+    """Bytes HDF5 allocates to append ``rows`` rows to ``ds``: the new chunks the rows reach
+    (chunks are allocated whole). ``ds`` may be a (trailing shape, dtype, chunk rows) triple for
+    a dataset not yet created."""
     if isinstance(ds, tuple):
-        trailing, dtype, chunk_rows = ds
+        (trailing, dtype, chunk_rows), n = ds, 0
     else:
-        trailing, dtype, chunk_rows = ds.shape[1:], ds.dtype, (ds.chunks or (1,))[0]
+        trailing, dtype, chunk_rows, n = ds.shape[1:], ds.dtype, (ds.chunks or (1,))[0], ds.shape[0]
     row = int(np.prod(trailing, dtype=np.int64)) * np.dtype(dtype).itemsize
-    return (int(rows) + int(chunk_rows)) * row
+    c = max(1, int(chunk_rows))
+    new_chunks = -(-(n + int(rows)) // c) - (-(-n // c))
+    return new_chunks * c * row
 
 
 def _first_after(values, limit) -> int:

@@ -36,7 +36,7 @@ from .layout import (
     _FRAME_DATASETS, _ROOT_ATTRS, _ROWS_CHUNK, _STATE_CHUNK, CHECKSUM_COLUMNS, CONTACT_FIELDS, FORMAT,
     FORMAT_VERSION, KINDS, TRACK_FIELDS, FileInUseError, RunFileError, RunWriteError, _append_rows,
     _check_format, _clock_crc, _crc, _first_after, _MODEL_ARRAYS, _n_frames, _open_h5, _os_reason, _plain,
-    _read_model, _resizable, _room, _RunFile, _write_at, _write_model,
+    _read_model, _resizable, _room, _RunFile, _write_at, _write_model, truncation,
 )
 
 log = logging.getLogger("dfem.io")
@@ -51,6 +51,29 @@ def broken_files() -> list[Path]:
     and can crash it: a process with any should end with ``os._exit``."""
     return list(_BROKEN)
 
+
+
+def repair_truncated(path) -> bool:
+    """Zero-fill the end of a run file that HDF5 left shorter than it expects (a write that
+    failed mid-way), under the writer's lock; True if it was repaired. What the zeros stand
+    for (the write that failed) is not counted: the frame count and the checksums tell."""
+    path = Path(path)
+    if not path.is_file():
+        return False
+    try:
+        h5py.File(path, "r", locking=False).close()
+        return False
+    except OSError as e:
+        cut = truncation(e)
+        if cut is None or cut[1] <= cut[0]:
+            return False
+    fd = _lock(path, create=False)
+    try:
+        os.truncate(path, cut[1])
+    finally:
+        os.close(fd)
+    log.warning("%s: repaired a truncated file (%d of %d bytes; a write had failed mid-way)", path, *cut)
+    return True
 
 
 def _check_resumable(f, path, kind=None, reopen_complete=False):
@@ -71,8 +94,9 @@ def _check_resumable(f, path, kind=None, reopen_complete=False):
 
 def check_resumable(run, kind: str):
     """RunFileError unless ``run`` can be resumed as a ``kind`` run: the right kind, not
-    complete, with a valid checkpoint (checked against its CRC-32). Returns the checkpoint."""
+    complete, undamaged (:meth:`Run.verify`), with a valid checkpoint. Returns the checkpoint."""
     _check_resumable(run.file, run.path, kind)
+    run.verify()  # every frame kept, the checkpoint, the scene: a damaged file is not continued
     ck = run.checkpoint
     if ck is None:
         raise RunFileError(f"{run.path}: has no valid checkpoint to resume from (status {run.status!r})")
@@ -434,7 +458,8 @@ class RunWriter(_RunFile):
             table = self._columns("energies")
             if set(cols) != set(table):
                 raise ValueError(f"energies: keys {sorted(cols)} differ from the file's {sorted(table)}")
-        room = sum(_room(((), np.float64, _ROWS_CHUNK), k) for _ in cols)
+        have = self._columns("energies")
+        room = sum(_room(have[name] if name in have else ((), np.float64, _ROWS_CHUNK), k) for name in cols)
         with self._writing("the energy records", room):
             if "energies" not in f:
                 g = f.create_group("energies", track_order=True)
@@ -461,7 +486,9 @@ class RunWriter(_RunFile):
         k = len(np.reshape(rows["time"], (-1,)))
         cols = {name: _array(np.reshape(rows[name], (k,) + trailing), dtype, (k,) + trailing, f"track[{name!r}]")
                 for name, (trailing, dtype) in TRACK_FIELDS.items()}
-        room = sum(_room((trailing, dtype, _ROWS_CHUNK), k) for trailing, dtype in TRACK_FIELDS.values())
+        have = self._columns("track")
+        room = sum(_room(have[name] if name in have else (trailing, dtype, _ROWS_CHUNK), k)
+                   for name, (trailing, dtype) in TRACK_FIELDS.items())
         with self._writing("the track", room):
             table = self._track_table()
             n = min(ds.shape[0] for ds in table.values())
