@@ -393,3 +393,11 @@ def test_a_burst_of_ctrl_c_exits_130_with_one_line_and_a_resumable_file(bed, ful
     with io.open_run(path) as run:
         assert run.status == "running" and run.checkpoint is not None
         run.verify()
+
+
+def test_info_shows_a_damaged_checkpoint_instead_of_failing(full, tmp_path, capsys):
+    path = tmp_path / "run.h5"
+    path.write_bytes(full.read_bytes())
+    damage(path, "checkpoint/state", 99)
+    assert cli.main(["info", str(path)]) == 0
+    assert "checkpoint: DAMAGED" in capsys.readouterr().out

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import h5py
 
-from .layout import _ROOT_ATTRS
+from .layout import _ROOT_ATTRS, DamagedFileError
 from .reader import Run
 
 
@@ -61,14 +61,25 @@ def describe(path) -> str:
             span = f", t = {tr['time'][0]:.6g} .. {tr['time'][-1]:.6g} s" if len(tr.get("time", ())) else ""
             attrs = ", ".join(f"{k} = {v}" for k, v in tr.attrs.items())
             lines.append(f"track: {len(tr.get('time', ()))} samples{span}" + (f"; {attrs}" if attrs else ""))
-        ck = run.checkpoint
+        try:
+            ck = run.checkpoint
+        except DamagedFileError as e:
+            ck, damaged = None, str(e)
+        else:
+            damaged = None
         if ck is not None:
             state, meta = ck
             lines.append(f"checkpoint: frame {meta['frame']}, step {meta['step']}, t = {meta['time']:.6g} s, "
                          f"{_size(len(state))}")
+        elif damaged:
+            lines.append(f"checkpoint: DAMAGED ({damaged})")
         elif "checkpoint" in f:
             lines.append("checkpoint: invalid (interrupted while being written)")
-        summary = run.summary
+        try:
+            summary = run.summary
+        except DamagedFileError as e:
+            lines.append(f"summary: DAMAGED ({e})")
+            summary = None
         if summary is not None:
             lines.append(f"summary keys: {', '.join(summary) if isinstance(summary, dict) else type(summary).__name__}")
         lines.append("datasets:")
