@@ -401,3 +401,12 @@ def test_info_shows_a_damaged_checkpoint_instead_of_failing(full, tmp_path, caps
     damage(path, "checkpoint/state", 99)
     assert cli.main(["info", str(path)]) == 0
     assert "checkpoint: DAMAGED" in capsys.readouterr().out
+
+
+def test_an_impact_without_gravity_completes_with_no_froude_number(bed, tmp_path):
+    from dfem.impact import impact
+
+    with io.open_run(bed) as b:
+        scene = from_dict({**SHOT, "gravity": {"g": 0.0}, "run": {"duration": 0.002}}, base=from_toml(b.scene_text))
+    summary = impact(bed, tmp_path / "run.h5", scene, quiet=True)
+    assert summary["froude"] is None and summary["stop_reason"].startswith("duration")

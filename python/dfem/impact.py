@@ -244,7 +244,8 @@ def _impact_summary(scene: Scene, sim: _core.Simulation, track: dict, surface_y:
         "angle_deg": scene.projectile.angle_deg,
         "speed_m_s": scene.projectile.speed,
         "launch": scene.projectile.launch,
-        "froude": scene.projectile.speed / math.sqrt(scene.gravity.g * r),
+        # v / sqrt(g r); None without gravity (no Froude scaling exists then)
+        "froude": scene.projectile.speed / math.sqrt(scene.gravity.g * r) if scene.gravity.g > 0 else None,
         "surface_y_m": surface_y,
         "first_contact_s": None if first_contact != first_contact else first_contact,
         "impact_velocity_m_s": [float(v_in[0]), float(v_in[1])],

@@ -69,8 +69,13 @@ class RunWriteError(RuntimeError):
 
     def __init__(self, path, what, reason, clean, n_frames):
         self.path, self.reason, self.clean, self.n_frames = Path(path), reason, clean, n_frames
-        kept = (f"it keeps its {n_frames} complete frames; free space and resume with --resume" if clean
-                else "HDF5 failed mid-write; the frames committed before it are kept")
+        if not clean:
+            kept = "HDF5 failed mid-write; the frames committed before it are kept (--resume repairs the file)"
+        elif n_frames > 0:
+            kept = (f"it keeps its {n_frames} complete frame{'s' if n_frames != 1 else ''}; "
+                    "free space and resume with --resume")
+        else:
+            kept = "no frame was complete; free space and run it again"
         super().__init__(f"{path}: writing {what} failed: {reason}; {kept}")
 
 

@@ -319,7 +319,8 @@ class RunWriter(_RunFile):
             self._fail(what, _os_reason(e), clean=False)
 
     def _fail(self, what, reason, clean):
-        n = int(self._f["frames"].attrs.get("n_frames", 0)) if clean else -1
+        f = self._f
+        n = int(f["frames"].attrs.get("n_frames", 0)) if clean and "frames" in f else 0
         if clean:
             try:
                 self._reserve(0)
@@ -330,8 +331,8 @@ class RunWriter(_RunFile):
                     if size < need:
                         os.posix_fallocate(self._fd, size, need - size)
                 except OSError:
-                    log.error("%s: no room left to mark the file failed; its status stays %r", self.path,
-                              _plain(self._f.attrs.get("status")))
+                    log.info("%s: no room left to mark the file failed; its status stays %r", self.path,
+                             _plain(self._f.attrs.get("status")))
                     self.close()
                     raise RunWriteError(self.path, what, reason, clean, n) from None
             try:
