@@ -133,6 +133,7 @@ STRUCTURE = [
     ("[bed]\nwidth = 0.005", "bed.width"),
     ("[bed]\ndepth = 0.002", "bed.depth"),
     ("[settle]\nmin_time = 5.0\nmax_time = 1.0", "settle.min_time"),
+    ("[settle]\nmax_time = 0.0001", "settle.max_time = 0.0001: must be at least 0.001 s"),
     ("[projectile]\naim_x = 0.5", "projectile.aim_x"),
     ("[run]\nduration = 0.00005", "outputs.track_interval"),
     ("preset = 'huge'", "preset = 'huge'"),

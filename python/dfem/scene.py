@@ -242,6 +242,7 @@ class Scene:
         return self
 
 
+SETTLE_CHECK_INTERVAL = 1.0e-3  #: s, how often settling tests for rest and its end (settle.max_time at least this)
 SLIVER_FACTOR = 100.0  #: warn when a grain's smallest altitude is this many times below an equilateral one's
 
 
@@ -423,6 +424,9 @@ def check(scene: Scene) -> list[str]:
             elif any(b <= a for a, b in zip(times, times[1:])):
                 problems.append(f"gravity.table times = {times!r}: must be strictly increasing")
     s = scene.settle
+    if s.max_time < SETTLE_CHECK_INTERVAL:  # its end is tested once per interval: it would overshoot
+        problems.append(f"settle.max_time = {s.max_time!r}: must be at least {SETTLE_CHECK_INTERVAL:g} s "
+                        "(settling tests for its end once per millisecond)")
     if s.min_time is not None and s.min_time > s.max_time:
         problems.append(f"settle.min_time = {s.min_time!r}: must not exceed settle.max_time = {s.max_time!r}")
     o, r = scene.outputs, scene.run

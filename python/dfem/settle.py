@@ -26,10 +26,10 @@ from .bed import bulk_packing, lattice_top, pour, surface_profile
 from .io import RunWriter, check_resumable, open_run, repair_truncated
 from .model import ModelInfo
 from .progress import Interruptible, Progress
-from .scene import Scene, from_toml, to_toml
+from .scene import SETTLE_CHECK_INTERVAL, Scene, from_toml, to_toml
 from .simulation import bin_obstacles, file_kept_on_stop, gravity_rows, make_simulation, material_rows, next_frame_time, record_frame
 
-CHECK_INTERVAL = 1.0e-3  # s, how often the rest test looks at the bed
+CHECK_INTERVAL = SETTLE_CHECK_INTERVAL  # s, how often the rest test looks at the bed
 
 
 def bed_model(scene: Scene) -> ModelInfo:
