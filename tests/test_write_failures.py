@@ -410,3 +410,21 @@ def test_an_impact_without_gravity_completes_with_no_froude_number(bed, tmp_path
         scene = from_dict({**SHOT, "gravity": {"g": 0.0}, "run": {"duration": 0.002}}, base=from_toml(b.scene_text))
     summary = impact(bed, tmp_path / "run.h5", scene, quiet=True)
     assert summary["froude"] is None and summary["stop_reason"].startswith("duration")
+
+
+def test_the_python_resume_takes_the_runs_scene_or_refuses_another(bed, full, tmp_path):
+    from dfem.impact import impact
+    from dfem.scene import from_dict
+
+    copy_scene(full, tmp_path)
+    cut = tmp_path / "cut.h5"
+    assert run_limited(shot_args(bed, cut), limit_before_end(full, 10), tmp_path).returncode == cli.EXIT_RUN
+    with io.open_run(cut) as run:
+        stored = from_toml(run.scene_text)
+    other = from_dict({"projectile": {"angle_deg": 45.0}}, base=stored)
+    with pytest.raises(io.RunFileError, match=r"projectile.angle_deg = 45.0 \(the file has 70.0\)"):
+        impact(bed, cut, other, quiet=True, resume=True)
+    fewer_threads = from_dict({"numerics": {"threads": 1}}, base=stored)  # threads may change
+    impact(bed, cut, fewer_threads, quiet=True, resume=True)
+    same_frames(frames_of(cut), frames_of(full))
+    assert len(frames_of(cut)) == len(frames_of(full))

@@ -55,23 +55,6 @@ class UsageError(ValueError):
     """A command line that cannot be run as given (exit 2)."""
 
 
-def _check_resume(output, kind: str, given, what: str) -> None:
-    """Refuses ``--resume`` of ``output`` unless it is a resumable ``kind`` file whose scene
-    equals ``given`` (the scene the command line describes; threads may differ)."""
-    from .io import check_resumable, open_run, repair_truncated
-    from .scene import differences, from_toml
-
-    repair_truncated(output)
-    with open_run(output) as old:
-        check_resumable(old, kind)
-        stored = from_toml(old.scene_text)
-    diff = differences(given, stored, ignore=("numerics.threads",))
-    if diff:
-        more = f" and {len(diff) - 6} more" if len(diff) > 6 else ""
-        raise UsageError(f"--resume {output}: {what} differ from the file's: {'; '.join(diff[:6])}{more}; "
-                         "resume with the run's own options, or start a new run with another -o")
-
-
 def _settle_scene(args):
     from .scene import from_dict, load
 
@@ -92,12 +75,7 @@ def _settle_scene(args):
 def cmd_settle(args) -> int:
     from .settle import settle
 
-    scene = _settle_scene(args)
-    if args.resume:
-        _check_resume(args.output, "bed", scene, "the scene and options")
-        summary = settle(scene, args.output, quiet=args.quiet, resume=True)
-    else:
-        summary = settle(scene, args.output, quiet=args.quiet)
+    summary = settle(_settle_scene(args), args.output, quiet=args.quiet, resume=args.resume)
     _print_summary(args, summary, ["grains", "stop_reason", "bulk_packing", "simulated_time_s", "steps", "wall_time_s"])
     return 0
 
@@ -119,8 +97,7 @@ def cmd_impact(args) -> int:
             raise UsageError(f"--resume: bed {args.bed}: no such file" + (f" (this run started from {source})" if source else ""))
         if source and Path(source).exists() and not os.path.samefile(source, args.bed):
             raise UsageError(f"--resume: bed {args.bed} is not the bed {args.output} started from ({source})")
-        _check_resume(args.output, "impact", _scene_with(args, base), "the options")
-        summary = impact(args.bed, args.output, quiet=args.quiet, resume=True)
+        summary = impact(args.bed, args.output, _scene_with(args, base), quiet=args.quiet, resume=True)
     else:
         with open_run(args.bed) as bed:
             base = from_toml(bed.scene_text)

@@ -31,7 +31,7 @@ from .model import ModelInfo
 from .progress import Interruptible, Progress
 from .projectile import launch, mesh
 from .scene import Scene, from_toml, to_toml
-from .simulation import bin_obstacles, file_kept_on_stop, make_simulation, next_frame_time, record_frame
+from .simulation import bin_obstacles, file_kept_on_stop, make_simulation, next_frame_time, record_frame, resumed_scene
 
 REST_FACTOR = 0.05  # of sqrt(g r): the analysis' "at rest"
 
@@ -67,7 +67,9 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
     """Fires the projectile of `scene` (default: the bed's own scene) into the
     settled bed of `bed_path` and writes the impact file `path`; returns its summary.
 
-    With ``resume``, continues an interrupted impact from its last checkpoint.
+    With ``resume``, continues an interrupted impact from its last checkpoint; a `scene`
+    given then must equal the file's (but for the thread count), or RunFileError names
+    the fields that differ.
     """
     wall0 = time.monotonic()
     path = Path(path)
@@ -75,7 +77,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         repair_truncated(path)
         with open_run(path) as old:
             state, cp = check_resumable(old, "impact")
-            scene = from_toml(old.scene_text)
+            scene = resumed_scene(path, scene, from_toml(old.scene_text))
             model = old.model
             track_attrs = dict(old.track.attrs) if old.track is not None else {}
             bed_quality = {k: old.attrs[k] for k in ("bed_mass_scaling", "bed_rms_speed_m_s") if k in old.attrs}

@@ -27,7 +27,8 @@ from .io import RunWriter, check_resumable, open_run, repair_truncated
 from .model import ModelInfo
 from .progress import Interruptible, Progress
 from .scene import SETTLE_CHECK_INTERVAL, Scene, from_toml, to_toml
-from .simulation import bin_obstacles, file_kept_on_stop, gravity_rows, make_simulation, material_rows, next_frame_time, record_frame
+from .simulation import (bin_obstacles, file_kept_on_stop, gravity_rows, make_simulation, material_rows, next_frame_time,
+                         record_frame, resumed_scene)
 
 CHECK_INTERVAL = SETTLE_CHECK_INTERVAL  # s, how often the rest test looks at the bed
 
@@ -110,7 +111,9 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
     """Pours, settles and writes the bed of `scene` to `path` (an HDF5 bed file,
     see docs/file-format.md); returns the summary that is also stored in the file.
 
-    With ``resume``, continues an interrupted settling from the file's last checkpoint.
+    With ``resume``, continues an interrupted settling from the file's last checkpoint;
+    `scene` must then equal the file's (but for the thread count), or RunFileError names
+    the fields that differ.
     """
     scene.validate()
     path = Path(path)
@@ -119,7 +122,7 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         repair_truncated(path)
         with open_run(path) as old:
             state, cp = check_resumable(old, "bed")
-            scene = from_toml(old.scene_text)
+            scene = resumed_scene(path, scene, from_toml(old.scene_text))
             model = old.model
         writer = RunWriter.append(path, "bed")
         writer.truncate_after_step(int(cp["step"]))

@@ -104,6 +104,25 @@ def make_simulation(model: ModelInfo, scene: Scene, *, mass_scaling: float = 1.0
     return sim
 
 
+def resumed_scene(path, given: Scene | None, stored: Scene) -> Scene:
+    """The scene a resumed run of `path` goes on with: the file's own (`stored`), with the
+    thread count of `given` (threads do not change the results). RunFileError naming every
+    field where `given` (the caller's scene; None: no wish) differs from the file's."""
+    from .io import RunFileError
+    from .scene import differences
+
+    if given is None:
+        return stored
+    diff = differences(given, stored, ignore=("numerics.threads",))
+    if diff:
+        more = f" and {len(diff) - 6} more" if len(diff) > 6 else ""
+        raise RunFileError(f"--resume {path}: the options differ from the file's: {'; '.join(diff[:6])}{more}; "
+                           "resume with the run's own options, or start a new run with another output path")
+    scene = stored.copy()
+    scene.numerics.threads = given.numerics.threads
+    return scene
+
+
 def gravity_rows(rows: list[tuple[float, float]], shift: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """(times (k,), accelerations (k, 2)) from (time, vertical) rows shifted by `shift` s."""
     t = np.array([r[0] + shift for r in rows], dtype=float)

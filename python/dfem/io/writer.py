@@ -52,7 +52,6 @@ def broken_files() -> list[Path]:
     return list(_BROKEN)
 
 
-
 def repair_truncated(path) -> bool:
     """Zero-fill the end of a run file that HDF5 left shorter than it expects (a write that
     failed mid-way), under the writer's lock; True if it was repaired. What the zeros stand
