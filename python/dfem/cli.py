@@ -1,8 +1,10 @@
 """The ``dfem`` command: demo, scene, settle, impact, analyze, export, info.
 
-Every long run shows a progress line (``--quiet`` for scripts). Failures print
-one clear message and exit non-zero, leaving the output file readable:
-2 for bad input, 3 for a run failure, 130 when interrupted.
+Every long run shows a progress line (``--quiet`` for scripts). Every failure
+goes through :func:`main`: one line on stderr naming the file, field or value
+and what is allowed, the output file left readable, and the exit status 2 for
+bad input, 3 for a run failure (a write that failed included), 130 when
+interrupted; ``--debug`` (anywhere on the line) adds the traceback.
 """
 
 from __future__ import annotations
@@ -28,6 +30,10 @@ from . import __version__  # noqa: E402
 EXIT_INPUT, EXIT_RUN, EXIT_INTERRUPT = 2, 3, 130
 
 
+class UsageError(ValueError):
+    """A command line that cannot be run as given (exit 2)."""
+
+
 def _scene_with(args, base):
     """`base` with the command-line overrides of the impact options applied."""
     from .scene import from_dict, load
@@ -49,10 +55,6 @@ def cmd_scene(args) -> int:
 
     sys.stdout.write(to_toml(load(args.preset)))
     return 0
-
-
-class UsageError(ValueError):
-    """A command line that cannot be run as given (exit 2)."""
 
 
 def _settle_scene(args):
