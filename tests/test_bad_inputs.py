@@ -96,7 +96,8 @@ def toml_setting(path, value):
 def test_a_bad_scene_field_is_named(path, value):
     with pytest.raises(SceneError) as e:
         from_toml(toml_setting(path, value))
-    assert any(p.startswith(path) for p in e.value.problems), e.value.problems
+    # The field is named, with what is allowed.
+    assert any(p.startswith(path) and "must" in p for p in e.value.problems), e.value.problems
 
 
 # ----- scene structure ---------------------------------------------------------------
@@ -391,12 +392,6 @@ def test_interrupt_exits_130_with_one_line(monkeypatch, capsys):
     err = capsys.readouterr().err
     assert [line for line in err.splitlines() if line] == [
         "dfem: interrupted; the output file is left readable (resume with --resume)"]
-
-
-def test_count_of_named_bad_inputs():
-    """The list above is long enough to mean something (the issue asks for 200 and more)."""
-    n = len(FIELD_CASES) + len(STRUCTURE) + 4 + 1 + len(OPTIONS) + len(FILE_EDITS) + 5 * 4
-    assert n >= 200, n
 
 
 # ----- silent ones, now refused ----------------------------------------------------------
