@@ -267,6 +267,8 @@ def test_layout_readable_with_plain_h5py(tmp_path, model):
         assert json.loads(h["summary"].asstr()[()]) == {"a": 1}
         ck = dict(h["checkpoint"].attrs)
         assert ck.pop("crc32") == zlib.crc32(h["checkpoint/state"][()].tobytes())
+        assert "attrs_crc32" in ck
+        ck.pop("attrs_crc32")
         assert ck == {"time": 3e-3, "step": 30, "frame": 3}
         assert h["checkpoint/state"][()].tobytes() == b"state"
         assert h["track"].attrs["launch"] == "impulse"

@@ -213,6 +213,10 @@ def damage(path, dataset, index):
     ("frames/contacts/normal_force", "frames/contacts"),
     ("frames/contacts/point", "frames/contacts"),
     ("checkpoint/state", "/checkpoint/state"),
+    ("track/position", "/track rows"),
+    ("track/in_contact", "/track rows"),
+    ("energies/kinetic", "/energies rows"),
+    ("energies/step", "/energies rows"),
 ])
 def test_a_damaged_frame_or_checkpoint_is_refused_by_name(full, tmp_path, dataset, expect):
     path = tmp_path / "run.h5"
@@ -221,6 +225,21 @@ def test_a_damaged_frame_or_checkpoint_is_refused_by_name(full, tmp_path, datase
     with io.open_run(path) as run, pytest.raises(io.DamagedFileError, match=expect):
         run.verify()
     assert cli.main(["analyze", str(path), "-o", str(tmp_path / "a"), "--quiet"]) == cli.EXIT_INPUT
+
+
+@pytest.mark.parametrize("group, name, value, expect", [
+    ("checkpoint", "step", 12345, "/checkpoint attributes"),
+    ("checkpoint", "next_frame", 0.5, "/checkpoint attributes"),
+    ("track", "surface_y", 1.0, "/track attributes"),
+    ("track", "aim_x", -1.0, "/track attributes"),
+])
+def test_a_damaged_attribute_the_resume_or_analysis_reads_is_refused(full, tmp_path, group, name, value, expect):
+    path = tmp_path / "run.h5"
+    path.write_bytes(full.read_bytes())
+    with h5py.File(path, "a") as f:
+        f[group].attrs[name] = value
+    with io.open_run(path) as run, pytest.raises(io.DamagedFileError, match=expect):
+        run.verify()
 
 
 @pytest.mark.parametrize("dataset", ["model/nodes0", "model/triangles", "model/materials"])

@@ -50,13 +50,21 @@ def describe(path) -> str:
             lines.append(f"frames: {run.n_frames}, t = {t[0]:.6g} .. {t[-1]:.6g} s, steps {s[0]} .. {s[-1]}")
         else:
             lines.append("frames: 0")
-        e = run.energies
+        try:
+            e = run.energies
+        except DamagedFileError as err:
+            e = {}
+            lines.append(f"energies: DAMAGED ({err})")
         if e and len(e["time"]):
             tail = ""
             if "balance_relative" in e:
                 tail = f", final balance_relative {e['balance_relative'][-1]:.3g}"
             lines.append(f"energies: {len(e['time'])} records, t = {e['time'][0]:.6g} .. {e['time'][-1]:.6g} s{tail}")
-        tr = run.track
+        try:
+            tr = run.track
+        except DamagedFileError as err:
+            tr = None
+            lines.append(f"track: DAMAGED ({err})")
         if tr is not None:
             span = f", t = {tr['time'][0]:.6g} .. {tr['time'][-1]:.6g} s" if len(tr.get("time", ())) else ""
             attrs = ", ".join(f"{k} = {v}" for k, v in tr.attrs.items())

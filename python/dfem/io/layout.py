@@ -5,6 +5,7 @@ writer, the reader and ``describe`` share."""
 from __future__ import annotations
 
 import errno
+import json
 import os
 import re
 import zlib
@@ -104,6 +105,31 @@ def _crc(*arrays) -> int:
         c = zlib.crc32(np.ascontiguousarray(a).view(np.uint8).reshape(-1), c) if not isinstance(a, bytes) \
             else zlib.crc32(a, c)
     return c & 0xFFFFFFFF
+
+
+ROW_CRC = "crc32"  # the per-row checksum dataset of /energies and /track
+
+
+def _row_crcs(columns) -> np.ndarray:
+    """CRC-32 of every row across ``columns`` (arrays with equal first dimension, in order), (k,) u4."""
+    k = len(columns[0]) if columns else 0
+    if k == 0:
+        return np.zeros(0, dtype=np.uint32)
+    rows = np.hstack([np.ascontiguousarray(c).view(np.uint8).reshape(k, -1) for c in columns])
+    return np.fromiter((zlib.crc32(r) for r in rows), dtype=np.uint32, count=k)
+
+
+ATTRS_CRC = "attrs_crc32"  # CRC-32 of the other attributes of /checkpoint and /track
+
+
+def _attrs_crc(attrs, skip=("crc32", ATTRS_CRC)) -> int:
+    """CRC-32 of a canonical text of the attributes ``attrs`` (names sorted; those in ``skip`` left out)."""
+    def plain(v):
+        v = _plain(v)
+        return v.tolist() if isinstance(v, np.ndarray) else v
+
+    items = [[k, plain(attrs[k])] for k in sorted(attrs) if k not in skip]
+    return _crc(json.dumps(items, default=repr).encode())
 
 
 def _clock_crc(step, time) -> int:

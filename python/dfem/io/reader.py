@@ -12,8 +12,8 @@ import h5py
 import numpy as np
 
 from .layout import (
-    CHECKSUM_COLUMNS, CONTACT_FIELDS, DamagedFileError, _check_format, _clock_crc, _crc, _n_frames, _open_h5,
-    _plain, _read_model, _RunFile,
+    ATTRS_CRC, CHECKSUM_COLUMNS, CONTACT_FIELDS, ROW_CRC, TRACK_FIELDS, DamagedFileError, _attrs_crc, _check_format,
+    _clock_crc, _crc, _n_frames, _open_h5, _plain, _read_model, _row_crcs, _RunFile,
 )
 
 
@@ -170,13 +170,16 @@ class Run(_RunFile):
         return frame
 
     def verify(self):
-        """Read and check every frame, the checkpoint, the scene and the summary (their
-        CRC-32s and consistency); DamagedFileError naming the first damaged part."""
+        """Read and check every frame, the checkpoint, the scene, the summary, the energy
+        records and the track (their CRC-32s and consistency); DamagedFileError naming the
+        first damaged part."""
         for i in range(self._n):
             self.frame(i)
         self.checkpoint
         self.scene_text
         self.summary
+        self.energies
+        self.track
         steps = self.steps
         if len(steps) and np.any(np.diff(steps) < 0):
             raise DamagedFileError(f"{self.path}: /frames/step is not non-decreasing")
@@ -199,7 +202,10 @@ class Run(_RunFile):
             return {}
         g = self.file["energies"]
         n = min((g[name].shape[0] for name in g), default=0)
-        return {name: g[name][:n] for name in g}
+        cols = {name: g[name][:n] for name in g if name != ROW_CRC}
+        if ROW_CRC in g:
+            self._check_rows("/energies", g[ROW_CRC][:n], list(cols.values()))
+        return cols
 
     @property
     def track(self) -> TrackData | None:
@@ -209,7 +215,20 @@ class Run(_RunFile):
         g = self.file["track"]
         names = [name for name in g if isinstance(g[name], h5py.Dataset)]
         n = min((g[name].shape[0] for name in names), default=0)
-        return TrackData({name: g[name][:n] for name in names}, {k: _plain(v) for k, v in g.attrs.items()})
+        cols = {name: g[name][:n] for name in names if name != ROW_CRC}
+        if ROW_CRC in g:
+            self._check_rows("/track", g[ROW_CRC][:n], [cols[name] for name in TRACK_FIELDS if name in cols])
+        attrs = {k: _plain(v) for k, v in g.attrs.items()}
+        _verify(self.path, "/track attributes", attrs.pop(ATTRS_CRC, None), _attrs_crc(g.attrs))
+        return TrackData(cols, attrs)
+
+    def _check_rows(self, group, stored, columns):
+        """DamagedFileError naming the rows of ``group`` whose CRC-32 differs from ``stored``."""
+        bad = np.flatnonzero(_row_crcs(columns) != stored) if len(stored) else []
+        if len(bad):
+            shown = ", ".join(str(i) for i in bad[:10]) + (f" and {len(bad) - 10} more" if len(bad) > 10 else "")
+            raise DamagedFileError(f"{self.path}: {group} rows {shown} do not match their checksums: "
+                                   "the file is damaged")
 
     @property
     def checkpoint(self):
@@ -222,6 +241,7 @@ class Run(_RunFile):
             return None
         state = g["state"][()].tobytes()
         _verify(self.path, "/checkpoint/state", meta.pop("crc32", None), _crc(state))
+        _verify(self.path, "/checkpoint attributes", meta.pop(ATTRS_CRC, None), _attrs_crc(g.attrs))
         return state, meta
 
     @property

@@ -36,7 +36,8 @@ from .layout import (
     _FRAME_DATASETS, _ROOT_ATTRS, _ROWS_CHUNK, _STATE_CHUNK, CHECKSUM_COLUMNS, CONTACT_FIELDS, FORMAT,
     FORMAT_VERSION, KINDS, TRACK_FIELDS, FileInUseError, RunFileError, RunWriteError, _append_rows,
     _check_format, _clock_crc, _crc, _first_after, _MODEL_ARRAYS, _n_frames, _open_h5, _os_reason, _plain,
-    _read_model, _resizable, _room, _RunFile, _write_at, _write_model, truncation,
+    _read_model, _resizable, _room, _row_crcs, _RunFile, _write_at, _write_model, ATTRS_CRC, ROW_CRC, _attrs_crc,
+    truncation,
 )
 
 log = logging.getLogger("dfem.io")
@@ -454,22 +455,30 @@ class RunWriter(_RunFile):
         k = len(np.reshape(history["step"], (-1,)))
         cols = {name: _array(np.reshape(v, (-1,)), np.int64 if name == "step" else np.float64, (k,),
                              f"energies[{name!r}]") for name, v in history.items()}
-        if "energies" in f:
-            table = self._columns("energies")
-            if set(cols) != set(table):
-                raise ValueError(f"energies: keys {sorted(cols)} differ from the file's {sorted(table)}")
+        if ROW_CRC in cols:
+            raise ValueError(f"energies: {ROW_CRC!r} is the file's row checksum, not a ledger term")
         have = self._columns("energies")
+        if "energies" in f:
+            terms = {name for name in have if name != ROW_CRC}
+            if set(cols) != terms:
+                raise ValueError(f"energies: keys {sorted(cols)} differ from the file's {sorted(terms)}")
+        new = "energies" not in f
         room = sum(_room(have[name] if name in have else ((), np.float64, _ROWS_CHUNK), k) for name in cols)
+        room += _room(have[ROW_CRC] if ROW_CRC in have else ((), np.uint32, _ROWS_CHUNK), k)
         with self._writing("the energy records", room):
-            if "energies" not in f:
+            if new:
                 g = f.create_group("energies", track_order=True)
                 for name, v in cols.items():
                     _resizable(g, name, (), v.dtype, _ROWS_CHUNK, None)
+                _resizable(g, ROW_CRC, (), np.uint32, _ROWS_CHUNK, None)
                 self._h = None
             table = self._columns("energies")
             n = min(ds.shape[0] for ds in table.values())
-            for name, v in cols.items():
-                _write_at(table[name], n, v)
+            order = [name for name in table if name != ROW_CRC]  # the group's (creation) order
+            for name in order:
+                _write_at(table[name], n, cols[name])
+            if ROW_CRC in table:  # last: a row counts once its checksum is there
+                _write_at(table[ROW_CRC], n, _row_crcs([cols[name] for name in order]))
             f.flush()
 
     def append_track(self, rows: dict):
@@ -488,12 +497,14 @@ class RunWriter(_RunFile):
                 for name, (trailing, dtype) in TRACK_FIELDS.items()}
         have = self._columns("track")
         room = sum(_room(have[name] if name in have else (trailing, dtype, _ROWS_CHUNK), k)
-                   for name, (trailing, dtype) in TRACK_FIELDS.items())
+                   for name, (trailing, dtype) in {**TRACK_FIELDS, ROW_CRC: ((), np.uint32)}.items())
         with self._writing("the track", room):
             table = self._track_table()
             n = min(ds.shape[0] for ds in table.values())
-            for name, v in cols.items():
-                _write_at(table[name], n, v)
+            for name in TRACK_FIELDS:
+                _write_at(table[name], n, cols[name])
+            if ROW_CRC in table:  # last: a sample counts once its checksum is there
+                _write_at(table[ROW_CRC], n, _row_crcs([cols[name] for name in TRACK_FIELDS]))
             f.flush()
 
     def _track_table(self) -> dict:
@@ -503,6 +514,7 @@ class RunWriter(_RunFile):
             g = f.create_group("track", track_order=True)
             for name, (trailing, dtype) in TRACK_FIELDS.items():
                 _resizable(g, name, trailing, dtype, _ROWS_CHUNK, None)
+            _resizable(g, ROW_CRC, (), np.uint32, _ROWS_CHUNK, None)
             self._h = None
         return self._columns("track")
 
@@ -514,6 +526,7 @@ class RunWriter(_RunFile):
             g = f["track"]
             for key, value in attrs.items():
                 g.attrs[key] = value
+            g.attrs[ATTRS_CRC] = np.uint32(_attrs_crc(g.attrs))
             f.flush()
 
     def write_checkpoint(self, state: bytes, time, step, frame, **extra):
@@ -522,7 +535,8 @@ class RunWriter(_RunFile):
         time : s. step : step number. frame : index of the frame the state belongs to.
         extra : numbers or strings the run driver needs to resume (its own clocks), stored
         as attributes. While the state is being rewritten step = frame = -1 (not valid);
-        the attribute ``crc32`` is the CRC-32 of the state bytes.
+        the attribute ``crc32`` is the CRC-32 of the state bytes, ``attrs_crc32`` that of
+        the other attributes (time, step, frame and the driver's clocks).
         """
         data = np.frombuffer(bytes(state), dtype=np.uint8)
         with self._writing("the checkpoint", len(data) + _STATE_CHUNK) as f:
@@ -544,6 +558,7 @@ class RunWriter(_RunFile):
             g.attrs["time"] = float(time)
             g.attrs["step"] = int(step)
             g.attrs["frame"] = int(frame)
+            g.attrs[ATTRS_CRC] = np.uint32(_attrs_crc(g.attrs))  # of the values as stored
             f.flush()
 
     def write_summary(self, summary: dict):
@@ -611,9 +626,10 @@ class RunWriter(_RunFile):
                 g[name].resize(keep, axis=0)
         if "track" in f and f["track/time"].shape[0]:
             g = f["track"]
-            n = min(g[name].shape[0] for name in TRACK_FIELDS)
+            names = [name for name in (*TRACK_FIELDS, ROW_CRC) if name in g]
+            n = min(g[name].shape[0] for name in names)
             keep = _first_after(g["time"][:n], float(time))
-            for name in TRACK_FIELDS:
+            for name in names:
                 g[name].resize(keep, axis=0)
         if "checkpoint" in f and int(f["checkpoint"].attrs.get("step", -1)) > step:
             del f["checkpoint"]
