@@ -447,3 +447,23 @@ def test_the_python_resume_takes_the_runs_scene_or_refuses_another(bed, full, tm
     impact(bed, cut, fewer_threads, quiet=True, resume=True)
     same_frames(frames_of(cut), frames_of(full))
     assert len(frames_of(cut)) == len(frames_of(full))
+
+
+def test_a_flipped_byte_anywhere_in_a_run_file_is_refused_or_harmless(full, tmp_path, capsys):
+    """Bytes spread over the whole file, each flipped in turn: the analysis either refuses
+    the file with one line (exit 2) or reads it as it is (the byte was unused space, or
+    HDF5 metadata it does not need); never another exit, never a crash."""
+    data = full.read_bytes()
+    path = tmp_path / "flipped.h5"
+    seen = set()
+    for i in np.linspace(0, len(data) - 1, 40).astype(int):
+        bad = bytearray(data)
+        bad[i] ^= 0xFF
+        path.write_bytes(bytes(bad))
+        status = cli.main(["analyze", str(path), "-o", str(tmp_path / "a"), "--quiet", "--only", "class"])
+        err = capsys.readouterr().err
+        assert status in (0, cli.EXIT_INPUT), (i, status, err)
+        if status == cli.EXIT_INPUT:
+            assert err.count("\n") == 1 and str(path) in err, (i, err)
+        seen.add(status)
+    assert cli.EXIT_INPUT in seen  # some flips land in checked data

@@ -5,6 +5,7 @@ their CRC-32s (:class:`DamagedFileError` names a damaged part)."""
 from __future__ import annotations
 
 import json
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -57,14 +58,19 @@ class Run(_RunFile):
         self.path = Path(path)
         self._f = _open_h5(self.path, "r")
         try:
-            _check_format(self._f, self.path)
-            self.model = _read_model(self._f["model"], self.path)
-            self._n = _n_frames(self._f["frames"])
-            fr = self._f["frames"]
-            self._sums = fr["checksum"][: self._n] if "checksum" in fr else None
+            with _hdf5_errors(self.path, "its layout"):
+                self._open_parts()
         except BaseException:
             self._f.close()
             raise
+
+    def _open_parts(self):
+        """Check the format, read the model, the frame count and the frame checksums."""
+        _check_format(self._f, self.path)
+        self.model = _read_model(self._f["model"], self.path)
+        self._n = _n_frames(self._f["frames"])
+        fr = self._f["frames"]
+        self._sums = fr["checksum"][: self._n] if "checksum" in fr else None
 
     def __enter__(self):
         return self
@@ -173,14 +179,15 @@ class Run(_RunFile):
         """Read and check every frame, the checkpoint, the scene, the summary, the energy
         records and the track (their CRC-32s and consistency); DamagedFileError naming the
         first damaged part."""
-        for i in range(self._n):
-            self.frame(i)
-        self.checkpoint
-        self.scene_text
-        self.summary
-        self.energies
-        self.track
-        steps = self.steps
+        with _hdf5_errors(self.path, "a part of it"):
+            for i in range(self._n):
+                self.frame(i)
+            self.checkpoint
+            self.scene_text
+            self.summary
+            self.energies
+            self.track
+            steps = self.steps
         if len(steps) and np.any(np.diff(steps) < 0):
             raise DamagedFileError(f"{self.path}: /frames/step is not non-decreasing")
 
@@ -266,6 +273,16 @@ def open_run(path) -> Run:
     """Open a run file for reading; raises RunFileError (a ValueError) if it is not a dfem
     run file, DamagedFileError if its model fails its checks."""
     return Run(path)
+
+
+@contextmanager
+def _hdf5_errors(path, what):
+    """HDF5's own read errors (damaged metadata) as a DamagedFileError naming ``path``."""
+    try:
+        yield
+    except (OSError, KeyError, RuntimeError) as e:
+        text = str(e).strip("'\"").splitlines()[0] if str(e) else type(e).__name__
+        raise DamagedFileError(f"{path}: HDF5 cannot read {what} ({text}): the file is damaged") from None
 
 
 def _verify(path, what, stored, computed):
