@@ -462,3 +462,20 @@ def test_a_sliver_grain_is_warned_about():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         fine.validate()
+
+
+@pytest.mark.parametrize("modulus", ["1e200", "1e300"])
+def test_a_material_that_leaves_no_time_step_is_named(bed, tmp_path, capsys, modulus):
+    from test_workflow import TINY
+
+    scene = tmp_path / "stiff.toml"
+    scene.write_text(TINY + f"\n[materials.disk]\nyoungs_modulus = {modulus}\n")
+    out = tmp_path / "out.h5"
+    status, err = run_cli(["impact", str(bed), "-o", str(out), "--scene", str(scene), "--angle", "70", "--aim-x", "0.03",
+                           "--quiet"], capsys)
+    assert status == cli.EXIT_INPUT, err
+    assert err.count("\n") == 1 and "stable time step" in err and "materials.disk.youngs_modulus" in err
+    from dfem import io
+
+    with io.open_run(out) as run:
+        assert run.status.startswith("failed: stable time step")

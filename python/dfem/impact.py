@@ -31,7 +31,7 @@ from .model import ModelInfo
 from .progress import Interruptible, Progress
 from .projectile import launch, mesh
 from .scene import Scene, from_toml, to_toml
-from .simulation import bin_obstacles, file_kept_on_stop, make_simulation, next_frame_time, record_frame, resumed_scene
+from .simulation import bin_obstacles, file_kept_on_stop, make_simulation, next_frame_time, record_frame, resumed_scene, started
 
 REST_FACTOR = 0.05  # of sqrt(g r): the analysis' "at rest"
 
@@ -134,7 +134,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
                            surface_y=surface_y, launch=scene.projectile.launch)
         writer.set_track_attrs(**track_attrs)
         first_contact, rest_since = math.nan, math.nan
-    sim = make_simulation(model, scene)
+    sim = started(writer, lambda: make_simulation(model, scene))
     p = scene.projectile
     pb = int(model.projectile_body)
     r = 0.5 * p.diameter

@@ -28,7 +28,7 @@ from .model import ModelInfo
 from .progress import Interruptible, Progress
 from .scene import SETTLE_CHECK_INTERVAL, Scene, from_toml, to_toml
 from .simulation import (bin_obstacles, file_kept_on_stop, gravity_rows, make_simulation, material_rows, next_frame_time,
-                         record_frame, resumed_scene)
+                         record_frame, resumed_scene, started)
 
 CHECK_INTERVAL = SETTLE_CHECK_INTERVAL  # s, how often the rest test looks at the bed
 
@@ -136,7 +136,8 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         )
         phase = _Phase(_gravity_plan(scene)[0])
     s = scene.settle
-    sim = make_simulation(model, scene, mass_scaling=s.mass_scaling, ledger_interval=s.ledger_interval)
+    sim = started(writer, lambda: make_simulation(model, scene, mass_scaling=s.mass_scaling,
+                                                  ledger_interval=s.ledger_interval))
     kind, rows = _gravity_plan(scene)
     fall_min = math.sqrt(2.0 * lattice_top(scene) / max(scene.gravity.g, 1e-9))
     if phase.name == "shake" or (phase.name == "final" and kind == "fall"):

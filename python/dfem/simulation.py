@@ -101,7 +101,26 @@ def make_simulation(model: ModelInfo, scene: Scene, *, mass_scaling: float = 1.0
             sim.add_half_plane(name, tuple(model.obstacle_point[k]), tuple(model.obstacle_normal[k]))
         else:
             sim.add_polygon(name, model.obstacle_vertices[k])
+    if not (math.isfinite(sim.dt) and sim.dt > 0.0):  # a run could never advance (and would divide by it)
+        st = dict(sim.stable_step)
+        g, d = scene.materials.grain, scene.materials.disk
+        raise ValueError(
+            f"stable time step dt = {sim.dt:g} s (element limit {st.get('element', float('nan')):g} s at element "
+            f"{st.get('element_index', '?')}, contact limit {st.get('contact', float('nan')):g} s): the materials are "
+            f"out of reach (materials.grain.youngs_modulus = {g.youngs_modulus:g} Pa, density = {g.density:g}; "
+            f"materials.disk.youngs_modulus = {d.youngs_modulus:g} Pa, density = {d.density:g})")
     return sim
+
+
+def started(writer, make: Callable[[], _core.Simulation]) -> _core.Simulation:
+    """``make()``, the engine of a run whose file `writer` is open; if the engine refuses the
+    model (ValueError), the file is marked ``"failed: <why>"`` and closed before re-raising."""
+    try:
+        return make()
+    except ValueError as e:
+        writer.set_status(f"failed: {e}", "the engine refused the model")
+        writer.close()
+        raise
 
 
 def resumed_scene(path, given: Scene | None, stored: Scene) -> Scene:
