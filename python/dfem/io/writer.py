@@ -288,14 +288,8 @@ class RunWriter(_RunFile):
         """Allocate room in the file for ``nbytes`` more (plus a quarter and slack for HDF5's
         metadata) beyond HDF5's end of allocation, so that a full disk or a file-size limit
         shows here, before HDF5 writes anything. OSError if the room cannot be had."""
-        if self._fd is None or not self._fallocate:
-            return
-        need = self._f.id.get_filesize() + int(1.25 * nbytes) + _RESERVE_SLACK
-        size = os.fstat(self._fd).st_size
-        if size >= need:
-            return
         try:
-            os.posix_fallocate(self._fd, size, need - size)
+            self._reserve_total(self._f.id.get_filesize() + int(1.25 * nbytes) + _RESERVE_SLACK)
         except OSError as e:
             if e.errno in (errno.EOPNOTSUPP, errno.EINVAL, errno.ENOSYS):  # this filesystem cannot reserve
                 self._fallocate = False
@@ -319,35 +313,38 @@ class RunWriter(_RunFile):
             self._fail(what, _os_reason(e), clean=False)
 
     def _fail(self, what, reason, clean):
+        """Record a failed write and raise RunWriteError. ``clean``: HDF5 wrote nothing since
+        its last flush, so the status can be set (when 16 KiB of room can still be had) and the
+        file closed. Otherwise HDF5's state is unknown: the file is left open (see broken_files)."""
         f = self._f
         n = int(f["frames"].attrs.get("n_frames", 0)) if clean and "frames" in f else 0
         if clean:
             try:
-                self._reserve(0)
+                self._reserve_total(f.id.get_filesize() + (16 << 10))  # a status is a few hundred bytes
             except OSError:
-                try:  # a status is a few hundred bytes of HDF5 heap: try with less slack
-                    need = self._f.id.get_filesize() + (64 << 10)
-                    size = os.fstat(self._fd).st_size
-                    if size < need:
-                        os.posix_fallocate(self._fd, size, need - size)
-                except OSError:
-                    log.info("%s: no room left to mark the file failed; its status stays %r", self.path,
-                             _plain(self._f.attrs.get("status")))
-                    self.close()
-                    raise RunWriteError(self.path, what, reason, clean, n) from None
-            try:
-                self._f.attrs["status"] = f"failed: write: {reason} (writing {what})"
-                self._f.attrs["stop_reason"] = f"write failed after {n} complete frames: {reason}"
-                self._f.flush()
-            except (OSError, RuntimeError):
-                clean = False
-        if not clean:
+                log.info("%s: no room left to mark the file failed", self.path)
+            else:
+                try:
+                    f.attrs["status"] = f"failed: write: {reason} (writing {what})"
+                    f.attrs["stop_reason"] = f"write failed after {n} complete frames: {reason}"
+                    f.flush()
+                except (OSError, RuntimeError):
+                    clean = False
+        if clean:
+            self.close()
+        else:
             _BROKEN.append(self.path)
             self._f = None
             self._release()
-            raise RunWriteError(self.path, what, reason, False, n) from None
-        self.close()
-        raise RunWriteError(self.path, what, reason, True, n) from None
+        raise RunWriteError(self.path, what, reason, clean, n) from None
+
+    def _reserve_total(self, size: int):
+        """Make the file at least ``size`` bytes of allocated room (OSError if it cannot be had)."""
+        if self._fd is None or not self._fallocate:
+            return
+        have = os.fstat(self._fd).st_size
+        if have < size:
+            os.posix_fallocate(self._fd, have, size - have)
 
     # -- properties ------------------------------------------------------------------
 
