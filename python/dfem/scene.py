@@ -464,8 +464,8 @@ def _flat(d: dict, prefix: str = "") -> dict:
 
 
 def differences(given: Scene, stored: Scene, ignore: tuple[str, ...] = ()) -> list[str]:
-    """The fields where ``given`` differs from ``stored``, one ``"path = given (stored: value)"``
-    each, sorted; fields in ``ignore`` are left out."""
+    """The fields where ``given`` differs from ``stored``, one ``"path = value (the file has
+    value)"`` each, sorted by path; fields in ``ignore`` are left out."""
     a, b = _flat(to_dict(given)), _flat(to_dict(stored))
     return [f"{k} = {a.get(k)!r} (the file has {b.get(k)!r})" for k in sorted(set(a) | set(b))
             if k not in ignore and a.get(k) != b.get(k)]
@@ -522,8 +522,9 @@ def _from_dict(cls: type, data: dict, prefix: str, problems: list[str]):
     for f in fields(cls):
         if f.name in data:
             value = _convert(prefix + f.name, hints[f.name], data[f.name], problems)
-            if value is not _SKIP and value is not None or not dataclasses.is_dataclass(hints[f.name]):
-                kwargs[f.name] = value
+            if value is _SKIP or (value is None and dataclasses.is_dataclass(hints[f.name])):
+                continue  # an unreadable sub-table (its problem recorded): keep the default
+            kwargs[f.name] = value
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             problems.append(f"{prefix}{f.name}: missing (required)")
     try:
