@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 
 from dfem import cli, io
-from dfem.impact import impact
 from dfem.scene import from_dict, from_toml
 from dfem.settle import settle
 
@@ -75,16 +74,35 @@ def run_limited(args, limit_bytes, cwd, pre=""):
     return subprocess.run(["bash", "-c", cmd], cwd=cwd, capture_output=True, text=True, timeout=300)
 
 
+def limit_before_end(full, frames_left):
+    """A file size (bytes) that the run of ``full`` reaches about ``frames_left`` frames before its
+    end: late enough that checkpoints exist, early enough that frames are lost."""
+    with h5py.File(full, "r") as f:
+        fr = f["frames"]
+        n = int(fr.attrs["n_frames"])
+        per_frame = sum(ds.id.get_storage_size() for ds in _datasets(fr)) / n
+    size = os.path.getsize(full)
+    limit = int(size - frames_left * per_frame)
+    assert 0.5 * size < limit < size, (size, per_frame)
+    return limit
+
+
+def _datasets(group):
+    out = []
+    group.visititems(lambda name, obj: out.append(obj) if isinstance(obj, h5py.Dataset) else None)
+    return out
+
+
 def copy_scene(full, d):
     (d / "shot.toml").write_text((full.parent / "shot.toml").read_text())
 
 
-@pytest.mark.parametrize("fraction", [0.6, 0.85])
-def test_a_size_limit_exits_3_keeps_complete_frames_and_resume_completes(bed, full, tmp_path, fraction):
+@pytest.mark.parametrize("frames_left", [12, 4])
+def test_a_size_limit_exits_3_keeps_complete_frames_and_resume_completes(bed, full, tmp_path, frames_left):
     copy_scene(full, tmp_path)
     cut = tmp_path / "cut.h5"
     whole = frames_of(full)
-    p = run_limited(shot_args(bed, cut), int(fraction * os.path.getsize(full)), tmp_path)
+    p = run_limited(shot_args(bed, cut), limit_before_end(full, frames_left), tmp_path)
     assert p.returncode == cli.EXIT_RUN, p.stderr
     lines = [line for line in p.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "file size limit" in lines[0] and str(cut) in lines[0], p.stderr
@@ -103,11 +121,10 @@ def test_a_size_limit_exits_3_keeps_complete_frames_and_resume_completes(bed, fu
 def test_a_failure_during_resume_is_handled_the_same_way(bed, full, tmp_path):
     copy_scene(full, tmp_path)
     cut = tmp_path / "cut.h5"
-    size = os.path.getsize(full)
-    assert run_limited(shot_args(bed, cut), int(0.55 * size), tmp_path).returncode == cli.EXIT_RUN
+    assert run_limited(shot_args(bed, cut), limit_before_end(full, 14), tmp_path).returncode == cli.EXIT_RUN
     with io.open_run(cut) as run:
         first = run.n_frames
-    p = run_limited(shot_args(bed, cut) + ["--resume"], int(0.8 * size), tmp_path)
+    p = run_limited(shot_args(bed, cut) + ["--resume"], limit_before_end(full, 5), tmp_path)
     assert p.returncode == cli.EXIT_RUN and "file size limit" in p.stderr
     with io.open_run(cut) as run:
         assert run.status.startswith("failed: write") and first < run.n_frames < len(frames_of(full))
@@ -124,17 +141,26 @@ def test_hdf5_failing_mid_write_exits_3_without_a_crash(bed, full, tmp_path):
     cut = tmp_path / "cut.h5"
     pre = ("import os, errno; "
            "os.posix_fallocate = lambda *a: (_ for _ in ()).throw(OSError(errno.EOPNOTSUPP, 'unsupported')); ")
-    p = run_limited(shot_args(bed, cut), int(0.5 * os.path.getsize(full)), tmp_path, pre=pre)
+    p = run_limited(shot_args(bed, cut), limit_before_end(full, 12), tmp_path, pre=pre)
     assert p.returncode == cli.EXIT_RUN, (p.returncode, p.stderr)
     lines = [line for line in p.stderr.splitlines() if line.startswith("dfem:")]
     assert len(lines) == 1 and "file size limit" in lines[0], p.stderr
+    # HDF5 left the file shorter than it expects: readers say so; --resume repairs and completes it.
+    try:
+        io.open_run(cut).close()
+    except io.DamagedFileError as e:
+        assert "truncated" in str(e) and "--resume" in str(e)
+    assert cli.main(shot_args(bed, cut) + ["--resume"]) == 0
+    got, whole = frames_of(cut), frames_of(full)
+    assert len(got) == len(whole)
+    same_frames(got, whole)
 
 
 def test_a_full_disk_marks_the_file_failed_and_keeps_its_frames(bed, full, tmp_path, monkeypatch, capsys):
     copy_scene(full, tmp_path)
     cut = tmp_path / "cut.h5"
     real = os.posix_fallocate
-    room = 0.5 * os.path.getsize(full)  # bytes "on the disk"
+    room = limit_before_end(full, 10)  # bytes "on the disk"
 
     def fallocate(fd, offset, length):
         if offset + length > room:
@@ -187,6 +213,10 @@ def damage(path, dataset, index):
     ("frames/contacts/normal_force", "frames/contacts"),
     ("frames/contacts/point", "frames/contacts"),
     ("checkpoint/state", "/checkpoint/state"),
+    ("track/position", "/track rows"),
+    ("track/in_contact", "/track rows"),
+    ("energies/kinetic", "/energies rows"),
+    ("energies/step", "/energies rows"),
 ])
 def test_a_damaged_frame_or_checkpoint_is_refused_by_name(full, tmp_path, dataset, expect):
     path = tmp_path / "run.h5"
@@ -195,6 +225,21 @@ def test_a_damaged_frame_or_checkpoint_is_refused_by_name(full, tmp_path, datase
     with io.open_run(path) as run, pytest.raises(io.DamagedFileError, match=expect):
         run.verify()
     assert cli.main(["analyze", str(path), "-o", str(tmp_path / "a"), "--quiet"]) == cli.EXIT_INPUT
+
+
+@pytest.mark.parametrize("group, name, value, expect", [
+    ("checkpoint", "step", 12345, "/checkpoint attributes"),
+    ("checkpoint", "next_frame", 0.5, "/checkpoint attributes"),
+    ("track", "surface_y", 1.0, "/track attributes"),
+    ("track", "aim_x", -1.0, "/track attributes"),
+])
+def test_a_damaged_attribute_the_resume_or_analysis_reads_is_refused(full, tmp_path, group, name, value, expect):
+    path = tmp_path / "run.h5"
+    path.write_bytes(full.read_bytes())
+    with h5py.File(path, "a") as f:
+        f[group].attrs[name] = value
+    with io.open_run(path) as run, pytest.raises(io.DamagedFileError, match=expect):
+        run.verify()
 
 
 @pytest.mark.parametrize("dataset", ["model/nodes0", "model/triangles", "model/materials"])
@@ -216,12 +261,13 @@ def test_every_flipped_byte_of_a_small_state_is_refused_by_the_engine():
     sim.step(300)
     state = sim.save_state()
     refused = 0
+    target = make_sim()  # a refused state leaves it as it was
     for pattern in (0x01, 0x80, 0xFF):
         for i in range(len(state)):
             bad = bytearray(state)
             bad[i] ^= pattern
             with pytest.raises(ValueError):
-                make_sim().load_state(bytes(bad))
+                target.load_state(bytes(bad))
             refused += 1
     assert refused == 3 * len(state)
     ok = make_sim()
@@ -271,7 +317,7 @@ def test_resume_refuses_a_complete_run_the_other_kind_and_other_options(bed, ful
     with io.open_run(bed_copy) as b:
         assert b.status == "complete"
     cut = tmp_path / "cut.h5"
-    assert run_limited(shot_args(bed, cut), int(0.5 * os.path.getsize(full)), tmp_path).returncode == cli.EXIT_RUN
+    assert run_limited(shot_args(bed, cut), limit_before_end(full, 10), tmp_path).returncode == cli.EXIT_RUN
     args = shot_args(bed, cut) + ["--resume"]
     args[args.index("--angle") + 1] = "40"
     args[args.index("--speed") + 1] = "4"
@@ -333,3 +379,91 @@ def test_a_second_writer_is_refused_while_the_first_holds_the_file(bed, full, tm
     finally:
         first.close()
     assert cli.main(shot_args(bed, path)) == 0  # free again once the first has closed
+
+
+def test_a_burst_of_ctrl_c_exits_130_with_one_line_and_a_resumable_file(bed, full, tmp_path):
+    import signal
+    import time
+
+    copy_scene(full, tmp_path)
+    path = tmp_path / "run.h5"
+    args = shot_args(bed, path)
+    args[args.index("--duration") + 1] = "0.3"
+    code = "import sys; from dfem.cli import main; sys.exit(main(sys.argv[1:]))"
+    p = subprocess.Popen([sys.executable, "-c", code] + args, cwd=tmp_path, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and p.poll() is None:
+        try:
+            with io.open_run(path) as run:
+                if run.n_frames >= 3:
+                    break
+        except (OSError, ValueError):
+            pass
+        time.sleep(0.05)
+    if p.poll() is not None:
+        pytest.skip("the run ended before it could be interrupted")
+    for _ in range(8):
+        p.send_signal(signal.SIGINT)
+        time.sleep(0.01)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == cli.EXIT_INTERRUPT, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert lines == ["dfem: interrupted; the output file is left readable (resume with --resume)"], err
+    with io.open_run(path) as run:
+        assert run.status == "running" and run.checkpoint is not None
+        run.verify()
+
+
+def test_info_shows_a_damaged_checkpoint_instead_of_failing(full, tmp_path, capsys):
+    path = tmp_path / "run.h5"
+    path.write_bytes(full.read_bytes())
+    damage(path, "checkpoint/state", 99)
+    assert cli.main(["info", str(path)]) == 0
+    assert "checkpoint: DAMAGED" in capsys.readouterr().out
+
+
+def test_an_impact_without_gravity_completes_with_no_froude_number(bed, tmp_path):
+    from dfem.impact import impact
+
+    with io.open_run(bed) as b:
+        scene = from_dict({**SHOT, "gravity": {"g": 0.0}, "run": {"duration": 0.002}}, base=from_toml(b.scene_text))
+    summary = impact(bed, tmp_path / "run.h5", scene, quiet=True)
+    assert summary["froude"] is None and summary["stop_reason"].startswith("duration")
+
+
+def test_the_python_resume_takes_the_runs_scene_or_refuses_another(bed, full, tmp_path):
+    from dfem.impact import impact
+    from dfem.scene import from_dict
+
+    copy_scene(full, tmp_path)
+    cut = tmp_path / "cut.h5"
+    assert run_limited(shot_args(bed, cut), limit_before_end(full, 10), tmp_path).returncode == cli.EXIT_RUN
+    with io.open_run(cut) as run:
+        stored = from_toml(run.scene_text)
+    other = from_dict({"projectile": {"angle_deg": 45.0}}, base=stored)
+    with pytest.raises(io.RunFileError, match=r"projectile.angle_deg = 45.0 \(the file has 70.0\)"):
+        impact(bed, cut, other, quiet=True, resume=True)
+    fewer_threads = from_dict({"numerics": {"threads": 1}}, base=stored)  # threads may change
+    impact(bed, cut, fewer_threads, quiet=True, resume=True)
+    same_frames(frames_of(cut), frames_of(full))
+    assert len(frames_of(cut)) == len(frames_of(full))
+
+
+def test_a_flipped_byte_anywhere_in_a_run_file_is_refused_or_harmless(full, tmp_path, capsys):
+    """Bytes spread over the whole file, each flipped in turn: the analysis either refuses
+    the file with one line (exit 2) or reads it as it is (the byte was unused space, or
+    HDF5 metadata it does not need); never another exit, never a crash."""
+    data = full.read_bytes()
+    path = tmp_path / "flipped.h5"
+    seen = set()
+    for i in np.linspace(0, len(data) - 1, 40).astype(int):
+        bad = bytearray(data)
+        bad[i] ^= 0xFF
+        path.write_bytes(bytes(bad))
+        status = cli.main(["analyze", str(path), "-o", str(tmp_path / "a"), "--quiet", "--only", "class"])
+        err = capsys.readouterr().err
+        assert status in (0, cli.EXIT_INPUT), (i, status, err)
+        if status == cli.EXIT_INPUT:
+            assert err.count("\n") == 1 and str(path) in err, (i, err)
+        seen.add(status)
+    assert cli.EXIT_INPUT in seen  # some flips land in checked data

@@ -1,8 +1,10 @@
 """The ``dfem`` command: demo, scene, settle, impact, analyze, export, info.
 
-Every long run shows a progress line (``--quiet`` for scripts). Failures print
-one clear message and exit non-zero, leaving the output file readable:
-2 for bad input, 3 for a run failure, 130 when interrupted.
+Every long run shows a progress line (``--quiet`` for scripts). Every failure
+goes through :func:`main`: one line on stderr naming the file, field or value
+and what is allowed, the output file left readable, and the exit status 2 for
+bad input, 3 for a run failure (a write that failed included), 130 when
+interrupted; ``--debug`` (anywhere on the line) adds the traceback.
 """
 
 from __future__ import annotations
@@ -28,6 +30,10 @@ from . import __version__  # noqa: E402
 EXIT_INPUT, EXIT_RUN, EXIT_INTERRUPT = 2, 3, 130
 
 
+class UsageError(ValueError):
+    """A command line that cannot be run as given (exit 2)."""
+
+
 def _scene_with(args, base):
     """`base` with the command-line overrides of the impact options applied."""
     from .scene import from_dict, load
@@ -51,26 +57,6 @@ def cmd_scene(args) -> int:
     return 0
 
 
-class UsageError(ValueError):
-    """A command line that cannot be run as given (exit 2)."""
-
-
-def _check_resume(output, kind: str, given, what: str) -> None:
-    """Refuses ``--resume`` of ``output`` unless it is a resumable ``kind`` file whose scene
-    equals ``given`` (the scene the command line describes; threads may differ)."""
-    from .io import check_resumable, open_run
-    from .scene import differences, from_toml
-
-    with open_run(output) as old:
-        check_resumable(old, kind)
-        stored = from_toml(old.scene_text)
-    diff = differences(given, stored, ignore=("numerics.threads",))
-    if diff:
-        more = f" and {len(diff) - 6} more" if len(diff) > 6 else ""
-        raise UsageError(f"--resume {output}: {what} differ from the file's: {'; '.join(diff[:6])}{more}; "
-                         "resume with the run's own options, or start a new run with another -o")
-
-
 def _settle_scene(args):
     from .scene import from_dict, load
 
@@ -91,25 +77,21 @@ def _settle_scene(args):
 def cmd_settle(args) -> int:
     from .settle import settle
 
-    scene = _settle_scene(args)
-    if args.resume:
-        _check_resume(args.output, "bed", scene, "the scene and options")
-        summary = settle(scene, args.output, quiet=args.quiet, resume=True)
-    else:
-        summary = settle(scene, args.output, quiet=args.quiet)
+    summary = settle(_settle_scene(args), args.output, quiet=args.quiet, resume=args.resume)
     _print_summary(args, summary, ["grains", "stop_reason", "bulk_packing", "simulated_time_s", "steps", "wall_time_s"])
     return 0
 
 
 def cmd_impact(args) -> int:
     from .impact import impact
-    from .io import open_run
+    from .io import open_run, repair_truncated
     from .scene import from_toml
 
     _distinct(args.output, args.bed, "the input bed file")
     if getattr(args, "scene", None):
         _distinct(args.output, args.scene, "the --scene file")
     if args.resume:
+        repair_truncated(args.output)
         with open_run(args.output) as old:
             base = from_toml(old.scene_text)
             source = old.attrs.get("bed_source_abs")
@@ -117,8 +99,7 @@ def cmd_impact(args) -> int:
             raise UsageError(f"--resume: bed {args.bed}: no such file" + (f" (this run started from {source})" if source else ""))
         if source and Path(source).exists() and not os.path.samefile(source, args.bed):
             raise UsageError(f"--resume: bed {args.bed} is not the bed {args.output} started from ({source})")
-        _check_resume(args.output, "impact", _scene_with(args, base), "the options")
-        summary = impact(args.bed, args.output, quiet=args.quiet, resume=True)
+        summary = impact(args.bed, args.output, _scene_with(args, base), quiet=args.quiet, resume=True)
     else:
         with open_run(args.bed) as bed:
             base = from_toml(bed.scene_text)
@@ -282,9 +263,16 @@ def _seed(text: str) -> int:
     return v
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit 2), like every other failure of the command."""
+
+    def error(self, message):
+        self.exit(EXIT_INPUT, f"dfem: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def parser() -> argparse.ArgumentParser:
     """The argument parser of the ``dfem`` command."""
-    p = argparse.ArgumentParser(prog="dfem", description="Discrete finite element impacts into beds of angular grains.")
+    p = _Parser(prog="dfem", description="Discrete finite element impacts into beds of angular grains.")
     p.add_argument("--version", action="version", version=f"dfem {__version__}")
     p.add_argument("--debug", action="store_true", help="print the traceback of a failure (anywhere on the line)")
     sub = p.add_subparsers(dest="command", required=True)

@@ -26,11 +26,12 @@ import numpy as np
 
 from . import _core
 from .bed import surface_height, surface_profile
-from .io import ModelInfo, RunFileError, RunWriter, check_resumable, open_run
+from .io import RunFileError, RunWriter, check_resumable, open_run, repair_truncated
+from .model import ModelInfo
 from .progress import Interruptible, Progress
 from .projectile import launch, mesh
 from .scene import Scene, from_toml, to_toml
-from .simulation import bin_obstacles, file_kept_on_stop, make_simulation, next_frame_time, record_frame
+from .simulation import bin_obstacles, file_kept_on_stop, make_simulation, next_frame_time, record_frame, resumed_scene, started
 
 REST_FACTOR = 0.05  # of sqrt(g r): the analysis' "at rest"
 
@@ -66,14 +67,17 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
     """Fires the projectile of `scene` (default: the bed's own scene) into the
     settled bed of `bed_path` and writes the impact file `path`; returns its summary.
 
-    With ``resume``, continues an interrupted impact from its last checkpoint.
+    With ``resume``, continues an interrupted impact from its last checkpoint; a `scene`
+    given then must equal the file's (but for the thread count), or RunFileError names
+    the fields that differ.
     """
     wall0 = time.monotonic()
     path = Path(path)
     if resume:
+        repair_truncated(path)
         with open_run(path) as old:
             state, cp = check_resumable(old, "impact")
-            scene = from_toml(old.scene_text)
+            scene = resumed_scene(path, scene, from_toml(old.scene_text))
             model = old.model
             track_attrs = dict(old.track.attrs) if old.track is not None else {}
             bed_quality = {k: old.attrs[k] for k in ("bed_mass_scaling", "bed_rms_speed_m_s") if k in old.attrs}
@@ -130,7 +134,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
                            surface_y=surface_y, launch=scene.projectile.launch)
         writer.set_track_attrs(**track_attrs)
         first_contact, rest_since = math.nan, math.nan
-    sim = make_simulation(model, scene)
+    sim = started(writer, lambda: make_simulation(model, scene))
     p = scene.projectile
     pb = int(model.projectile_body)
     r = 0.5 * p.diameter
@@ -242,7 +246,8 @@ def _impact_summary(scene: Scene, sim: _core.Simulation, track: dict, surface_y:
         "angle_deg": scene.projectile.angle_deg,
         "speed_m_s": scene.projectile.speed,
         "launch": scene.projectile.launch,
-        "froude": scene.projectile.speed / math.sqrt(scene.gravity.g * r),
+        # v / sqrt(g r); None without gravity (no Froude scaling exists then)
+        "froude": scene.projectile.speed / math.sqrt(scene.gravity.g * r) if scene.gravity.g > 0 else None,
         "surface_y_m": surface_y,
         "first_contact_s": None if first_contact != first_contact else first_contact,
         "impact_velocity_m_s": [float(v_in[0]), float(v_in[1])],

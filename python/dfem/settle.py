@@ -23,12 +23,14 @@ import numpy as np
 
 from . import _core
 from .bed import bulk_packing, lattice_top, pour, surface_profile
-from .io import ModelInfo, RunWriter, check_resumable, open_run
+from .io import RunWriter, check_resumable, open_run, repair_truncated
+from .model import ModelInfo
 from .progress import Interruptible, Progress
-from .scene import Scene, from_toml, to_toml
-from .simulation import bin_obstacles, file_kept_on_stop, gravity_rows, make_simulation, material_rows, next_frame_time, record_frame
+from .scene import SETTLE_CHECK_INTERVAL, Scene, from_toml, to_toml
+from .simulation import (bin_obstacles, file_kept_on_stop, gravity_rows, make_simulation, material_rows, next_frame_time,
+                         record_frame, resumed_scene, started)
 
-CHECK_INTERVAL = 1.0e-3  # s, how often the rest test looks at the bed
+CHECK_INTERVAL = SETTLE_CHECK_INTERVAL  # s, how often the rest test looks at the bed
 
 
 def bed_model(scene: Scene) -> ModelInfo:
@@ -109,15 +111,18 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
     """Pours, settles and writes the bed of `scene` to `path` (an HDF5 bed file,
     see docs/file-format.md); returns the summary that is also stored in the file.
 
-    With ``resume``, continues an interrupted settling from the file's last checkpoint.
+    With ``resume``, continues an interrupted settling from the file's last checkpoint;
+    `scene` must then equal the file's (but for the thread count), or RunFileError names
+    the fields that differ.
     """
     scene.validate()
     path = Path(path)
     wall0 = time.monotonic()
     if resume:
+        repair_truncated(path)
         with open_run(path) as old:
             state, cp = check_resumable(old, "bed")
-            scene = from_toml(old.scene_text)
+            scene = resumed_scene(path, scene, from_toml(old.scene_text))
             model = old.model
         writer = RunWriter.append(path, "bed")
         writer.truncate_after_step(int(cp["step"]))
@@ -131,7 +136,8 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         )
         phase = _Phase(_gravity_plan(scene)[0])
     s = scene.settle
-    sim = make_simulation(model, scene, mass_scaling=s.mass_scaling, ledger_interval=s.ledger_interval)
+    sim = started(writer, lambda: make_simulation(model, scene, mass_scaling=s.mass_scaling,
+                                                  ledger_interval=s.ledger_interval))
     kind, rows = _gravity_plan(scene)
     fall_min = math.sqrt(2.0 * lattice_top(scene) / max(scene.gravity.g, 1e-9))
     if phase.name == "shake" or (phase.name == "final" and kind == "fall"):

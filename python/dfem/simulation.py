@@ -16,7 +16,7 @@ from contextlib import contextmanager
 import numpy as np
 
 from . import _core
-from .io import ModelInfo
+from .model import ModelInfo
 from .scene import Scene
 
 GRAIN_MATERIAL, DISK_MATERIAL, OBSTACLES = 0, 1, 2
@@ -101,7 +101,45 @@ def make_simulation(model: ModelInfo, scene: Scene, *, mass_scaling: float = 1.0
             sim.add_half_plane(name, tuple(model.obstacle_point[k]), tuple(model.obstacle_normal[k]))
         else:
             sim.add_polygon(name, model.obstacle_vertices[k])
+    if not (math.isfinite(sim.dt) and sim.dt > 0.0):  # a run could never advance (and would divide by it)
+        st = dict(sim.stable_step)
+        g, d = scene.materials.grain, scene.materials.disk
+        raise ValueError(
+            f"stable time step dt = {sim.dt:g} s (element limit {st.get('element', float('nan')):g} s at element "
+            f"{st.get('element_index', '?')}, contact limit {st.get('contact', float('nan')):g} s): the materials are "
+            f"out of reach (materials.grain.youngs_modulus = {g.youngs_modulus:g} Pa, density = {g.density:g}; "
+            f"materials.disk.youngs_modulus = {d.youngs_modulus:g} Pa, density = {d.density:g})")
     return sim
+
+
+def started(writer, make: Callable[[], _core.Simulation]) -> _core.Simulation:
+    """``make()``, the engine of a run whose file `writer` is open; if the engine refuses the
+    model (ValueError), the file is marked ``"failed: <why>"`` and closed before re-raising."""
+    try:
+        return make()
+    except ValueError as e:
+        writer.set_status(f"failed: {e}", "the engine refused the model")
+        writer.close()
+        raise
+
+
+def resumed_scene(path, given: Scene | None, stored: Scene) -> Scene:
+    """The scene a resumed run of `path` goes on with: the file's own (`stored`), with the
+    thread count of `given` (threads do not change the results). RunFileError naming every
+    field where `given` (the caller's scene; None: no wish) differs from the file's."""
+    from .io import RunFileError
+    from .scene import differences
+
+    if given is None:
+        return stored
+    diff = differences(given, stored, ignore=("numerics.threads",))
+    if diff:
+        more = f" and {len(diff) - 6} more" if len(diff) > 6 else ""
+        raise RunFileError(f"--resume {path}: the options differ from the file's: {'; '.join(diff[:6])}{more}; "
+                           "resume with the run's own options, or start a new run with another output path")
+    scene = stored.copy()
+    scene.numerics.threads = given.numerics.threads
+    return scene
 
 
 def gravity_rows(rows: list[tuple[float, float]], shift: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -128,6 +166,22 @@ def next_frame_time(t: float, next_frame: float, interval: float) -> float:
 
 
 @contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """SIGINT ignored inside (main thread only; elsewhere a no-op)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+@contextmanager
 def file_kept_on_stop(writer, sim: _core.Simulation, write_checkpoint: Callable[[int], None],
                       write_frame: Callable[[], int], flush: Callable[[], None] = lambda: None) -> Iterator[None]:
     """Runs the body of a settle or impact loop so that a stop leaves its file readable.
@@ -139,9 +193,10 @@ def file_kept_on_stop(writer, sim: _core.Simulation, write_checkpoint: Callable[
     try:
         yield
     except KeyboardInterrupt:
-        write_checkpoint(max(writer.n_frames - 1, 0))
-        writer.set_status("running", f"interrupted at t = {sim.time:.6g} s (resume with --resume)")
-        writer.close()
+        with _sigint_ignored():  # a burst of Ctrl-C must not cut the checkpoint short
+            write_checkpoint(max(writer.n_frames - 1, 0))
+            writer.set_status("running", f"interrupted at t = {sim.time:.6g} s (resume with --resume)")
+            writer.close()
         raise
     except _core.SimulationError as e:
         flush()
