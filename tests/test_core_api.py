@@ -143,25 +143,42 @@ def test_effects_follow_the_config():
     assert len(sim.energy_history()["step"]) == 0  # the ledger is off: nothing recorded
 
 
+def cst_critical_step(x, density, youngs_modulus, poisson_ratio):
+    """2 / omega_max of a constant-strain triangle at corners `x` (3, 2) m from the dense
+    eigenvalues of its lumped M^-1 K in plane strain (K = A B^T D B, M = rho A / 3 per node)."""
+    lam = youngs_modulus * poisson_ratio / ((1 + poisson_ratio) * (1 - 2 * poisson_ratio))
+    mu = youngs_modulus / (2 * (1 + poisson_ratio))
+    d = np.array([[lam + 2 * mu, lam, 0], [lam, lam + 2 * mu, 0], [0, 0, mu]])
+    a2 = (x[1, 0] - x[0, 0]) * (x[2, 1] - x[0, 1]) - (x[1, 1] - x[0, 1]) * (x[2, 0] - x[0, 0])
+    b = np.zeros((3, 6))
+    for i in range(3):
+        j, k = (i + 1) % 3, (i + 2) % 3
+        bi, ci = (x[j, 1] - x[k, 1]) / a2, (x[k, 0] - x[j, 0]) / a2
+        b[0, 2 * i], b[1, 2 * i + 1], b[2, 2 * i], b[2, 2 * i + 1] = bi, ci, ci, bi
+    k = 0.5 * a2 * b.T @ d @ b
+    return 2 / np.sqrt(np.linalg.eigvalsh(k / (density * 0.5 * a2 / 3)).max())
+
+
 def test_stable_step_matches_its_formulas():
-    """time_step.rs: element estimate L/c_d with L = 2A/sqrt(Σ edge²) (= leg/2 for the
-    right triangle) times sqrt(1+b1²) - b1 for bulk viscosity b1 = 0.06; contact
-    estimate 2 sqrt(m_min/(2 kn)) (sqrt(1+ζ²) - ζ) with kn = 0.1 E t; critical
-    1/dt² = 1/dt_e² + 1/dt_c²; resolution π / sqrt(2 kn / m_body) / 10; dt = 0.9 min."""
+    """time_step.rs: the element limit is 2 / omega_max of the element's lumped M^-1 K
+    (here from a dense eigen-solve) times sqrt(1+b1²) - b1 for bulk viscosity b1 = 0.06;
+    contact estimate 2 sqrt(m_min/(2 kn)) (sqrt(1+z²) - z) with kn = 0.1 E t and the
+    local dashpot's ratio z = 0.05; critical 1/dt² = 1/dt_e² + 1/dt_c²; resolution
+    π / sqrt(2 kn / m_body) / 10; dt = 0.8 min."""
     sim = cs.grain_on_floor()
     s = sim.stable_step
     assert set(s) == {"element", "element_index", "contact", "critical", "resolution", "ratio"}
-    c_d = cs.dilatational_wave_speed(*cs.GRAIN_MATERIAL)
     b1 = 0.06
-    dt_e = (L / 2) / c_d * (np.sqrt(1 + b1 * b1) - b1)
-    assert s["element"] == pytest.approx(dt_e, rel=1e-12)
+    x = np.asarray(sim.positions)[:3]
+    dt_e = cst_critical_step(x, *cs.GRAIN_MATERIAL) * (np.sqrt(1 + b1 * b1) - b1)
+    assert s["element"] == pytest.approx(dt_e, rel=1e-9)
     assert s["element_index"] == 0
-    kn, zeta, m_node = 0.1 * E, core.damping_ratio_for_restitution(0.5), RHO * L * L / 6
-    dt_c = 2 * np.sqrt(m_node / (2 * kn)) * (np.sqrt(1 + zeta * zeta) - zeta)
+    kn, z, m_node = 0.1 * E, 0.05, RHO * L * L / 6
+    dt_c = 2 * np.sqrt(m_node / (2 * kn)) * (np.sqrt(1 + z * z) - z)
     assert s["contact"] == pytest.approx(dt_c, rel=1e-12)
-    assert s["critical"] == pytest.approx(1 / np.sqrt(dt_e**-2 + dt_c**-2), rel=1e-12)
+    assert s["critical"] == pytest.approx(1 / np.sqrt(dt_e**-2 + dt_c**-2), rel=1e-9)
     assert s["resolution"] == pytest.approx(np.pi / np.sqrt(2 * kn / cs.grain_mass()) / 10, rel=1e-12)
-    assert sim.dt == pytest.approx(0.9 * min(s["critical"], s["resolution"]), rel=1e-12)
+    assert sim.dt == pytest.approx(0.8 * min(s["critical"], s["resolution"]), rel=1e-9)
     assert s["ratio"] == pytest.approx(sim.dt / s["critical"], rel=1e-12)
 
 

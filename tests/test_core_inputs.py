@@ -348,15 +348,17 @@ def test_negative_index_is_a_value_error(call):
 
 
 def test_refused_obstacle_is_not_added():
-    # Adding a heavily damped support lowers the contact estimate (sqrt(1+ζ²) - ζ),
-    # so a fixed dt just below the first critical step becomes too large.
+    # An obstacle whose contact law is out of range is refused as a whole: nothing is
+    # added and the simulation keeps its step (the dashpot no longer lowers the step, so
+    # no valid law can make a fixed dt too large).
     critical = cs.one_grain().build().stable_step["critical"]
     s = cs.one_grain().build({"dt": 0.99 * critical})
     with pytest.raises(ValueError) as e:
-        s.add_half_plane("floor", (0.0, 0.0), (0.0, 1.0), restitution=0.05)
-    assert "critical" in str(e.value)
+        s.add_half_plane("floor", (0.0, 0.0), (0.0, 1.0), restitution=1.5)
+    assert "restitution" in str(e.value)
     assert s.obstacle_names == []
     assert s.stable_step["ratio"] <= 1.0
+    s.step(10)
 
 
 # ----- module functions ----------------------------------------------------------

@@ -24,7 +24,7 @@ CONFIG_KEYS: Final[list[str]]
 dt_floor_fraction, penalty_scale, tangential_stiffness_ratio, skin,
 max_penetration_fraction, min_jacobian, max_speed_fraction, bulk_viscosity_linear,
 bulk_viscosity_quadratic, hourglass_coefficient, hourglass_damping, ledger_interval,
-max_energy_error, narrow_phase, element_law, threads) and the effect switches
+max_energy_error, local_damping, narrow_phase, element_law, threads) and the effect switches
 (friction, contact_damping, bulk_viscosity, hourglass, gravity, energy_ledger)."""
 
 ENERGY_NAMES: Final[list[str]]
@@ -45,7 +45,7 @@ class _Config(TypedDict, total=False):
     thickness: float
     """Out-of-plane thickness, m (default 1)."""
     dt_safety: float
-    """Fraction of the stable increment used when the step is automatic, in (0, 1] (default 0.9)."""
+    """Fraction of the stable increment used when the step is automatic, in (0, 1] (default 0.8)."""
     dt: float | None
     """A fixed step, s; refused above the critical step unless ``dt_force``."""
     dt_force: bool
@@ -80,8 +80,10 @@ class _Config(TypedDict, total=False):
     """Record a ledger entry every this many steps (>= 1, default 1)."""
     max_energy_error: float
     """Relative balance error that stops the run (default 0 = never)."""
+    local_damping: float
+    """Damping ratio of the contact nodes' own ringing against the bodies' motion, in [0, 1] (default 0.05)."""
     narrow_phase: str
-    """``'sat'`` (default) or ``'parry'``."""
+    """``'sat'`` (default: separating axis, incident edge clipped), ``'node_to_face'``, ``'slab'`` or ``'parry'`` (polygon pairs; boundary segments are node to face)."""
     element_law: str
     """``'svk'`` (St. Venant–Kirchhoff, default) or ``'corotational'``."""
     threads: int

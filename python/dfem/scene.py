@@ -201,7 +201,7 @@ class Run:
 class Numerics:
     """Numerical knobs (see the engine's Config for their meaning)."""
 
-    dt_safety: float = 0.9  #: fraction of the stable increment, (0, 1]
+    dt_safety: float = 0.8  #: fraction of the stable increment (the exact element limit), (0, 1]
     penalty_scale: float = 1.0  #: contact stiffness over 0.1 E thickness
     contact_resolution: float = 10.0  #: steps per contact duration (0: off)
     element_law: str = "svk"  #: "svk" or "corotational"
@@ -210,6 +210,7 @@ class Numerics:
     bulk_viscosity_linear: float = 0.06
     hourglass_coefficient: float = 0.05
     hourglass_damping: float = 0.1
+    local_damping: float = 0.05  #: damping ratio of the contact nodes' own ringing, [0, 1]
     narrow_phase: str = "sat"  #: "sat" (separating axis, incident edge clipped), "node_to_face", "slab" or "parry"
 
 
@@ -340,6 +341,7 @@ _RULES: dict[str, tuple[str, Any]] = {
     "run.rest_time": ("must be finite and >= 0 (s)", _nonneg),
     "numerics.dt_safety": ("must be in (0, 1]", lambda v: 0 < v <= 1),
     "numerics.penalty_scale": ("must be finite and > 0", _positive),
+    "numerics.local_damping": ("must be in [0, 1]", lambda v: 0 <= v <= 1),
     "numerics.contact_resolution": ("must be finite and >= 0", _nonneg),
     "numerics.element_law": ("must be 'svk' or 'corotational'", lambda v: v in ("svk", "corotational")),
     "numerics.threads": ("must be an integer in [0, 1024]", lambda v: isinstance(v, int) and 0 <= v <= 1024),

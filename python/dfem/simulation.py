@@ -38,6 +38,7 @@ def engine_config(scene: Scene, ledger_interval: int | None = None) -> dict:
         "bulk_viscosity_linear": n.bulk_viscosity_linear,
         "hourglass_coefficient": n.hourglass_coefficient,
         "hourglass_damping": n.hourglass_damping,
+        "local_damping": n.local_damping,
         "narrow_phase": n.narrow_phase,
         "ledger_interval": ledger_interval or scene.outputs.ledger_interval,
         "friction": e.friction,
@@ -67,9 +68,11 @@ def bin_obstacles(scene: Scene, wall_height: float) -> tuple[list[str], np.ndarr
     return ["floor", "left_wall", "right_wall"], vertices, normals, points
 
 
-def make_simulation(model: ModelInfo, scene: Scene, *, mass_scaling: float = 1.0, ledger_interval: int | None = None) -> _core.Simulation:
+def make_simulation(model: ModelInfo, scene: Scene, *, mass_scaling: float = 1.0, ledger_interval: int | None = None,
+                    config: dict | None = None) -> _core.Simulation:
     """An engine simulation of `model` with the scene's materials, contact pairs,
-    bin, effects and numerics (gravity left at the engine default; set it after)."""
+    bin, effects and numerics (gravity left at the engine default; set it after);
+    `config` overrides engine options (``dfem._core.CONFIG_KEYS``, e.g. a fixed ``dt``)."""
     m = scene.materials
     pairs = np.array(
         [
@@ -94,7 +97,7 @@ def make_simulation(model: ModelInfo, scene: Scene, *, mass_scaling: float = 1.0
         interactions=pairs,
         friction=m.friction,
         restitution=m.restitution,
-        config=engine_config(scene, ledger_interval),
+        config={**engine_config(scene, ledger_interval), **(config or {})},
     )
     for k, name in enumerate(model.obstacle_names):
         if np.isfinite(model.obstacle_normal[k]).all():

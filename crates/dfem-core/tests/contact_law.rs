@@ -87,6 +87,7 @@ fn a_sliding_disk_takes_the_coulomb_impulse() {
                 let j = body.mass * (v1 - v0);
                 let ratio = -j.x / (mu * j.y);
                 let case = format!("{} disk on {}, mu {mu}", if rigid { "rigid" } else { "deformable" }, if fixed_grain { "a grain face" } else { "the floor" });
+                eprintln!("{case}: J_t / (mu J_n) = {ratio:.4}, dv_t = {:.4} (theory {:.4}), omega' = {:.2}", v1.x - v0.x, -mu * (1.0 + e) * vn, -w1);
                 if (ratio - 1.0).abs() > 0.02 {
                     bad.push(format!("{case}: J_t / (mu J_n) = {ratio:.4}"));
                 }
