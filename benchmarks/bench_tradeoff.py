@@ -36,6 +36,7 @@ RESULTS = ROOT / "benchmarks" / "results"
 VARIANTS = [
     ("defaults", {}),
     ("dt_safety 0.5", {"numerics": {"dt_safety": 0.5}}),
+    ("dt_safety 0.9", {"numerics": {"dt_safety": 0.9}}),
     ("dt_safety 0.95", {"numerics": {"dt_safety": 0.95}}),
     ("penalty x 0.3", {"numerics": {"penalty_scale": 0.3}}),
     ("penalty x 3", {"numerics": {"penalty_scale": 3.0}}),
@@ -45,6 +46,10 @@ VARIANTS = [
     ("rigid projectile", {"projectile": {"rigid": True}}),
     ("corotational elements", {"numerics": {"element_law": "corotational"}}),
     ("parry2d narrow phase", {"numerics": {"narrow_phase": "parry"}}),
+    ("node-to-face narrow phase", {"numerics": {"narrow_phase": "node_to_face"}}),
+    ("slab narrow phase", {"numerics": {"narrow_phase": "slab"}}),
+    ("local dashpot off", {"numerics": {"local_damping": 0.0}}),
+    ("contact damping off", {"effects": {"contact_damping": False}}),
 ]
 REFERENCE = {"numerics": {"dt_safety": 0.45, "contact_resolution": 40.0}, "projectile": {"refinement": 1}}
 
