@@ -151,6 +151,7 @@ fn main() {
     drop(base);
 
     let mut runs = vec![];
+    let mut notes: Vec<String> = vec![];
     let scenarios: Vec<(&str, Vec2, NarrowPhase, Effects)> = vec![
         ("resting", Vec2::new(0.0, -9.81), NarrowPhase::Sat, Effects::default()),
         ("loaded (g x 50)", Vec2::new(0.0, -9.81 * 50.0), NarrowPhase::Sat, Effects::default()),
@@ -177,8 +178,14 @@ fn main() {
         let mut sim = simulation(&desc, cfg);
         sim.load_state(&settled, false).unwrap();
         sim.set_gravity(Schedule::constant(Vec2::new(0.0, -9.81 * 50.0)));
-        sim.step(steps / 2).unwrap();
-        runs.push(measure("loaded, parry2d manifolds", &mut sim, grains, steps, 1));
+        // parry2d's manifolds are a comparison only: a failure is reported, not fatal.
+        match sim.step(steps / 2) {
+            Ok(()) => runs.push(measure("loaded, parry2d manifolds", &mut sim, grains, steps, 1)),
+            Err(e) => {
+                println!("loaded, parry2d manifolds: stopped ({e})");
+                notes.push(format!("parry2d manifolds on the loaded bed stopped: {e}"));
+            }
+        }
     }
     // Effects switched off one at a time (loaded bed, 1 thread).
     let offs: [(&str, fn(&mut Effects)); 6] = [
@@ -230,7 +237,9 @@ fn main() {
             if k + 1 < runs.len() { "," } else { "" }
         );
     }
-    json += "  ]\n}\n";
+    json += "  ],\n  \"notes\": [";
+    json += &notes.iter().map(|n| format!("\"{}\"", n.replace('"', "'"))).collect::<Vec<_>>().join(", ");
+    json += "]\n}\n";
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../benchmarks/results");
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("engine_step.json"), json).unwrap();

@@ -1,32 +1,34 @@
 //! Contact manifolds between colliders (convex polygons, boundary segments,
-//! half-planes), node to face.
+//! half-planes). Measurements behind the choices: `docs/contact.md`.
 //!
-//! **Node to face** (the default): every vertex of one shape inside the other
-//! is a contact point, pushed out along the outward normal of the face it is
-//! nearest to, with the depth of its distance to that face's line. Its energy
-//! `k d^2 / 2` is zero where the vertex crosses the boundary and continuous
-//! where the nearest face changes (the two depths are equal there), so the
-//! stored contact energy is continuous when a contact goes from one point to
-//! two, from vertex-face to face-face. Spread to the face's nodes by its shape
-//! functions `(1 - t, t)` (t: the vertex's projection, unclamped), the force is
-//! the exact gradient of that energy with respect to every node, so it also
-//! exerts no net torque. A separating-axis test dismisses the pairs that do not
-//! touch first. Its weakness: where corners meet (flush faces with coincident
-//! corners, a vertex within its depth of the other's corner) a vertex's nearest
-//! face is the side face there and its depth far below the overlap, so a
-//! perfectly aligned stack sinks through itself. For polygon pairs it is
-//! therefore an option; boundary segments (the disk) always use it.
+//! **Clipping** (the default for polygon pairs, `polygon_polygon_into`): after a
+//! separating-axis test, the reference face is the edge of least penetration,
+//! the incident edge the other's most opposed edge; clipping it to the reference
+//! face's side planes gives at most two points. Robust on every hard case; its
+//! stored energy can jump when the incident edge changes.
+//!
+//! **Node to face** (`polygon_polygon_nodes_into`; always for boundary
+//! segments): every vertex of one shape inside the other is a contact point,
+//! pushed out along the outward normal of the face it is nearest to, at its
+//! depth below that face. Its energy `k d^2 / 2` is continuous (zero where the
+//! vertex crosses the boundary, equal depths where the nearest face changes),
+//! and spread to the face's nodes by its shape functions `(1 - t, t)` (t
+//! unclamped) the force is the exact gradient of that energy, so it exerts no
+//! net torque either. Its weakness: where corners meet (flush faces with
+//! coincident corners, a vertex within its depth of the other's corner) the
+//! nearest face is the side face there, far shallower than the overlap, so a
+//! perfectly aligned stack sinks through itself.
+//!
+//! **Slab** (`polygon_polygon_slab_into`): the whole incident polygon clipped to
+//! the reference face's slab; continuous from one point to two, but its clip
+//! points' forces are not gradients.
 //!
 //! A boundary segment of a multi-element body (see [`Polygon::segment`]) takes
 //! its own start node inside the other shape, and a vertex of the other shape
 //! that lies behind it, projects onto it and is nearer to it than to either
-//! neighbouring segment (ties to the previous one): each node of either side
-//! makes one contact, never two, and an element's inner edges make none.
-//!
-//! **Clipping** (kept for comparison, and parry2d's manifold likewise): the
-//! reference face is the edge of least penetration, the incident edge the
-//! other's most opposed edge; clipping it to the reference face's side planes
-//! gives at most two points. Its depth jumps when the clip points appear.
+//! neighbouring segment (ties to the previous one), or sits behind a concave
+//! corner at its start node: each node of either side makes one contact, never
+//! two, and an element's inner edges make none.
 //!
 //! Keys: a point is keyed by the vertex that makes it (`owner << 3 | index`,
 //! owner 0 = A, 1 = B), so the friction history follows that corner.
@@ -162,7 +164,7 @@ fn push_node_face(out: &mut Manifold, vertex_on_a: bool, vertex: u8, face: EdgeW
 /// Node-to-face manifold of two convex polygons (see the module docs), written into
 /// `out` (which must be empty), with the separating-axis cache of [`polygon_polygon_cached`].
 #[inline(always)]
-pub fn polygon_polygon_nodes_into(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8, out: &mut Manifold) {
+pub fn polygon_polygon_nodes_into(a: &Polygon, b: &Polygon, axis: &mut u8, out: &mut Manifold) {
     if separated_along_cached(a, b, *axis) {
         return;
     }
@@ -191,11 +193,10 @@ pub fn polygon_polygon_nodes_into(a: &Polygon, b: &Polygon, tol: f64, axis: &mut
             push_node_face(out, false, j as u8, EdgeWeights { i: f as u8, j: next(f, a.n) as u8, t }, a.normal[f], d);
         }
     }
-    let _ = tol;
 }
 
 /// Slab manifold of two convex polygons, written into `out` (which must be empty), with
-/// the separating-axis cache of [`polygon_polygon_cached`]: the default for polygon pairs.
+/// the separating-axis cache of [`polygon_polygon_cached`] (an option for polygon pairs).
 ///
 /// The reference face is the edge of least penetration (A's preferred within `tol`, m).
 /// The whole incident polygon is clipped to the reference face's slab (between the
@@ -546,7 +547,7 @@ mod tests {
             let b = tri([(-0.5, -1e-3), (0.5, -1e-3 + tilt), (0.0, 1.0)]);
             let mut m = Manifold::new();
             let mut axis = NO_AXIS;
-            polygon_polygon_nodes_into(&a, &b, 1e-9, &mut axis, &mut m);
+            polygon_polygon_nodes_into(&a, &b, &mut axis, &mut m);
             let energy: f64 = m.as_slice().iter().map(|p| p.depth * p.depth).sum();
             if let Some(e) = last {
                 assert!((energy - e).abs() < 0.05 * e.max(1e-12), "step {k}: {e} -> {energy}");

@@ -174,7 +174,7 @@ impl NarrowContext<'_> {
             match (sa.is_segment(), sbb.is_segment()) {
                 (false, false) => match self.kind {
                     NarrowPhase::Sat => polygon_polygon_into(sa, sbb, 1e-3 * ia.inradius.min(ib.inradius), &mut p.axis, &mut manifold),
-                    NarrowPhase::NodeToFace => polygon_polygon_nodes_into(sa, sbb, 1e-3 * ia.inradius.min(ib.inradius), &mut p.axis, &mut manifold),
+                    NarrowPhase::NodeToFace => polygon_polygon_nodes_into(sa, sbb, &mut p.axis, &mut manifold),
                     NarrowPhase::Slab => polygon_polygon_slab_into(sa, sbb, 1e-3 * ia.inradius.min(ib.inradius), &mut p.axis, &mut manifold),
                     NarrowPhase::Parry => manifold = polygon_polygon_parry(sa, sbb),
                 },
@@ -304,7 +304,7 @@ impl NarrowContext<'_> {
                     let (f0, f1) = (shape.v[w.i as usize], shape.v[w.j as usize]);
                     let den = cross(f0 - f1, pt.normal);
                     if den != 0.0 {
-                        couple = -cross(loc[k].0 - loc[k].1, f.fn_elastic * pt.normal + f.ft) / den;
+                        couple = -cross(loc[k].0 - loc[k].1, f.ft) / den;
                         couple_on_a = on_a_face;
                     }
                 }
