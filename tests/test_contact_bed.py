@@ -41,9 +41,13 @@ def test_a_settled_bed_stays_still_under_any_damping(restitution):
 
 
 def test_the_bed_stays_quiet_at_the_full_critical_step():
-    """A fixed step equal to the reported critical one (1.0x): 5,000 steps, no failure,
-    and the grains stay at rest (rms node speed below 1e-4 m/s)."""
-    critical = bed_simulation().stable_step["critical"]
+    """A fixed step equal to the reported critical one (1.0x), read once the engine has
+    measured the bed's contacts (the step is re-estimated every 100 steps: a node in
+    several contacts carries their stiffness together): 5,000 steps, no failure, and
+    the grains stay at rest (rms node speed below 1e-4 m/s)."""
+    probe = bed_simulation()
+    probe.step(101)
+    critical = probe.stable_step["critical"]
     sim = bed_simulation(config={"dt": critical})
     assert sim.dt == pytest.approx(critical, rel=1e-12)
     for _ in range(5):

@@ -146,6 +146,13 @@ pub struct Simulation {
     body_damping: Vec<(Vec2, f64)>,
     /// Those forces spread over the nodes (see `contact::damping`), N.
     node_damping: Vec<Vec2>,
+    /// Per node, the Gershgorin row sum of the contact stiffness `M^-1/2 K_c M^-1/2`
+    /// at the last step before a step update (1/s^2), for the contact limit.
+    contact_rows: Vec<f64>,
+    /// The contact limit of one contact between the two lightest nodes, s (a floor).
+    contact_single: f64,
+    /// The contact limit from the contact rows at the last step before a step update, s.
+    contact_dynamic: f64,
     tri_sums: Vec<ElemSum>,
     ledger_sums: Vec<[f64; 2]>,
     quad_sums: Vec<ElemSum>,
@@ -272,6 +279,9 @@ impl Simulation {
             inv_mass: model.mass.iter().map(|m| 1.0 / m).collect(),
             body_damping: vec![(Vec2::zeros(), 0.0); nb],
             node_damping: vec![Vec2::zeros(); nn],
+            contact_rows: vec![0.0; nn],
+            contact_single: f64::INFINITY,
+            contact_dynamic: f64::INFINITY,
             tri_sums: vec![ElemSum::default(); nt.div_ceil(ELEM_CHUNK)],
             ledger_sums: vec![[0.0; 2]; (nt + nq).div_ceil(ELEM_CHUNK)],
             quad_sums: vec![ElemSum::default(); nq.div_ceil(ELEM_CHUNK)],
@@ -511,6 +521,7 @@ impl Simulation {
         // one (on the nodes' ringing) shortens the contact's limit by sqrt(1 + z^2) - z.
         let zl = if cfg.effects.contact_damping { cfg.local_damping } else { 0.0 };
         let dt_contact = if m.colliders.is_empty() { f64::INFINITY } else { contact_estimate(m_min, kn) * ((1.0 + zl * zl).sqrt() - zl) };
+        self.contact_single = dt_contact;
         let m_body = m.colliders.iter().map(|c| m.bodies[c.body as usize].mass).fold(f64::INFINITY, f64::min);
         let resolution = resolution_estimate(m_body, kn, cfg.contact_resolution);
         let (dt_e, idx) = self.element_estimate();
@@ -684,7 +695,10 @@ impl Simulation {
 
     fn update_time_step(&mut self) -> Result<(), SimError> {
         let (dt_e, idx) = self.element_estimate();
-        self.stable = StableStep::new(dt_e, idx, self.stable.contact, self.stable.resolution);
+        // Contact limit: a node in several contacts carries their stiffness together; the
+        // largest Gershgorin row of the last step's contacts bounds it (never below the
+        // one-contact estimate, which covers contacts still to come).
+        self.stable = StableStep::new(dt_e, idx, self.contact_single.min(self.contact_dynamic), self.stable.resolution);
         if self.stable.critical < self.config.dt_floor_fraction * self.stable0 {
             return Err(SimError {
                 kind: FailureKind::TimeStepCollapse,
@@ -939,8 +953,34 @@ impl Simulation {
             self.body_damping.iter_mut().for_each(|b| *b = (Vec2::zeros(), 0.0));
         }
         let (bd, bodies) = (&mut self.body_damping, &self.body_info);
+        let rows = (self.step + 1) % self.config.dt_update_interval as u64 == 0;
+        if rows {
+            self.contact_rows.iter_mut().for_each(|r| *r = 0.0);
+        }
+        let (cr, inv_mass, kind) = (&mut self.contact_rows, &self.inv_mass, &self.node_kind);
         for o in &self.out[..self.n_out] {
             for c in &o.points {
+                if rows && c.depth > 0.0 {
+                    // Gershgorin row of k g g^T scaled by M^-1/2: g = (w_a, -w_b) on deformable nodes.
+                    let k = c.fn_elastic / c.depth;
+                    let mut g = [(0usize, 0.0f64); 4];
+                    let mut ng = 0;
+                    for w in [&c.on_a, &c.on_b] {
+                        if c.b & OBSTACLE_BIT != 0 && std::ptr::eq(w, &c.on_b) {
+                            continue;
+                        }
+                        for j in 0..2 {
+                            if w.w[j] != 0.0 && kind[w.nodes[j] as usize] != RIGID {
+                                g[ng] = (w.nodes[j] as usize, w.w[j].abs() * inv_mass[w.nodes[j] as usize].sqrt());
+                                ng += 1;
+                            }
+                        }
+                    }
+                    let sum: f64 = g[..ng].iter().map(|x| x.1).sum();
+                    for &(n, gi) in &g[..ng] {
+                        cr[n] += k * gi * sum;
+                    }
+                }
                 // The bodies' dashpot, less the local one's reaction (see `contact::damping`).
                 let fd = c.damping_force() - c.fn_local;
                 if fd != 0.0 {
@@ -1016,6 +1056,11 @@ impl Simulation {
         }
         for o in &self.out[..self.n_out] {
             max_frac = max_frac.max(o.max_depth_fraction);
+        }
+        if rows {
+            let row = self.contact_rows.iter().fold(0.0f64, |a, &b| a.max(b));
+            let zl = if self.config.effects.contact_damping { self.config.local_damping } else { 0.0 };
+            self.contact_dynamic = if row > 0.0 { 2.0 / row.sqrt() * ((1.0 + zl * zl).sqrt() - zl) } else { f64::INFINITY };
         }
         self.spring_energy = springs;
         self.contact_work_old = work_old;
@@ -1424,6 +1469,7 @@ impl Simulation {
             last: self.last,
             pairs: &self.broad.pairs,
             max_depth_fraction_run: self.stats.max_depth_fraction_run,
+            contact_dynamic: if self.contact_dynamic.is_finite() { self.contact_dynamic } else { f64::MAX },
         }
     }
 
@@ -1442,6 +1488,7 @@ impl Simulation {
         self.acc = r.acc;
         self.last = r.last;
         self.stats.max_depth_fraction_run = r.max_depth_fraction_run;
+        self.contact_dynamic = if r.contact_dynamic == f64::MAX { f64::INFINITY } else { r.contact_dynamic };
         if r.extension {
             // A different (larger) model starts a new run from the restored positions:
             // clock, step count, ledger and stable increment of its own.
@@ -1485,6 +1532,7 @@ pub(crate) struct StateParts<'a> {
     pub last: Energies,
     pub pairs: &'a [Pair],
     pub max_depth_fraction_run: f64,
+    pub contact_dynamic: f64,
 }
 
 /// A decoded checkpoint.
@@ -1501,6 +1549,7 @@ pub(crate) struct RestoredState {
     pub last: Energies,
     pub pairs: Vec<Pair>,
     pub max_depth_fraction_run: f64,
+    pub contact_dynamic: f64,
     /// Restored into a model that extends the saved one.
     pub extension: bool,
 }

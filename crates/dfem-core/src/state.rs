@@ -5,7 +5,9 @@
 //! that extends the saved one (more bodies appended, e.g. a projectile added to
 //! a settled bed) carries the saved part over.
 //!
-//! Version 4 ends with a CRC-32 (the zlib / ISO-HDLC polynomial) of every byte
+//! Version 5 adds the contact limit measured before the next step update (so a
+//! resumed run updates its step exactly as the uninterrupted one). Version 4
+//! ends with a CRC-32 (the zlib / ISO-HDLC polynomial) of every byte
 //! before it. Loading checks each count against the model and the bytes left
 //! before allocating anything, refuses non-finite positions, velocities, clocks
 //! and friction history, and refuses a state whose checksum does not match:
@@ -20,7 +22,9 @@ use crate::model::Model;
 use crate::solver::{RestoredState, RigidState, Simulation};
 
 const MAGIC: &[u8; 8] = b"DFEMSTAT";
-const VERSION: u32 = 4;
+const VERSION: u32 = 5;
+/// The first version with a checksum.
+const VERSION_CHECKED: u32 = 4;
 /// The oldest version read (without a checksum).
 const VERSION_UNCHECKED: u32 = 3;
 /// Bytes of one node's saved kinematics: x, v and the previous v, two f64 each.
@@ -217,6 +221,7 @@ impl Simulation {
                 w.vec2(h.xi);
             }
         }
+        w.f64(s.contact_dynamic);
         let crc = crc32(&w.0);
         w.u32(crc);
         w.0
@@ -233,9 +238,9 @@ impl Simulation {
             return Err(InputError::new("state: not a dfem state (bad magic bytes)"));
         }
         let version = r.u32()?;
-        if version != VERSION && version != VERSION_UNCHECKED {
+        if !(VERSION_UNCHECKED..=VERSION).contains(&version) {
             return Err(InputError::new(format!(
-                "state: version {version}, this dfem reads versions {VERSION_UNCHECKED} and {VERSION}"
+                "state: version {version}, this dfem reads versions {VERSION_UNCHECKED} to {VERSION}"
             )));
         }
         let m = self.model();
@@ -317,7 +322,17 @@ impl Simulation {
             }
             pairs.push(p);
         }
-        if version >= VERSION {
+        // Version 5: the contact limit measured on the contacts before the next step update.
+        let contact_dynamic = if version >= 5 {
+            let c = r.f64()?;
+            if !(c > 0.0) {
+                return Err(InputError::new(format!("state: contact limit = {c}: must be > 0 (the state is damaged)")));
+            }
+            c
+        } else {
+            f64::INFINITY
+        };
+        if version >= VERSION_CHECKED {
             let body = r.at;
             let stored = r.u32()?;
             let computed = crc32(&bytes[..body]);
@@ -343,6 +358,7 @@ impl Simulation {
             last: Energies::from_array(&last),
             pairs,
             max_depth_fraction_run,
+            contact_dynamic,
             extension: !(same && same_masses),
         });
         Ok(())

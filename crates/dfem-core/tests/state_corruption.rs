@@ -116,7 +116,8 @@ fn non_finite_positions_are_refused_even_with_a_valid_checksum() {
 #[test]
 fn an_unchecked_version_3_state_is_still_read_and_never_crashes() {
     let (bytes, original) = saved();
-    let mut v3 = bytes[..bytes.len() - 4].to_vec();
+    // Version 5 ends with the measured contact limit (8 bytes) and the CRC-32 (4).
+    let mut v3 = bytes[..bytes.len() - 12].to_vec();
     v3[8..12].copy_from_slice(&3u32.to_le_bytes());
     let mut sim = scene();
     sim.load_state(&v3, false).unwrap();
