@@ -56,12 +56,12 @@
 //! the forces are applied as they are while `y <= 1/2` and capped smoothly
 //! above, `y -> 1/2 + (1 - exp(-2 (y - 1/2))) / 2 < 1`: the dashpot cannot
 //! reverse the approach it damps.
-
+//!
 //! **Onset.** Unlike the spring's, the dashpot's force jumps at first touch: a
 //! point whose contact began `tau = depth / |v| < dt` ago gets `1/2 + tau/dt`
 //! of the step's impulse (the part of the step it was in contact, plus the half
-//! step before this sample that no sample covered). Without it the rebound is
-//! biased to first order in `dt` (e = 0.2 gave 0.28 at 10 steps per contact).
+//! step before this sample that no sample covered): without it the rebound
+//! depends, to first order in `dt`, on where in a step the touch falls.
 
 use super::MAX_POINTS;
 
