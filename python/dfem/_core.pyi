@@ -293,7 +293,8 @@ class Simulation:
 
     def step(self, n: int, progress: _ProgressCallback | None = None, every: int = 1000) -> None:
         """Advances `n` steps with the GIL released; calls `progress(step, time, dt)` every
-        `every` steps; Ctrl-C stops at the next chunk boundary (state consistent).
+        `every` steps; Ctrl-C is checked about every 0.05 s of wall time, whatever `every`
+        is, and stops between two steps (state consistent, the run can go on).
 
         Raises :class:`SimulationError` if the run fails, ``KeyboardInterrupt`` on
         Ctrl-C, and ``RuntimeError`` ("Already borrowed") if another thread is using
@@ -357,7 +358,14 @@ class Simulation:
     def energies(self) -> _Energies:
         """The last energy ledger reading (J) as a dict (``ENERGY_NAMES`` and ``total``)."""
     def energy_history(self, clear: bool = False) -> _EnergyHistory:
-        """Ledger records so far as a dict of arrays (step, time and every term); `clear` drops them after reading."""
+        """Ledger records so far as a dict of arrays (step, time and every term); `clear` drops them after reading.
+
+        At most ``history_limit`` records (config, default 100,000) are kept: when full,
+        every second one is dropped and the interval between records doubles
+        (:attr:`history_stride`); clearing restores ``ledger_interval``."""
+    @property
+    def history_stride(self) -> int:
+        """Steps between the energy records now kept (``ledger_interval`` times a power of 2)."""
     def contacts(self) -> _Contacts:
         """Active contact points of the last step as a dict of arrays: element_a (m,),
         element_b (m,) (-1 - obstacle index for obstacles), point (m, 2) m, normal (m, 2)
@@ -401,6 +409,8 @@ __all__ = [
     "disk_mesh",
     "shake_schedule",
     "damping_ratio_for_restitution",
+    "estimate_memory",
+    "available_memory",
 ]
 
 def disk_mesh(centre: _Vec2, radius: float, level: int = 0) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
@@ -413,3 +423,10 @@ def shake_schedule() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
 def damping_ratio_for_restitution(e: float) -> float:
     """Damping ratio of the non-pulling dashpot that gives restitution `e`, in (0, 1]."""
 
+
+def estimate_memory(nodes: int, triangles: int, quads: int, bodies: int) -> int:
+    """Estimated memory of a model with these counts in the engine, bytes (on the high side)."""
+
+def available_memory() -> int | None:
+    """Memory the process may still use, bytes: ``DFEM_MEMORY_LIMIT`` when set, else the
+    kernel's MemAvailable; None when unknown."""

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from .resources import check_scene
 from .scene import Scene
 
 
@@ -25,7 +26,11 @@ def pour(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
 
     Returns ``nodes : (3 n, 2) float64, metres`` and ``triangles : (n, 3) int64``
     (grain ``k`` owns nodes ``3k .. 3k+2``, counter-clockwise).
+
+    Raises :class:`dfem.resources.ResourceError` before allocating a bed that
+    cannot fit in the memory available.
     """
+    check_scene(scene)
     bed = scene.bed
     n = bed.grain_count()
     a = bed.spacing()

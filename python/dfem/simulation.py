@@ -85,7 +85,32 @@ def make_simulation(model: ModelInfo, scene: Scene, *, mass_scaling: float = 1.0
     )
     body_material = np.where(model.body_role == 1, DISK_MATERIAL, GRAIN_MATERIAL)
     rigid = (model.body_role == 1) & bool(scene.projectile.rigid)
-    sim = _core.Simulation(
+    g, d = scene.materials.grain, scene.materials.disk
+    materials = (f"materials.grain.youngs_modulus = {g.youngs_modulus:g} Pa, density = {g.density:g}; "
+                 f"materials.disk.youngs_modulus = {d.youngs_modulus:g} Pa, density = {d.density:g}")
+    try:
+        sim = _new_engine(model, scene, mass_scaling, ledger_interval, config, pairs, body_material, rigid)
+    except ValueError as e:
+        if str(e).startswith("time_step_collapse"):  # name the scene's fields too
+            raise ValueError(f"stable time step: {e} ({materials})") from None
+        raise
+    for k, name in enumerate(model.obstacle_names):
+        if np.isfinite(model.obstacle_normal[k]).all():
+            sim.add_half_plane(name, tuple(model.obstacle_point[k]), tuple(model.obstacle_normal[k]))
+        else:
+            sim.add_polygon(name, model.obstacle_vertices[k])
+    if not (math.isfinite(sim.dt) and sim.dt > 0.0):  # a run could never advance (and would divide by it)
+        st = dict(sim.stable_step)
+        raise ValueError(
+            f"stable time step dt = {sim.dt:g} s (element limit {st.get('element', float('nan')):g} s at element "
+            f"{st.get('element_index', '?')}, contact limit {st.get('contact', float('nan')):g} s): the materials are "
+            f"out of reach ({materials})")
+    return sim
+
+
+def _new_engine(model, scene, mass_scaling, ledger_interval, config, pairs, body_material, rigid) -> _core.Simulation:
+    m = scene.materials
+    return _core.Simulation(
         model.nodes0,
         materials=material_rows(scene, mass_scaling),
         body_material=body_material,
@@ -99,20 +124,6 @@ def make_simulation(model: ModelInfo, scene: Scene, *, mass_scaling: float = 1.0
         restitution=m.restitution,
         config={**engine_config(scene, ledger_interval), **(config or {})},
     )
-    for k, name in enumerate(model.obstacle_names):
-        if np.isfinite(model.obstacle_normal[k]).all():
-            sim.add_half_plane(name, tuple(model.obstacle_point[k]), tuple(model.obstacle_normal[k]))
-        else:
-            sim.add_polygon(name, model.obstacle_vertices[k])
-    if not (math.isfinite(sim.dt) and sim.dt > 0.0):  # a run could never advance (and would divide by it)
-        st = dict(sim.stable_step)
-        g, d = scene.materials.grain, scene.materials.disk
-        raise ValueError(
-            f"stable time step dt = {sim.dt:g} s (element limit {st.get('element', float('nan')):g} s at element "
-            f"{st.get('element_index', '?')}, contact limit {st.get('contact', float('nan')):g} s): the materials are "
-            f"out of reach (materials.grain.youngs_modulus = {g.youngs_modulus:g} Pa, density = {g.density:g}; "
-            f"materials.disk.youngs_modulus = {d.youngs_modulus:g} Pa, density = {d.density:g})")
-    return sim
 
 
 def started(writer, make: Callable[[], _core.Simulation]) -> _core.Simulation:

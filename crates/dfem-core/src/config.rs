@@ -63,6 +63,9 @@ pub struct Config {
     pub dt_update_interval: u32,
     /// A stable increment below this fraction of the first estimate stops the run.
     pub dt_floor_fraction: f64,
+    /// Absolute floor of the time step, s: a model whose step (automatic or fixed) is
+    /// below it is refused, and a stable increment that falls below it stops the run.
+    pub dt_min: f64,
     /// Normal penalty stiffness per contact point is `penalty_scale * 0.1 * E_pair * thickness`
     /// (E_pair the harmonic mean of the two moduli; against a rigid obstacle, the element's
     /// modulus). At 1 the contact barely lowers the stable increment (ratio about 0.96),
@@ -88,6 +91,9 @@ pub struct Config {
     pub hourglass_damping: f64,
     /// Record a ledger entry every this many steps.
     pub ledger_interval: u32,
+    /// Most ledger entries kept in memory: when the history is full, every second
+    /// entry is dropped and the recording interval doubles (see `Simulation::energy_history`).
+    pub history_limit: u32,
     /// Energy balance error above this fraction of the largest term stops the run (0 = never).
     pub max_energy_error: f64,
     /// Damping ratio of the contact nodes' own ringing against the bodies' motion (the
@@ -111,6 +117,7 @@ impl Default for Config {
             contact_resolution: 10.0,
             dt_update_interval: 100,
             dt_floor_fraction: 1e-3,
+            dt_min: 1e-12,
             penalty_scale: 1.0,
             tangential_stiffness_ratio: 2.0 * (1.0 - 0.2) / (2.0 - 0.2),
             skin: None,
@@ -122,6 +129,7 @@ impl Default for Config {
             hourglass_coefficient: 0.05,
             hourglass_damping: 0.1,
             ledger_interval: 1,
+            history_limit: 100_000,
             max_energy_error: 0.0,
             local_damping: 0.05,
             narrow_phase: NarrowPhase::Sat,
@@ -154,6 +162,12 @@ impl Config {
         if !(self.dt_floor_fraction >= 0.0 && self.dt_floor_fraction < 1.0) {
             return Err(InputError::new(format!("config.dt_floor_fraction = {}: must be in [0, 1)", self.dt_floor_fraction)));
         }
+        positive("dt_min", self.dt_min)?;
+        if let Some(dt) = self.dt_fixed {
+            if dt < self.dt_min {
+                return Err(InputError::new(format!("config.dt = {dt:e} s: must be >= config.dt_min = {:e} s", self.dt_min)));
+            }
+        }
         positive("penalty_scale", self.penalty_scale)?;
         non_negative("contact_resolution", self.contact_resolution)?;
         positive("tangential_stiffness_ratio", self.tangential_stiffness_ratio)?;
@@ -175,6 +189,9 @@ impl Config {
         }
         if self.ledger_interval == 0 {
             return Err(InputError::new("config.ledger_interval = 0: must be >= 1"));
+        }
+        if self.history_limit < 2 {
+            return Err(InputError::new(format!("config.history_limit = {}: must be >= 2", self.history_limit)));
         }
         if self.threads == 0 || self.threads > 1024 {
             return Err(InputError::new(format!("config.threads = {}: must be in [1, 1024]", self.threads)));

@@ -47,6 +47,7 @@ pub mod mesh;
 pub mod math;
 pub mod model;
 pub mod obstacle;
+pub mod resources;
 pub mod solver;
 pub mod state;
 pub mod time_step;

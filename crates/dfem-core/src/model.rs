@@ -158,6 +158,12 @@ impl Model {
     /// naming the offending index and the allowed range.
     pub fn new(d: &ModelDesc, config: &Config) -> Result<Model, InputError> {
         config.validate()?;
+        crate::resources::check_model(crate::resources::ModelCounts {
+            nodes: d.nodes.len(),
+            triangles: d.triangles.len(),
+            quads: d.quads.len(),
+            bodies: d.bodies.len(),
+        })?;
         let t = config.thickness;
         if d.materials.is_empty() {
             return Err(InputError::new("materials: at least one material is needed"));

@@ -157,6 +157,8 @@ pub struct Simulation {
     acc: Accumulators,
     last: Energies,
     history: Vec<EnergyRecord>,
+    /// Steps between history records: `ledger_interval`, doubled at each decimation.
+    history_stride: u64,
     reactions: Vec<Vec2>,
     /// Upper bound of any node's displacement since the last list build, m.
     max_disp: f64,
@@ -283,6 +285,7 @@ impl Simulation {
             acc: Accumulators::new(),
             last: Energies::default(),
             history: vec![],
+            history_stride: config.ledger_interval as u64,
             reactions: vec![],
             max_disp: 0.0,
             spring_energy: 0.0,
@@ -535,6 +538,17 @@ impl Simulation {
             }
             None => cfg.dt_safety * self.stable.limit(),
         };
+        if !(self.dt >= cfg.dt_min) {
+            // A zero, non-finite or vanishing step would run forever without moving.
+            let (e, b) = match self.stable.element_index {
+                Some(e) => (format!(", set by element {e}"), format!(" (body {})", m.elem_body[e])),
+                None => (String::new(), String::new()),
+            };
+            return Err(InputError::new(format!(
+                "time_step_collapse: the time step {:.4e} s is below the floor config.dt_min = {:.1e} s (element limit {:.4e} s{e}{b}, contact limit {:.4e} s): check the materials' moduli and densities and the grains' shapes (a sliver or a nanometre grain), or lower config.dt_min",
+                self.dt, cfg.dt_min, self.stable.element, self.stable.contact
+            )));
+        }
         self.prepared = true;
         Ok(())
     }
@@ -566,7 +580,9 @@ impl Simulation {
 
     /// Advances `n` steps.
     pub fn step(&mut self, n: u64) -> Result<(), SimError> {
-        let records = if self.config.effects.energy_ledger { n / self.config.ledger_interval as u64 + 1 } else { 0 };
+        // Room for this batch's records, never beyond the history's limit.
+        let room = (self.config.history_limit as usize + 1).saturating_sub(self.history.len()) as u64;
+        let records = if self.config.effects.energy_ledger { (n / self.history_stride + 1).min(room) } else { 0 };
         self.history.reserve(records as usize);
         // One entry into the pool for the whole batch: the parallel loops inside
         // then run on its workers without a hand-off per loop.
@@ -654,8 +670,11 @@ impl Simulation {
             self.ledger_pass(dt, &mut work);
             let e = self.acc.reading(&work, self.spring_energy, kinetic, strain, hourglass, contact_elastic);
             self.last = e;
-            if self.step % self.config.ledger_interval as u64 == 0 {
+            if self.step % self.history_stride == 0 {
                 self.history.push(EnergyRecord { step: self.step, time: self.time, energies: e });
+                if self.history.len() > self.config.history_limit as usize {
+                    self.decimate_history();
+                }
             }
             self.stats.times.ledger += clock.elapsed().as_secs_f64();
             let limit = self.config.max_energy_error;
@@ -685,7 +704,8 @@ impl Simulation {
     fn update_time_step(&mut self) -> Result<(), SimError> {
         let (dt_e, idx) = self.element_estimate();
         self.stable = StableStep::new(dt_e, idx, self.stable.contact, self.stable.resolution);
-        if self.stable.critical < self.config.dt_floor_fraction * self.stable0 {
+        let floor = (self.config.dt_floor_fraction * self.stable0).max(self.config.dt_min);
+        if !(self.stable.critical >= floor) {
             return Err(SimError {
                 kind: FailureKind::TimeStepCollapse,
                 step: self.step,
@@ -695,7 +715,7 @@ impl Simulation {
                 node: None,
                 quantity: "stable time increment (s)",
                 value: self.stable.critical,
-                limit: self.config.dt_floor_fraction * self.stable0,
+                limit: floor,
             });
         }
         if self.config.dt_fixed.is_none() {
@@ -1305,13 +1325,33 @@ impl Simulation {
         self.last
     }
 
-    /// Ledger records so far.
+    /// Ledger records since the history was last cleared: one every `ledger_interval`
+    /// steps until `history_limit` records are held, then thinned to every second one
+    /// with the interval doubled ([`Simulation::history_stride`]), so memory stays
+    /// bounded on any run length. Read and clear it regularly to keep every record.
     pub fn energy_history(&self) -> &[EnergyRecord] {
         &self.history
     }
 
-    /// Drops the recorded ledger history (the running accumulators stay).
+    /// Steps between the records now kept: `ledger_interval`, doubled each time the
+    /// history reached `history_limit` since it was last cleared.
+    pub fn history_stride(&self) -> u64 {
+        self.history_stride
+    }
+
+    /// Halves a full history: keeps the records at multiples of twice the stride
+    /// (every second one) and doubles the stride, so the history still spans the
+    /// run since it was last cleared at uniform spacing, in at most `history_limit` records.
+    fn decimate_history(&mut self) {
+        self.history_stride = self.history_stride.saturating_mul(2);
+        let stride = self.history_stride;
+        self.history.retain(|r| r.step % stride == 0);
+    }
+
+    /// Drops the recorded ledger history (the running accumulators stay), and
+    /// records again every `ledger_interval` steps.
     pub fn clear_energy_history(&mut self) {
+        self.history_stride = self.config.ledger_interval as u64;
         self.history.clear();
     }
 
@@ -1450,6 +1490,7 @@ impl Simulation {
             self.acc = Accumulators::new();
             self.last = Energies::default();
             self.history.clear();
+            self.history_stride = self.config.ledger_interval as u64;
             self.stable0 = 0.0;
             self.prepared = false;
             let _ = self.prepare();

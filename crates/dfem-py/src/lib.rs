@@ -159,6 +159,7 @@ const CONFIG_KEYS: &[&str] = &[
     "contact_resolution",
     "dt_update_interval",
     "dt_floor_fraction",
+    "dt_min",
     "penalty_scale",
     "tangential_stiffness_ratio",
     "skin",
@@ -170,6 +171,7 @@ const CONFIG_KEYS: &[&str] = &[
     "hourglass_coefficient",
     "hourglass_damping",
     "ledger_interval",
+    "history_limit",
     "max_energy_error",
     "local_damping",
     "narrow_phase",
@@ -202,6 +204,7 @@ fn config_from(d: Option<&Bound<'_, PyDict>>) -> PyResult<Config> {
             "contact_resolution" => c.contact_resolution = f()?,
             "dt_update_interval" => c.dt_update_interval = u()?,
             "dt_floor_fraction" => c.dt_floor_fraction = f()?,
+            "dt_min" => c.dt_min = f()?,
             "penalty_scale" => c.penalty_scale = f()?,
             "tangential_stiffness_ratio" => c.tangential_stiffness_ratio = f()?,
             "skin" => c.skin = if v.is_none() { None } else { Some(f()?) },
@@ -213,6 +216,7 @@ fn config_from(d: Option<&Bound<'_, PyDict>>) -> PyResult<Config> {
             "hourglass_coefficient" => c.hourglass_coefficient = f()?,
             "hourglass_damping" => c.hourglass_damping = f()?,
             "ledger_interval" => c.ledger_interval = u()?,
+            "history_limit" => c.history_limit = u()?,
             "max_energy_error" => c.max_energy_error = f()?,
             "local_damping" => c.local_damping = f()?,
             "threads" => c.threads = u()? as usize,
@@ -292,8 +296,11 @@ impl Simulation {
         self.inner.add_obstacle(o).map_err(input_err)
     }
 
-    /// Runs `advance` on chunks of at most `every` steps with the GIL released,
-    /// calling `progress(step, time, dt)` and checking for Ctrl-C between chunks.
+    /// Runs the steps `remaining` asks for, with the GIL released, in chunks of at
+    /// most `every` steps, calling `progress(step, time, dt)` after each chunk; Ctrl-C
+    /// is checked between sub-chunks sized to about [`SIGNAL_CHECK_SECONDS`] of wall
+    /// time, so a long `step(n)` stops promptly whatever `every` is. The steps taken
+    /// do not depend on the chunking (results are bitwise the same).
     fn run_chunks(
         slf: &mut PyRefMut<'_, Self>,
         py: Python<'_>,
@@ -302,20 +309,34 @@ impl Simulation {
         mut remaining: impl FnMut(&dfem_core::solver::Simulation) -> u64,
     ) -> PyResult<()> {
         let every = every.max(1);
+        // Steps per signal check, adapted to the measured wall time per step.
+        let mut burst: u64 = 1;
         loop {
             let n = remaining(&slf.inner).min(every);
             if n == 0 {
                 return Ok(());
             }
-            let inner = &mut slf.inner;
-            py.detach(|| inner.step(n)).map_err(|e| sim_err(py, e))?;
-            py.check_signals()?;
+            let mut done = 0;
+            while done < n {
+                let k = burst.min(n - done);
+                let inner = &mut slf.inner;
+                let clock = std::time::Instant::now();
+                py.detach(|| inner.step(k)).map_err(|e| sim_err(py, e))?;
+                let wall = clock.elapsed().as_secs_f64();
+                done += k;
+                py.check_signals()?;
+                let per_step = wall / k as f64;
+                burst = if per_step > 0.0 { ((SIGNAL_CHECK_SECONDS / per_step) as u64).clamp(1, burst.saturating_mul(4)) } else { burst.saturating_mul(4) };
+            }
             if let Some(p) = progress {
                 p.call1((slf.inner.step_count(), slf.inner.time(), slf.inner.dt()))?;
             }
         }
     }
 }
+
+/// Wall time between two checks for Ctrl-C during a run, s.
+const SIGNAL_CHECK_SECONDS: f64 = 0.05;
 
 #[pymethods]
 impl Simulation {
@@ -494,7 +515,8 @@ impl Simulation {
     }
 
     /// Advances `n` steps with the GIL released; calls `progress(step, time, dt)` every
-    /// `every` steps; Ctrl-C stops at the next chunk boundary (state consistent).
+    /// `every` steps; Ctrl-C (KeyboardInterrupt) stops within about 0.05 s of wall time,
+    /// between two steps (state consistent, the run can go on).
     #[pyo3(signature = (n, progress=None, every=1000))]
     fn step(mut slf: PyRefMut<'_, Self>, py: Python<'_>, n: i64, progress: Option<&Bound<'_, PyAny>>, every: i64) -> PyResult<()> {
         if n < 0 || every < 1 {
@@ -640,6 +662,13 @@ impl Simulation {
         energies_dict(py, &self.inner.energies())
     }
 
+    /// Steps between the energy records now kept (`ledger_interval`, doubled each time
+    /// the history reached `history_limit` records since it was last cleared).
+    #[getter]
+    fn history_stride(&self) -> u64 {
+        self.inner.history_stride()
+    }
+
     /// Ledger records so far as a dict of arrays (step, time and every term); `clear` drops them after reading.
     #[pyo3(signature = (clear=false))]
     fn energy_history<'py>(&mut self, py: Python<'py>, clear: bool) -> PyResult<Bound<'py, PyDict>> {
@@ -780,6 +809,21 @@ fn disk_mesh<'py>(py: Python<'py>, centre: (f64, f64), radius: f64, level: u32) 
     Ok((rows_to_py(py, &nodes), PyArray2::from_owned_array(py, q)))
 }
 
+/// Estimated memory (bytes) of a model with these counts, engine and simulation
+/// (`dfem_core::resources::estimate_bytes`).
+#[pyfunction]
+fn estimate_memory(nodes: u64, triangles: u64, quads: u64, bodies: u64) -> u64 {
+    let c = |v: u64| usize::try_from(v).unwrap_or(usize::MAX);
+    dfem_core::resources::estimate_bytes(dfem_core::resources::ModelCounts { nodes: c(nodes), triangles: c(triangles), quads: c(quads), bodies: c(bodies) })
+}
+
+/// Memory the process may still use, bytes: `DFEM_MEMORY_LIMIT` if set, else the
+/// kernel's MemAvailable; None when unknown.
+#[pyfunction]
+fn available_memory() -> Option<u64> {
+    dfem_core::resources::available_bytes()
+}
+
 /// The reference study's shake table: (times (k,) s, accelerations (k, 2) m/s²).
 #[pyfunction]
 fn shake_schedule<'py>(py: Python<'py>) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>) {
@@ -807,6 +851,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(disk_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(shake_schedule, m)?)?;
+    m.add_function(wrap_pyfunction!(estimate_memory, m)?)?;
+    m.add_function(wrap_pyfunction!(available_memory, m)?)?;
     m.add_function(wrap_pyfunction!(damping_ratio_for_restitution, m)?)?;
     Ok(())
 }
