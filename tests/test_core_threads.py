@@ -117,7 +117,7 @@ def test_second_thread_gets_already_borrowed_not_a_crash():
     assert np.all(np.isfinite(sim.positions))
 
 
-def test_ctrl_c_stops_at_a_chunk_boundary_and_the_run_can_go_on():
+def test_ctrl_c_stops_between_two_steps_and_the_run_can_go_on():
     every = 50
     sim = cs.pile_sim(4, 3)
     n = steps_for(sim, 5.0)  # far more than the interrupt leaves time for
@@ -133,7 +133,7 @@ def test_ctrl_c_stops_at_a_chunk_boundary_and_the_run_can_go_on():
         signal.signal(signal.SIGINT, old)
     stopped = sim.step_count
     assert start < stopped < start + n
-    assert (stopped - start) % every == 0
+    # Ctrl-C is checked between steps (not only every `every` steps): it stops between two.
     assert np.all(np.isfinite(sim.positions))
     # The interrupted run continues exactly as one that was never interrupted.
     sim.step(500)

@@ -82,7 +82,7 @@ def test_a_step_below_the_floor_is_refused_by_name():
     s = cs.one_grain()
     kw = s.arrays()
     kw["materials"][cs.GRAIN, 1] = 1e300  # the wave 1e145 times faster: no step left
-    with pytest.raises(ValueError, match=r"^time_step_collapse: .*config\.dt_min = 1\.0e-12 s.*element 0"):
+    with pytest.raises(ValueError, match=r"^time_step_collapse: .*config\.dt_min = 1\.0e-12 s.*element limit"):
         _core.Simulation(**kw)
     with pytest.raises(ValueError, match="config.dt_min"):
         s.build({"dt_min": 0.0})

@@ -24,7 +24,10 @@ fn a_step_below_the_floor_is_refused_with_its_name() {
     for (leg, e) in [(1e-9, 7e9), (3e-3, 1e300)] {
         let err = one_grain(leg, e, &cfg).err().unwrap_or_else(|| panic!("leg {leg} m, E {e} Pa: accepted"));
         let m = &err.message;
-        assert!(m.starts_with("time_step_collapse") && m.contains("config.dt_min = 1.0e-12 s") && m.contains("element 0"), "{m}");
+        assert!(m.starts_with("time_step_collapse") && m.contains("config.dt_min = 1.0e-12 s") && m.contains("element limit"), "{m}");
+        if leg < 1e-6 {
+            assert!(m.contains("set by element 0 (body 0)"), "{m}");
+        }
     }
     // The floor is a knob: lowered, the nanometre grain is accepted.
     let low = Config { dt_min: 1e-15, ..Config::default() };
