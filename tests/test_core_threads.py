@@ -1,6 +1,6 @@
 """Threads: results do not depend on the worker count; ``step`` releases the GIL;
 a second Python thread touching the same simulation gets a clean exception; and
-Ctrl-C stops a run at a chunk boundary with the simulation still usable.
+Ctrl-C stops a run between two steps with the simulation still usable.
 
 No timing assertions: durations only size the runs so that there is something
 to overlap with.

@@ -47,7 +47,7 @@ def test_a_scene_beyond_any_machine_is_refused_before_pouring(bed):
 
 
 def test_ten_million_grains_are_refused_on_a_smaller_machine(monkeypatch):
-    scene = from_dict({"bed": {"width": 1.0, "depth": 0.06}})  # 0.75 x 0.06 m^2 / 4.5e-6 m^2 = 1e7 grains
+    scene = from_dict({"bed": {"width": 10.0, "depth": 6.0}})  # 0.75 x 60 m^2 / 4.5e-6 m^2 = 1e7 grains
     assert scene.bed.grain_count() == 10_000_000
     # At least 192 bytes a grain (its nodes' positions and velocities): 1.9 GB, above a 1 GiB machine.
     monkeypatch.setenv("DFEM_MEMORY_LIMIT", str(GIB))

@@ -96,9 +96,11 @@ class Result:
 
     @property
     def verdict(self) -> str:
+        """"pass" or "FAIL"."""
         return "pass" if not self.failures else "FAIL"
 
     def as_dict(self) -> dict:
+        """The result as plain data, with its verdict and failures."""
         d = asdict(self)
         d.update(verdict=self.verdict, failures=self.failures)
         return d
@@ -196,6 +198,7 @@ def wedge(apex, direction, half_base, length=GRAIN_SIZE) -> np.ndarray:
 
 
 def momentum(sim) -> np.ndarray:
+    """Total linear momentum (2,) of every node, kg m/s (per metre of thickness)."""
     return (sim.node_masses[:, None] * sim.velocities).sum(axis=0)
 
 
@@ -454,6 +457,7 @@ def _ballistic(check, tr, sh, depth):
 
 
 def impact_case(name, speed, angle, duration, extra=None, expected_error=None, **kw) -> Callable[[], Result]:
+    """A case firing :func:`shot` (`speed` m/s, `angle` deg, options `kw`) for `duration` s."""
     def case() -> Result:
         return fire(name, shot(speed, angle, **kw), duration, extra, expected_error)
     case.__name__ = name
@@ -514,6 +518,7 @@ def step_099_critical() -> Result:
 
 
 def dense_disk(speed: float, angle: float) -> Callable[[], Result]:
+    """A case firing a disk of 10 times the study's density at `speed` m/s, `angle` deg."""
     def case() -> Result:
         d = shipped_bed()["scene"].materials.disk
         sh = shot(speed, angle, scene={"materials": {"disk": {"density": 10 * d.density, "youngs_modulus": d.youngs_modulus,
