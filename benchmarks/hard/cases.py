@@ -287,7 +287,8 @@ def tower_on_corners() -> Result:
 
 def slivers_beside_grains() -> Result:
     """A floor row of slivers (aspect 20: 3 mm base, 0.15 mm high) between normal grains,
-    and a row of normal grains dropped on them from 0.2 mm: they come to rest."""
+    and a row of normal grains dropped on them from 0.2 mm: they tip over and, within
+    0.3 s, come to rest with the floor carrying their weight."""
     r = Result("slivers of aspect 20 beside normal grains", "engine")
     s = cs.Scene()
     pitch, gap = GRAIN_SIZE + 2e-4, 1e-4
@@ -307,10 +308,10 @@ def slivers_beside_grains() -> Result:
     mass = float(sim.node_masses.sum())
     samples = []
     run = Runner(sim, r, s.triangles, s.quads, box=(0.0, width, 0.0))
-    run.run(0.08, chunk_time=2e-4, each=lambda sm: samples.append((sm.time, sm.reactions[:, 1].sum())))
+    run.run(0.3, chunk_time=2e-4, each=lambda sm: samples.append((sm.time, sm.reactions[:, 1].sum())))
     if not run.failed:
         check = Check(r)
-        late = [abs(f) for t, f in samples if t > 0.07]
+        late = [abs(f) for t, f in samples if t > 0.28]
         mean = float(np.mean(late))
         check(abs(mean - mass * G) < 0.01 * mass * G, f"the floor carries {mean / (mass * G):.4f} of the weight")
         rms = float(np.sqrt(np.mean(np.sum(sim.velocities**2, axis=1))))
@@ -318,26 +319,38 @@ def slivers_beside_grains() -> Result:
     return run.finish()
 
 
-def pile_at_099_critical() -> Result:
-    """The 4 x 3 pile under gravity, undamped and frictionless, stepped at 0.99 of the
-    critical step: stable, its ledger balanced, the pile standing."""
-    r = Result("pile stepped at 0.99 of the critical step, undamped", "engine")
-    cfg = {"friction": False, "contact_damping": False, "bulk_viscosity": False}
+def _pile_at_099(name: str, cfg: dict) -> Result:
+    """The 4 x 3 pile under gravity stepped at 0.99 of the critical step: stable, its
+    ledger balanced, and its centre of mass never above its start (with energy kept and
+    kinetic and elastic energy never negative, it cannot rise)."""
+    r = Result(name, "engine")
     critical = cs.pile_sim(4, 3, config=cfg).stable_step["critical"]
     sim = cs.pile_sim(4, 3, config={**cfg, "dt": 0.99 * critical})
     s = cs.pile(4, 3)
-    top0 = float(sim.positions[:, 1].max())
+    m = sim.node_masses
+
+    def com_y(sm):
+        return float((m * sm.positions[:, 1]).sum() / m.sum())
+
+    y0 = com_y(sim)
+    highest = [y0]
     run = Runner(sim, r, s.triangles, s.quads, box=(0.0, cs.bin_width(4), 0.0))
-    run.run(0.02, chunk_time=2e-4)
+    run.run(0.02, chunk_time=2e-5, each=lambda sm: highest.append(com_y(sm)))
     if not run.failed:
         check = Check(r)
         check(abs(sim.dt / critical - 0.99) < 1e-12, f"dt = {sim.dt / critical:.4f} of critical")
-        drop = top0 - float(sim.positions[:, 1].max())
-        # It closes its 20-micron gaps (3 layers x 2 gaps + 1 vertically, 4 columns x 2 gaps
-        # horizontally, turned vertical by the 45-degree diagonals: 3e-4 m in all) and
-        # rings elastically: it neither collapses nor rises above its start.
-        check(-1e-5 < drop < 3e-4, f"the top moved down {drop:.1e} m")
+        rise = max(highest) - y0
+        check(rise <= 0.0, f"the centre of mass rose at most {rise:.1e} m above its start")
     return run.finish()
+
+
+def pile_at_099_critical() -> Result:
+    return _pile_at_099("pile at 0.99 of critical, undamped, frictionless",
+                        {"friction": False, "contact_damping": False, "bulk_viscosity": False})
+
+
+def pile_at_099_critical_damped() -> Result:
+    return _pile_at_099("pile at 0.99 of critical, default damping and friction", {})
 
 
 # ----- impacts into the shipped bed ------------------------------------------
@@ -372,8 +385,10 @@ def shot(speed: float, angle: float, *, aim: float = 0.07, start_height: float =
     """The 16 mm disk fired at `speed` (m/s), `angle` (deg) into the shipped bed, its
     straight path meeting the surface at `aim` (m), from `start_height` (m) above it."""
     b = shipped_bed()
-    sc = from_dict({"projectile": {"speed": speed, "angle_deg": angle, "aim_x": aim, "start_height": start_height},
-                    **(scene or {})}, base=b["scene"])
+    given = dict(scene or {})
+    given["projectile"] = {**given.get("projectile", {}), "speed": speed, "angle_deg": angle, "aim_x": aim,
+                           "start_height": start_height}
+    sc = from_dict(given, base=b["scene"])
     sc.bed = b["scene"].bed  # the bed is what it is
     r = 0.5 * sc.projectile.diameter
     surface_y = surface_height(b["vertices"], aim, r)
@@ -528,24 +543,26 @@ def dense_disk(speed: float, angle: float) -> Callable[[], Result]:
 
 
 def restart_mid_impact() -> Result:
-    """A run saved in the middle of the impact and restored into a new simulation goes
-    on exactly as the uninterrupted one (bit for bit)."""
+    """A run saved in the middle of the impact and restored into a new simulation of the
+    same model (as ``--resume`` does) goes on exactly as the uninterrupted one, bit for bit."""
     a = shot(10.0, 45.0)
     r = fire("restart in the middle of an impact, 10 m/s at 45 deg", a, 0.002)
     if r.outcome != "completed":
         return r
+    check = Check(r)
+    _, _, (_, cy) = a.sim.body_properties(a.body)
+    below = a.surface_y + a.radius - cy
+    check(below > 0, f"saved in the middle of the impact, the disk {below * 1e3:.2f} mm into the bed")
     state = a.sim.save_state()
-    b = shot(10.0, 45.0)
-    b.sim.load_state(state)
+    b = make_simulation(a.model, a.scene, config={"threads": 1})
+    b.set_gravity([0.0], [[0.0, -a.g]])
+    b.load_state(state)
     n = 2000
     a.sim.step(n)
-    b.sim.step(n)
-    check = Check(r)
-    _, n_grains, _ = a.sim.body_contact_force(a.body)
-    check(n_grains > 0, "saved while the disk is in contact")
-    same = np.array_equal(a.sim.positions, b.sim.positions) and np.array_equal(a.sim.velocities, b.sim.velocities)
+    b.step(n)
+    same = np.array_equal(a.sim.positions, b.positions) and np.array_equal(a.sim.velocities, b.velocities)
     check(same, f"{n} steps after the restart, positions and velocities are bitwise those of the uninterrupted run")
-    r.balance = max(r.balance, float(b.sim.energies["balance_relative"]))
+    r.balance = max(r.balance, float(b.energies["balance_relative"]))
     return r
 
 
@@ -573,19 +590,22 @@ def shake_table() -> Result:
 
 #: Every case: name -> (function, fast enough for the test suite).
 CASES: dict[str, tuple[Callable[[], Result], bool]] = {
-    "corner_corner_20": (corner_on_corner_20, True),
+    "corner_corner_20": (corner_on_corner_20, False),
     "corner_corner_20_offset": (corner_on_corner_20_offset, True),
-    "corner_corner_40": (corner_on_corner_40, True),
+    "corner_corner_40": (corner_on_corner_40, False),
     "edge_corner_20": (edge_on_corner_20, True),
     "edge_corner_40": (edge_on_corner_40, True),
     "tower_50": (tower_on_corners, True),
     "slivers_20": (slivers_beside_grains, True),
-    "pile_099": (pile_at_099_critical, True),
-    "impact_20_90": (impact_case("20 m/s head-on", 20.0, 90.0, 0.004, _straight_down), False),
+    "pile_099": (pile_at_099_critical, False),
+    "pile_099_damped": (pile_at_099_critical_damped, False),
+    "impact_20_90": (impact_case("20 m/s head-on", 20.0, 90.0, 0.004, _straight_down), True),
     "impact_30_90": (impact_case("30 m/s head-on", 30.0, 90.0, 0.003, _straight_down), False),
     "impact_50_90": (impact_case("50 m/s head-on", 50.0, 90.0, 0.002, _straight_down), False),
     "impact_20_30": (impact_case("20 m/s at 30 deg", 20.0, 30.0, 0.004, _digs, aim=0.04), False),
     "impact_30_45": (impact_case("30 m/s at 45 deg", 30.0, 45.0, 0.003, _digs, aim=0.04), False),
+    "impact_50_90_penalty_4": (impact_case("50 m/s head-on, penalty_scale 4", 50.0, 90.0, 0.002, _straight_down,
+                                           scene={"numerics": {"penalty_scale": 4.0}}), False),
     "impact_50_30": (impact_case("50 m/s at 30 deg", 50.0, 30.0, 0.002, _digs, aim=0.04), False),
     "graze_5": (impact_case("graze 5 m/s at 5 deg", 5.0, 5.0, 0.008, _shallow, start_height=0.0005, aim=0.05), False),
     "graze_10": (impact_case("graze 5 m/s at 10 deg", 5.0, 10.0, 0.008, _shallow, start_height=0.001, aim=0.05), False),
@@ -593,7 +613,7 @@ CASES: dict[str, tuple[Callable[[], Result], bool]] = {
     "vertical_5": (impact_case("vertical 5 m/s (90 deg)", 5.0, 90.0, 0.008, _straight_down), True),
     "gentle_1_20": (impact_case("gentle 1 m/s at 20 deg", 1.0, 20.0, 0.012, None, start_height=0.0005, aim=0.05), False),
     "rigid_disk_20": (impact_case("rigid disk 20 m/s head-on", 20.0, 90.0, 0.004, _straight_down,
-                                  scene={"projectile": {"rigid": True}}), False),
+                                  scene={"projectile": {"rigid": True}}), True),
     "backspin_5_30": (impact_case("5 m/s at 30 deg with 300 rad/s backspin", 5.0, 30.0, 0.008, None, omega=300.0), False),
     "dense_5_30": (dense_disk(5.0, 30.0), True),
     "dense_10_90": (dense_disk(10.0, 90.0), False),

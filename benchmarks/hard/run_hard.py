@@ -20,6 +20,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import cases  # noqa: E402
 
 OUT = cases.ROOT / "benchmarks" / "results" / "hard_cases.json"
+if len(sys.argv) > 2 and sys.argv[1] == "--out":  # another results file (e.g. for a run in parallel)
+    OUT = Path(sys.argv[2])
+    del sys.argv[1:3]
 
 
 def table(rows: list[dict]) -> str:
