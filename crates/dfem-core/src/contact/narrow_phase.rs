@@ -161,24 +161,35 @@ fn push_node_face(out: &mut Manifold, vertex_on_a: bool, vertex: u8, face: EdgeW
     out.push(ManifoldPoint { normal, depth: d, on_a, on_b, key: ((!vertex_on_a as u8) << 3) | vertex });
 }
 
-/// Node-to-face manifold of two convex polygons (see the module docs), written into
-/// `out` (which must be empty), with the separating-axis cache of [`polygon_polygon_cached`].
+/// The separating-axis test of two polygons with the cached axis: `None` if an axis
+/// separates them (cached for the next call), else their best faces and separations
+/// `(edge of A, its separation, edge of B, its separation)`, both <= 0.
 #[inline(always)]
-pub fn polygon_polygon_nodes_into(a: &Polygon, b: &Polygon, axis: &mut u8, out: &mut Manifold) {
+fn overlapping(a: &Polygon, b: &Polygon, axis: &mut u8) -> Option<(usize, f64, usize, f64)> {
     if separated_along_cached(a, b, *axis) {
-        return;
+        return None;
     }
     let (ea, sa) = max_separation(a, b);
     if sa > 0.0 {
         *axis = ea as u8;
-        return;
+        return None;
     }
     let (eb, sb) = max_separation(b, a);
     if sb > 0.0 {
         *axis = 4 | eb as u8;
-        return;
+        return None;
     }
     *axis = NO_AXIS;
+    Some((ea, sa, eb, sb))
+}
+
+/// Node-to-face manifold of two convex polygons (see the module docs), written into
+/// `out` (which must be empty), with the separating-axis cache of [`polygon_polygon_cached`].
+#[inline(always)]
+pub fn polygon_polygon_nodes_into(a: &Polygon, b: &Polygon, axis: &mut u8, out: &mut Manifold) {
+    if overlapping(a, b, axis).is_none() {
+        return;
+    }
     for i in 0..a.n {
         let (d, f) = inside_depth(b, a.v[i]);
         if d > 0.0 {
@@ -211,20 +222,9 @@ pub fn polygon_polygon_nodes_into(a: &Polygon, b: &Polygon, axis: &mut u8, out: 
 /// carry the face's full depth, unlike a vertex's nearest-face depth there.
 #[inline(always)]
 pub fn polygon_polygon_slab_into(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8, out: &mut Manifold) {
-    if separated_along_cached(a, b, *axis) {
+    let Some((ea, sa, eb, sb)) = overlapping(a, b, axis) else {
         return;
-    }
-    let (ea, sa) = max_separation(a, b);
-    if sa > 0.0 {
-        *axis = ea as u8;
-        return;
-    }
-    let (eb, sb) = max_separation(b, a);
-    if sb > 0.0 {
-        *axis = 4 | eb as u8;
-        return;
-    }
-    *axis = NO_AXIS;
+    };
     let flip = sb > sa + tol;
     let (rp, ip, re) = if flip { (b, a, eb) } else { (a, b, ea) };
     let n = rp.normal[re];
@@ -375,20 +375,9 @@ pub fn polygon_polygon_cached(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8)
 /// [`polygon_polygon_cached`] writing into `out` (which must be empty): the hot path.
 #[inline(always)]
 pub fn polygon_polygon_into(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8, out: &mut Manifold) {
-    if separated_along_cached(a, b, *axis) {
+    let Some((ea, sa, eb, sb)) = overlapping(a, b, axis) else {
         return;
-    }
-    let (ea, sa) = max_separation(a, b);
-    if sa > 0.0 {
-        *axis = ea as u8;
-        return;
-    }
-    let (eb, sb) = max_separation(b, a);
-    if sb > 0.0 {
-        *axis = 4 | eb as u8;
-        return;
-    }
-    *axis = NO_AXIS;
+    };
     // Reference on B when B's face is clearly shallower.
     let flip = sb > sa + tol;
     let (rp, ip, re) = if flip { (b, a, eb) } else { (a, b, ea) };
