@@ -20,7 +20,7 @@ use crate::config::Config;
 use crate::contact::broad_phase::{BroadPhase, BuildInput};
 use crate::contact::law::{PairLaw, damping_ratio_for_restitution};
 use crate::contact::pipeline::{BodyInfo, ChunkOut, NarrowContext, ObstacleNow, ShapeInfo};
-use crate::contact::{ContactPoint, OBSTACLE_BIT, Pair, Polygon};
+use crate::contact::{ContactPoint, NodeWeights, OBSTACLE_BIT, Pair, Polygon};
 use crate::element::quad4::Quad4;
 use crate::element::tri3::Tri3;
 use crate::element::{ElementOptions, bulk_viscosity_dt_factor};
@@ -985,10 +985,8 @@ impl Simulation {
                     let k = c.fn_elastic / c.depth;
                     let mut g = [(0usize, 0.0f64); 4];
                     let mut ng = 0;
-                    for w in [&c.on_a, &c.on_b] {
-                        if c.b & OBSTACLE_BIT != 0 && std::ptr::eq(w, &c.on_b) {
-                            continue;
-                        }
+                    let sides: &[&NodeWeights] = if c.b & OBSTACLE_BIT != 0 { &[&c.on_a] } else { &[&c.on_a, &c.on_b] };
+                    for w in sides {
                         for j in 0..2 {
                             if w.w[j] != 0.0 && kind[w.nodes[j] as usize] != RIGID {
                                 g[ng] = (w.nodes[j] as usize, w.w[j].abs() * inv_mass[w.nodes[j] as usize].sqrt());

@@ -6,17 +6,8 @@ implementation: ``layout`` (names, errors, checksums, the model group),
 ``describe``. ``ModelInfo`` lives in :mod:`dfem.model` (re-exported here). SI units throughout, y up. Element ids are triangles first,
 then quads (element ``t + k`` is quad ``k``).
 
-Writing is incremental and flushed after every call, so an interrupted run
-leaves a readable file (status ``"running"``) holding every frame written so
-far and the last checkpoint. A frame is committed in two flushes: its datasets
-(and their checksums) first, then the frame count ``/frames`` attribute
-``n_frames``; a reader never counts a frame past it.
-
-Nothing is lost when the disk fills or a file-size limit is hit: before each
-write the writer reserves room for it in the file (``posix_fallocate``), so the
-failure comes before HDF5 writes anything; the file is then marked
-``"failed: write: <reason>"``, keeps every complete frame and can be resumed
-(:class:`RunWriteError`).
+How writing commits frames and survives a full disk is the writer's to say
+(:mod:`dfem.io.writer`).
 
 Every frame's arrays, the checkpoint state, the model, the scene and the
 summary carry a CRC-32; readers verify them and refuse a damaged part with

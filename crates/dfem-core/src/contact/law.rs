@@ -96,12 +96,6 @@ pub struct PointForce {
 }
 
 impl PairLaw {
-    /// Dashpot coefficient for effective mass `m_eff` (kg), N s/m: `2 zeta sqrt(k_n m_eff)`.
-    #[inline]
-    pub fn dashpot(&self, m_eff: f64) -> f64 {
-        2.0 * self.damping_ratio * (self.kn * m_eff).sqrt()
-    }
-
     /// Forces at one point over a step `dt` (s), friction switched by the flag. The
     /// total normal force never pulls: `max(k_n d + f_damping, 0)`.
     #[inline(always)]

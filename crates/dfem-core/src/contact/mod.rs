@@ -198,12 +198,6 @@ impl Manifold {
         }
     }
 
-    /// Removes every point.
-    #[inline(always)]
-    pub fn clear(&mut self) {
-        self.len = 0;
-    }
-
     /// Number of points.
     #[inline(always)]
     pub fn len(&self) -> usize {
