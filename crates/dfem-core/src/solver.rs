@@ -146,6 +146,14 @@ pub struct Simulation {
     body_damping: Vec<(Vec2, f64)>,
     /// Those forces spread over the nodes (see `contact::damping`), N.
     node_damping: Vec<Vec2>,
+    /// The friction forces (their couples included) on each node this step, N: the
+    /// ledger's friction work is their power, with no second pass over the contacts.
+    node_friction: Vec<Vec2>,
+    /// The friction forces on each obstacle this step, N (the same for obstacles).
+    obstacle_friction: Vec<Vec2>,
+    /// Per block of nodes, the ledger's friction work with the old and new half-step
+    /// velocities and the dashpots' work with the new ones, J.
+    ledger_blocks: Vec<[f64; 3]>,
     /// Per node, the Gershgorin row sum of the contact stiffness `M^-1/2 K_c M^-1/2`
     /// at the last step before a step update (1/s^2), for the contact limit.
     contact_rows: Vec<f64>,
@@ -170,7 +178,8 @@ pub struct Simulation {
     /// Upper bound of any node's displacement since the last list build, m.
     max_disp: f64,
     spring_energy: f64,
-    contact_work_old: [f64; 2],
+    /// The dashpots' work this step with the old half-step velocities, J (from the scatter).
+    damping_work_old: f64,
     stats: Stats,
     prepared: bool,
     pool: std::sync::Arc<rayon::ThreadPool>,
@@ -281,6 +290,9 @@ impl Simulation {
             inv_mass: model.mass.iter().map(|m| 1.0 / m).collect(),
             body_damping: vec![(Vec2::zeros(), 0.0); nb],
             node_damping: vec![Vec2::zeros(); nn],
+            node_friction: vec![Vec2::zeros(); nn],
+            obstacle_friction: vec![],
+            ledger_blocks: vec![[0.0; 3]; nn.div_ceil(NODE_CHUNK)],
             contact_rows: vec![0.0; nn],
             contact_single: f64::INFINITY,
             contact_dynamic: f64::INFINITY,
@@ -299,7 +311,7 @@ impl Simulation {
             reactions: vec![],
             max_disp: 0.0,
             spring_energy: 0.0,
-            contact_work_old: [0.0; 2],
+            damping_work_old: 0.0,
             stats: Stats::default(),
             prepared: false,
             pool,
@@ -960,14 +972,20 @@ impl Simulation {
     fn scatter(&mut self) -> f64 {
         let mut elastic = 0.0;
         let mut springs = 0.0;
-        let mut work_old = [0.0; 2];
+        let mut damping_work_old = 0.0;
         let mut count = 0;
         let mut max_depth = 0.0f64;
         let mut max_frac = self.stats.max_depth_fraction_run;
         for r in self.reactions.iter_mut() {
             *r = Vec2::zeros();
         }
-        let nf = &mut self.node_force;
+        let friction = self.config.effects.friction;
+        if friction {
+            self.node_friction.fill(Vec2::zeros());
+            self.obstacle_friction.clear();
+            self.obstacle_friction.resize(self.obstacles.len(), Vec2::zeros());
+        }
+        let (nf, nfr, ofr) = (&mut self.node_force, &mut self.node_friction, &mut self.obstacle_friction);
         let damping = self.config.effects.contact_damping;
         if damping {
             self.body_damping.iter_mut().for_each(|b| *b = (Vec2::zeros(), 0.0));
@@ -1013,28 +1031,41 @@ impl Simulation {
                     }
                 }
                 let f = c.fn_elastic * c.normal + c.ft;
+                let tangential = friction && c.ft != Vec2::zeros();
                 for k in 0..2 {
                     if c.on_a.w[k] != 0.0 {
                         nf[c.on_a.nodes[k] as usize] += c.on_a.w[k] * f;
+                        if tangential {
+                            nfr[c.on_a.nodes[k] as usize] += c.on_a.w[k] * c.ft;
+                        }
                     }
                 }
                 if c.couple != 0.0 {
                     let face = if c.couple_on_a { &c.on_a } else { &c.on_b };
-                    nf[face.nodes[0] as usize] += c.couple * c.normal;
-                    nf[face.nodes[1] as usize] -= c.couple * c.normal;
+                    let fc = c.couple * c.normal;
+                    nf[face.nodes[0] as usize] += fc;
+                    nf[face.nodes[1] as usize] -= fc;
+                    nfr[face.nodes[0] as usize] += fc;
+                    nfr[face.nodes[1] as usize] -= fc;
                 }
                 if c.b & OBSTACLE_BIT != 0 {
-                    self.reactions[(c.b & !OBSTACLE_BIT) as usize] -= c.force();
+                    let o = (c.b & !OBSTACLE_BIT) as usize;
+                    self.reactions[o] -= c.force();
+                    if tangential {
+                        ofr[o] += c.ft;
+                    }
                 } else {
                     for k in 0..2 {
                         if c.on_b.w[k] != 0.0 {
                             nf[c.on_b.nodes[k] as usize] -= c.on_b.w[k] * f;
+                            if tangential {
+                                nfr[c.on_b.nodes[k] as usize] -= c.on_b.w[k] * c.ft;
+                            }
                         }
                     }
                 }
                 elastic += c.normal_energy() + c.spring_energy;
                 springs += c.spring_energy;
-                work_old[1] += c.work[0];
                 max_depth = max_depth.max(c.depth);
                 count += 1;
             }
@@ -1068,7 +1099,7 @@ impl Simulation {
                     let n = n as usize;
                     nd[n] += m.mass[n] * (lin + rot * crate::math::perp(x[n] - info.centre));
                     nf[n] += nd[n];
-                    work_old[0] -= self.dt * nd[n].dot(&v[n]);
+                    damping_work_old -= self.dt * nd[n].dot(&v[n]);
                 }
             }
         }
@@ -1081,7 +1112,7 @@ impl Simulation {
             self.contact_dynamic = if row > 0.0 { 2.0 / row.sqrt() * ((1.0 + zl * zl).sqrt() - zl) } else { f64::INFINITY };
         }
         self.spring_energy = springs;
-        self.contact_work_old = work_old;
+        self.damping_work_old = damping_work_old;
         self.stats.contact_points = count;
         self.stats.max_depth = max_depth;
         self.stats.max_depth_run = self.stats.max_depth_run.max(max_depth);
@@ -1247,37 +1278,50 @@ impl Simulation {
     }
 
     fn ledger_pass(&mut self, dt: f64, work: &mut [Accumulators; 2]) {
-        // Contacts: the old-velocity half was computed with the forces; the new half here,
-        // per point in parallel (into the point), then summed in point order (reproducible).
-        let vel = &self.v_next;
-        let obstacles = &self.obstacle_now;
-        let n_out = self.n_out;
-        self.pool.install(|| {
-            self.out[..n_out].par_iter_mut().for_each(|o| {
-                for c in o.points.iter_mut() {
-                    let vb = if c.b & OBSTACLE_BIT != 0 { obstacles[(c.b & !OBSTACLE_BIT) as usize].velocity } else { Vec2::zeros() };
-                    c.work[1] = -dt * c.friction_power(vel, vb);
-                }
+        // Contacts: friction's work is the power of its node forces (and of those on the
+        // obstacles) with both half-step velocities; the dashpots' with the new ones (the
+        // old half came with the scatter). Per block of nodes in parallel, then summed in
+        // block order: reproducible for any thread count.
+        let (friction, damping) = (self.config.effects.friction, self.config.effects.contact_damping);
+        let mut sums = [0.0; 3];
+        if friction || damping {
+            let (v, vn, nfr, nd, blocks) = (&self.v, &self.v_next, &self.node_friction, &self.node_damping, &mut self.ledger_blocks);
+            self.pool.install(|| {
+                blocks.par_iter_mut().enumerate().for_each(|(blk, s)| {
+                    let r = blk * NODE_CHUNK..((blk + 1) * NODE_CHUNK).min(v.len());
+                    *s = [0.0; 3];
+                    if friction {
+                        for ((f, u), un) in nfr[r.clone()].iter().zip(&v[r.clone()]).zip(&vn[r.clone()]) {
+                            s[0] -= dt * f.dot(u);
+                            s[1] -= dt * f.dot(un);
+                        }
+                    }
+                    if damping {
+                        for (f, un) in nd[r.clone()].iter().zip(&vn[r]) {
+                            s[2] -= dt * f.dot(un);
+                        }
+                    }
+                });
             });
-        });
-        let (mut damping, mut friction, mut boundary) = (0.0, 0.0, 0.0);
-        for o in &self.out[..n_out] {
-            for c in &o.points {
-                friction += c.work[1];
-                if c.b & OBSTACLE_BIT != 0 {
-                    boundary += dt * c.force().dot(&obstacles[(c.b & !OBSTACLE_BIT) as usize].velocity);
+            for s in &self.ledger_blocks {
+                for k in 0..3 {
+                    sums[k] += s[k];
                 }
             }
         }
-        work[0].contact_damping += self.contact_work_old[0];
-        work[0].friction += self.contact_work_old[1];
-        if self.config.effects.contact_damping {
-            for (f, u) in self.node_damping.iter().zip(vel.iter()) {
-                damping -= dt * f.dot(u);
+        let (mut friction_old, mut friction_new, mut boundary) = (sums[0], sums[1], 0.0);
+        for (o, obstacle) in self.obstacle_now.iter().enumerate() {
+            if friction {
+                let p = dt * self.obstacle_friction[o].dot(&obstacle.velocity);
+                friction_old += p;
+                friction_new += p;
             }
+            boundary -= dt * self.reactions[o].dot(&obstacle.velocity);
         }
-        work[1].contact_damping += damping;
-        work[1].friction += friction;
+        work[0].contact_damping += self.damping_work_old;
+        work[0].friction += friction_old;
+        work[1].contact_damping += sums[2];
+        work[1].friction += friction_new;
         // The obstacle velocity is that of t_n in both halves.
         work[0].boundary += boundary;
         work[1].boundary += boundary;

@@ -308,10 +308,6 @@ pub struct ContactPoint {
     pub couple_on_a: bool,
     /// Energy of the tangential spring `|f_t|^2 / (2 k_t)` after this step's update, J.
     pub spring_energy: f64,
-    /// Work of friction (its couple included) over this step, J, with the old half-step
-    /// velocities (`[0]`, after the narrow phase) and the new ones (`[1]`, after the
-    /// ledger pass): the two halves of the trapezoid of the energy ledger.
-    pub work: [f64; 2],
 }
 
 impl ContactPoint {
@@ -342,28 +338,5 @@ impl ContactPoint {
     #[inline]
     pub fn damping_force(&self) -> f64 {
         self.fn_total - self.fn_elastic
-    }
-
-    /// Work rate of friction (its couple included) at node velocities `vel` (B's point
-    /// moving at `vb_obstacle` when B is an obstacle), W (<= 0 when it dissipates).
-    #[inline]
-    pub fn friction_power(&self, vel: &[Vec2], vb_obstacle: Vec2) -> f64 {
-        let at = |nw: &NodeWeights| {
-            let mut s = Vec2::zeros();
-            for k in 0..2 {
-                if nw.w[k] != 0.0 {
-                    s += nw.w[k] * vel[nw.nodes[k] as usize];
-                }
-            }
-            s
-        };
-        let vb = if self.b & OBSTACLE_BIT != 0 { vb_obstacle } else { at(&self.on_b) };
-        let rel = at(&self.on_a) - vb;
-        let mut friction = self.ft.dot(&rel);
-        if self.couple != 0.0 {
-            let f = if self.couple_on_a { &self.on_a } else { &self.on_b };
-            friction += self.couple * self.normal.dot(&(vel[f.nodes[0] as usize] - vel[f.nodes[1] as usize]));
-        }
-        friction
     }
 }

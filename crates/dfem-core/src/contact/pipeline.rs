@@ -309,7 +309,7 @@ impl NarrowContext<'_> {
                     }
                 }
             }
-            let mut c = ContactPoint {
+            let c = ContactPoint {
                 a: ia.element,
                 b: eb,
                 body_a: ia.body,
@@ -327,9 +327,7 @@ impl NarrowContext<'_> {
                 couple,
                 couple_on_a,
                 spring_energy: f.ft.norm_squared() * inv_kt,
-                work: [0.0; 2],
             };
-            c.work[0] = -self.dt * c.friction_power(self.v, v_obstacle);
             out.points.push(c);
         }
         p.hist = hist;
