@@ -20,7 +20,7 @@ use crate::config::Config;
 use crate::contact::broad_phase::{BroadPhase, BuildInput};
 use crate::contact::law::{PairLaw, damping_ratio_for_restitution};
 use crate::contact::pipeline::{BodyInfo, ChunkOut, NarrowContext, ObstacleNow, ShapeInfo};
-use crate::contact::{ContactPoint, NodeWeights, OBSTACLE_BIT, Pair, Polygon};
+use crate::contact::{Aabb, ContactPoint, NodeWeights, OBSTACLE_BIT, Pair, Polygon};
 use crate::element::quad4::Quad4;
 use crate::element::tri3::Tri3;
 use crate::element::{ElementOptions, bulk_viscosity_dt_factor};
@@ -32,8 +32,11 @@ use crate::model::Model;
 use crate::obstacle::{Obstacle, ObstacleShape};
 use crate::time_step::{StableStep, contact_estimate, resolution_estimate, rigid_point_mass};
 
-const ELEM_CHUNK: usize = 1024;
-const NODE_CHUNK: usize = 2048;
+/// Elements per parallel task: a 1,500-grain bed makes six, so both threads of a
+/// laptop have work (at about 25 ns per element, a task is still ~6 us of work).
+const ELEM_CHUNK: usize = 256;
+/// Nodes (or bodies) per parallel task.
+const NODE_CHUNK: usize = 1024;
 const PAIR_CHUNK: usize = 256;
 
 const FREE: u8 = 0;
@@ -122,6 +125,8 @@ pub struct Simulation {
     shape_info: Vec<ShapeInfo>,
     body_info: Vec<BodyInfo>,
     shapes: Vec<Polygon>,
+    /// Each shape's bounding box again, packed: the narrow phase's first test reads only these.
+    shape_boxes: Vec<Aabb>,
     obstacle_now: Vec<ObstacleNow>,
     broad: BroadPhase,
     out: Vec<ChunkOut>,
@@ -269,6 +274,7 @@ impl Simulation {
             shape_info,
             body_info,
             shapes: vec![Polygon::default(); n_shapes],
+            shape_boxes: vec![Aabb::EMPTY; n_shapes],
             obstacle_now: vec![],
             broad: BroadPhase::new(skin),
             out: vec![],
@@ -864,8 +870,8 @@ impl Simulation {
         let m = &self.model;
         let x = &self.x;
         self.pool.install(|| {
-            self.shapes.par_chunks_mut(ELEM_CHUNK).enumerate().for_each(|(ci, ss)| {
-                for (k, s) in ss.iter_mut().enumerate() {
+            self.shapes.par_chunks_mut(ELEM_CHUNK).zip(self.shape_boxes.par_chunks_mut(ELEM_CHUNK)).enumerate().for_each(|(ci, (ss, bs))| {
+                for (k, (s, b)) in ss.iter_mut().zip(bs.iter_mut()).enumerate() {
                     let c = &m.colliders[ci * ELEM_CHUNK + k];
                     let cn = &c.nodes;
                     if c.segment {
@@ -879,6 +885,7 @@ impl Simulation {
                         *s = Polygon::new(&v[..len]);
                     }
                     s.nodes = *cn;
+                    *b = s.aabb;
                 }
             });
             // Centres of mass, velocities and spins, for the dashpot.
@@ -940,6 +947,7 @@ impl Simulation {
         self.n_out = n_chunks;
         let ctx = NarrowContext {
             shapes: &self.shapes,
+            boxes: &self.shape_boxes,
             info: &self.shape_info,
             bodies: &self.body_info,
             inv_node_mass: &self.inv_mass,
@@ -969,10 +977,11 @@ impl Simulation {
         });
     }
 
+    /// Adds the contact forces to the nodes, point by point in pair order (serial, so
+    /// the sums are the same for any thread count), and the bodies' dashpots spread as
+    /// rigid motions. Returns the energy stored in the contact springs, J.
     fn scatter(&mut self) -> f64 {
-        let mut elastic = 0.0;
-        let mut springs = 0.0;
-        let mut damping_work_old = 0.0;
+        let (mut elastic, mut springs, mut damping_work_old) = (0.0, 0.0, 0.0);
         let mut count = 0;
         let mut max_depth = 0.0f64;
         let mut max_frac = self.stats.max_depth_fraction_run;
@@ -985,25 +994,27 @@ impl Simulation {
             self.obstacle_friction.clear();
             self.obstacle_friction.resize(self.obstacles.len(), Vec2::zeros());
         }
-        let (nf, nfr, ofr) = (&mut self.node_force, &mut self.node_friction, &mut self.obstacle_friction);
         let damping = self.config.effects.contact_damping;
         if damping {
-            self.body_damping.iter_mut().for_each(|b| *b = (Vec2::zeros(), 0.0));
+            self.body_damping.fill((Vec2::zeros(), 0.0));
+            self.node_damping.fill(Vec2::zeros());
         }
-        let (bd, bodies) = (&mut self.body_damping, &self.body_info);
         let rows = (self.step + 1) % self.config.dt_update_interval as u64 == 0;
         if rows {
-            self.contact_rows.iter_mut().for_each(|r| *r = 0.0);
+            self.contact_rows.fill(0.0);
         }
-        let (cr, inv_mass, kind) = (&mut self.contact_rows, &self.inv_mass, &self.node_kind);
+        let (nf, nfr, ofr, nd, bd) = (&mut self.node_force, &mut self.node_friction, &mut self.obstacle_friction, &mut self.node_damping, &mut self.body_damping);
+        let (cr, inv_mass, kind, v) = (&mut self.contact_rows, &self.inv_mass, &self.node_kind, &self.v);
         for o in &self.out[..self.n_out] {
+            max_frac = max_frac.max(o.max_depth_fraction);
             for c in &o.points {
+                let obstacle = c.b & OBSTACLE_BIT != 0;
                 if rows && c.depth > 0.0 {
                     // Gershgorin row of k g g^T scaled by M^-1/2: g = (w_a, -w_b) on deformable nodes.
                     let k = c.fn_elastic / c.depth;
                     let mut g = [(0usize, 0.0f64); 4];
                     let mut ng = 0;
-                    let sides: &[&NodeWeights] = if c.b & OBSTACLE_BIT != 0 { &[&c.on_a] } else { &[&c.on_a, &c.on_b] };
+                    let sides: &[&NodeWeights] = if obstacle { &[&c.on_a] } else { &[&c.on_a, &c.on_b] };
                     for w in sides {
                         for j in 0..2 {
                             if w.w[j] != 0.0 && kind[w.nodes[j] as usize] != RIGID {
@@ -1017,26 +1028,22 @@ impl Simulation {
                         cr[n] += k * gi * sum;
                     }
                 }
-                // The bodies' dashpot, less the local one's reaction (see `contact::damping`).
-                let fd = c.damping_force() - c.fn_local;
-                if fd != 0.0 {
-                    let f = fd * c.normal;
-                    let (a, ca) = (&mut bd[c.body_a as usize], bodies[c.body_a as usize].centre);
-                    a.0 += f;
-                    a.1 += cross(c.point_a - ca, f);
-                    if c.body_b != u32::MAX {
-                        let (b, cb) = (&mut bd[c.body_b as usize], bodies[c.body_b as usize].centre);
-                        b.0 -= f;
-                        b.1 -= cross(c.point_b - cb, f);
-                    }
-                }
                 let f = c.fn_elastic * c.normal + c.ft;
                 let tangential = friction && c.ft != Vec2::zeros();
+                // The local dashpot pushes the contact nodes (see `contact::damping`).
+                let local = if damping && c.fn_local != 0.0 { c.fn_local * c.normal } else { Vec2::zeros() };
                 for k in 0..2 {
                     if c.on_a.w[k] != 0.0 {
-                        nf[c.on_a.nodes[k] as usize] += c.on_a.w[k] * f;
+                        let n = c.on_a.nodes[k] as usize;
+                        nf[n] += c.on_a.w[k] * f;
                         if tangential {
-                            nfr[c.on_a.nodes[k] as usize] += c.on_a.w[k] * c.ft;
+                            nfr[n] += c.on_a.w[k] * c.ft;
+                        }
+                        if local != Vec2::zeros() {
+                            let d = c.on_a.w[k] * local;
+                            nd[n] += d;
+                            nf[n] += d;
+                            damping_work_old -= self.dt * d.dot(&v[n]);
                         }
                     }
                 }
@@ -1048,7 +1055,7 @@ impl Simulation {
                     nfr[face.nodes[0] as usize] += fc;
                     nfr[face.nodes[1] as usize] -= fc;
                 }
-                if c.b & OBSTACLE_BIT != 0 {
+                if obstacle {
                     let o = (c.b & !OBSTACLE_BIT) as usize;
                     self.reactions[o] -= c.force();
                     if tangential {
@@ -1057,10 +1064,31 @@ impl Simulation {
                 } else {
                     for k in 0..2 {
                         if c.on_b.w[k] != 0.0 {
-                            nf[c.on_b.nodes[k] as usize] -= c.on_b.w[k] * f;
+                            let n = c.on_b.nodes[k] as usize;
+                            nf[n] -= c.on_b.w[k] * f;
                             if tangential {
-                                nfr[c.on_b.nodes[k] as usize] -= c.on_b.w[k] * c.ft;
+                                nfr[n] -= c.on_b.w[k] * c.ft;
                             }
+                            if local != Vec2::zeros() {
+                                let d = c.on_b.w[k] * local;
+                                nd[n] -= d;
+                                nf[n] -= d;
+                                damping_work_old += self.dt * d.dot(&v[n]);
+                            }
+                        }
+                    }
+                }
+                if damping {
+                    // The bodies' dashpot, less the local one's reaction (see `contact::damping`).
+                    let fd = c.damping_force() - c.fn_local;
+                    if fd != 0.0 {
+                        let a = &mut bd[c.body_a as usize];
+                        a.0 += fd * c.normal;
+                        a.1 += fd * c.arm_a;
+                        if c.body_b != u32::MAX {
+                            let b = &mut bd[c.body_b as usize];
+                            b.0 -= fd * c.normal;
+                            b.1 -= fd * c.arm_b;
                         }
                     }
                 }
@@ -1071,44 +1099,26 @@ impl Simulation {
             }
         }
         if damping {
-            // The dashpots' forces on each body, spread over its nodes as a rigid motion,
-            // and the local dashpots at the contact nodes.
-            let (m, v, nd) = (&self.model, &self.v, &mut self.node_damping);
-            let x = &self.x;
-            nd.iter_mut().for_each(|f| *f = Vec2::zeros());
-            for o in &self.out[..self.n_out] {
-                for c in &o.points {
-                    if c.fn_local != 0.0 {
-                        let f = c.fn_local * c.normal;
-                        for k in 0..2 {
-                            if c.on_a.w[k] != 0.0 {
-                                nd[c.on_a.nodes[k] as usize] += c.on_a.w[k] * f;
-                            }
-                            if c.on_b.w[k] != 0.0 && c.b & OBSTACLE_BIT == 0 {
-                                nd[c.on_b.nodes[k] as usize] -= c.on_b.w[k] * f;
-                            }
-                        }
-                    }
+            // The dashpots' forces on each body, spread over its nodes as a rigid motion.
+            let (m, x, bodies) = (&self.model, &self.x, &self.body_info);
+            for (b, &(f, tau)) in bd.iter().enumerate() {
+                if f == Vec2::zeros() && tau == 0.0 {
+                    continue;
                 }
-            }
-            for (b, body) in m.bodies.iter().enumerate() {
-                let (f, tau) = bd[b];
                 let info = &bodies[b];
                 let (lin, rot) = (f * info.inv_mass, if info.polar > 0.0 { tau / info.polar } else { 0.0 });
-                for &n in &body.nodes {
+                for &n in &m.bodies[b].nodes {
                     let n = n as usize;
-                    nd[n] += m.mass[n] * (lin + rot * crate::math::perp(x[n] - info.centre));
-                    nf[n] += nd[n];
-                    damping_work_old -= self.dt * nd[n].dot(&v[n]);
+                    let d = m.mass[n] * (lin + rot * crate::math::perp(x[n] - info.centre));
+                    nd[n] += d;
+                    nf[n] += d;
+                    damping_work_old -= self.dt * d.dot(&v[n]);
                 }
             }
-        }
-        for o in &self.out[..self.n_out] {
-            max_frac = max_frac.max(o.max_depth_fraction);
         }
         if rows {
             let row = self.contact_rows.iter().fold(0.0f64, |a, &b| a.max(b));
-            let zl = if self.config.effects.contact_damping { self.config.local_damping } else { 0.0 };
+            let zl = if damping { self.config.local_damping } else { 0.0 };
             self.contact_dynamic = if row > 0.0 { 2.0 / row.sqrt() * ((1.0 + zl * zl).sqrt() - zl) } else { f64::INFINITY };
         }
         self.spring_energy = springs;

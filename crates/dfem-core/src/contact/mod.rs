@@ -281,10 +281,11 @@ pub struct ContactPoint {
     pub body_a: u32,
     /// Body of B (`u32::MAX` for an obstacle).
     pub body_b: u32,
-    /// The point on A and on B, m (the dashpot's force acts there on the bodies).
-    pub point_a: Vec2,
-    /// See `point_a`.
-    pub point_b: Vec2,
+    /// Arm of the normal about A's centre of mass, `(p_a - c_a) x n`, m: the dashpot's
+    /// normal force `f` acts at the point on A, so its torque on A is `f arm_a`.
+    pub arm_a: f64,
+    /// The same for B about its centre, at the point on B (zero for an obstacle), m.
+    pub arm_b: f64,
     /// Nodes of A carrying the force.
     pub on_a: NodeWeights,
     /// Nodes of B carrying the opposite force (unused for obstacles).

@@ -11,7 +11,7 @@ use crate::contact::narrow_phase::{
     separated_along_cached,
 };
 use crate::contact::parry_manifold::polygon_polygon_parry;
-use crate::contact::{ContactPoint, EdgeWeights, History, MAX_POINTS, Manifold, NodeWeights, OBSTACLE_BIT, Pair, Polygon};
+use crate::contact::{Aabb, ContactPoint, EdgeWeights, History, MAX_POINTS, Manifold, NodeWeights, OBSTACLE_BIT, Pair, Polygon};
 use crate::error::{Failure, FailureKind};
 use crate::math::{Vec2, cross};
 
@@ -74,6 +74,8 @@ pub(crate) struct BodyInfo {
 pub(crate) struct NarrowContext<'a> {
     /// Current contact shapes.
     pub(crate) shapes: &'a [Polygon],
+    /// Their bounding boxes, packed (the same as `shapes[i].aabb`).
+    pub(crate) boxes: &'a [Aabb],
     /// Their sizes, materials, elements, bodies.
     pub(crate) info: &'a [ShapeInfo],
     /// Bodies now.
@@ -163,9 +165,13 @@ impl NarrowContext<'_> {
             (law, inr_b, v_obstacle, sb, body_b) = (&self.obstacle_laws[o * self.n_materials + ia.material as usize], ia.inradius, on.velocity, on.polygon.as_ref(), None);
         } else {
             let b = p.b as usize;
-            let sbb = &self.shapes[b];
             // Fast exits: boxes apart, or the cached separating axis still separates.
-            if !sa.aabb.overlaps(&sbb.aabb) || separated_along_cached(sa, sbb, p.axis) {
+            if !self.boxes[a].overlaps(&self.boxes[b]) {
+                p.n_hist = 0;
+                return;
+            }
+            let sbb = &self.shapes[b];
+            if separated_along_cached(sa, sbb, p.axis) {
                 p.n_hist = 0;
                 return;
             }
@@ -314,8 +320,8 @@ impl NarrowContext<'_> {
                 b: eb,
                 body_a: ia.body,
                 body_b: if obstacle { u32::MAX } else { self.info[p.b as usize].body },
-                point_a: loc[k].0,
-                point_b: loc[k].1,
+                arm_a: arm[k].0,
+                arm_b: arm[k].1,
                 on_a: on_a[k],
                 on_b: on_b[k],
                 normal: pt.normal,
