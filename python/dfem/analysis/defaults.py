@@ -72,13 +72,30 @@ SURFACE_BIN_FACTOR = 0.5
 # --- impact classes (paper sec. 2 and 3.1; thresholds are dfem choices) ------
 # All lengths are multiples of the projectile radius r; speeds are multiples of
 # sqrt(g r). See dfem.analysis.classify for the rules that use them.
+# Shortest contact-free run that is a flight, in track samples (dfem): shorter
+# gaps are contact chatter. While ploughing, the contact flag drops for one or
+# two samples at a time (it is true in only 24-59 % of the samples of a plough);
+# a real hop of half a radius at 1 m/s is airborne for about 40 samples of 0.1 ms.
+CLASS_FLIGHT_SAMPLES = 3
 CLASS_HOP_TRAVEL = 0.5  # contact-free horizontal travel of a hop (> 1 grain)
+# A hop rises: its centre goes at least this far above its take-off height (dfem;
+# 0.02 r = 0.16 mm, a twentieth of a grain). A disk that loses contact by rolling
+# over a grain's edge and dropping onto the next does not.
+CLASS_HOP_RISE = 0.02
 CLASS_RICOCHET_TRAVEL = 2.0  # contact-free travel of a ricochet flight (1 diameter)
 CLASS_RICOCHET_CLEARANCE = 1.0  # bottom above surface at the end of an open flight
-CLASS_ESCAPE_DISTANCE = 2.0  # |x - x_deepest| to have left the crater
+CLASS_ESCAPE_DISTANCE = 2.0  # |x - x_deepest so far| to have left the crater
 CLASS_ESCAPE_DEPTH = 0.25  # bottom at most this far below the original surface
-CLASS_BASIN_DISTANCE = 1.0  # final |x - x_deepest| within the crater basin
+# Full stop: comes to rest within one diameter of where it first touched the bed,
+# i.e. in the crater it dug on arrival (a disk that stops where it lands digs a
+# crater about one diameter long). Further on, without having climbed out, it
+# ploughed or rolled on inside its trough: full-stop/roll-out.
+CLASS_STOP_DISTANCE = 2.0
 CLASS_REST_FROUDE = 0.05  # at rest: |v| and |omega| r below this x sqrt(g r)
+# At rest means held: over the last CLASS_REST_TIME seconds of the track (the
+# impact run's default run.rest_time), so that a disk turning round while rocking
+# back into its trough is not taken for one at rest.
+CLASS_REST_TIME = 0.02  # s
 
 # --- stress (paper Appendix II) ----------------------------------------------
 # Colour range of the normalised von Mises stress maps (dfem; the paper's

@@ -21,7 +21,9 @@ that is not available (NaN, or a section not computed or not applicable) is
   ``impact_x_m`` (aim point, else centre x at first contact), ``aim_x_m``
 - ``class``: null or ``label`` (str, see dfem.analysis.classify.CLASSES),
   ``escaped_crater`` (bool), ``at_rest`` (bool), ``n_hops`` (int),
-  ``longest_flight_m``, ``final_offset_m``, ``first_contact_time_s``
+  ``longest_flight_m``, ``final_offset_m``, ``first_contact_time_s``,
+  ``reason`` (str, why the label; for ``unresolved`` what is missing),
+  ``provisional`` (str, the class the motion so far points to)
 - ``crater``: null or ``transient_depth_m``, ``time_s``, ``x_m`` (projectile
   bottom below the pre-impact surface), ``surface_depth_m`` (grain surface
   below the pre-impact surface over the intermediate and final frames, within
@@ -78,6 +80,7 @@ METRICS_SCHEMA = {
     "class": {
         "label": "str", "escaped_crater": "bool", "at_rest": "bool", "n_hops": "int",
         "longest_flight_m": "float", "final_offset_m": "float", "first_contact_time_s": "float",
+        "reason": "str", "provisional": "str",
     },
     "crater": {"transient_depth_m": "float", "time_s": "float", "x_m": "float", "surface_depth_m": "float"},
     "packing": {
@@ -135,6 +138,8 @@ class ImpactRecord:
         force networks).
     energy_time : (n,) s and kinetic : (n,) J, projectile kinetic energy, or None.
     label, bed_label : names of the run and of its bed (for cross-run figures).
+    rest_time : s, how long the disk must be still at the end of the track to be at rest
+    (the run's ``run.rest_time``). left_bin : the record ended because the disk left the bin.
     """
 
     vertices_pre: np.ndarray
@@ -153,6 +158,8 @@ class ImpactRecord:
     fields: tuple = ()
     label: str | None = None
     bed_label: str | None = None
+    rest_time: float = defaults.CLASS_REST_TIME
+    left_bin: bool = False
 
     def __post_init__(self):
         v0, v1 = as_vertices(self.vertices_pre), as_vertices(self.vertices_post)
@@ -236,12 +243,14 @@ def _compute(record, only):
     out = {"surface_pre": surface_pre}
 
     if "class" in sections:
-        cls = classify_impact(record.track, surface_pre, gravity=record.gravity)
+        cls = classify_impact(record.track, surface_pre, gravity=record.gravity, rest_time=record.rest_time,
+                              left_bin=record.left_bin)
         out["class"] = cls
         m["class"] = {
             "label": cls.label, "escaped_crater": cls.escaped, "at_rest": cls.at_rest, "n_hops": cls.n_hops,
             "longest_flight_m": _f(cls.longest_flight), "final_offset_m": _f(cls.final_offset),
             "first_contact_time_s": _f(record.track.time[cls.first_contact]) if cls.first_contact >= 0 else None,
+            "reason": cls.reason, "provisional": cls.provisional,
         }
 
     if "crater" in sections:
