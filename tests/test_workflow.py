@@ -16,6 +16,7 @@ import pytest
 
 from dfem import cli, io
 from dfem.impact import impact
+from dfem.projectile import launch
 from dfem.scene import from_dict, from_toml, preset
 from dfem.settle import rms_speed, settle
 from dfem.simulation import make_simulation
@@ -124,12 +125,16 @@ def test_impact_writes_track_frames_and_a_readable_layout(tiny_impact):
         assert "contacts/offsets" in f["frames"]
         assert json.loads(f["summary"][()])["kind"] == "impact"
     assert summary["first_contact_s"] is not None
-    # Frame 0 is the bed before the impact; the launch follows the aimed path.
+    # Frame 0 is the bed before the impact; the launch follows the aimed (ballistic) path: on it
+    # the disk has, at the start height, the speed sqrt(V^2 + 2 g h) less than V = 3 m/s at contact.
     with io.open_run(path) as run:
         tr = run.track
         v0 = tr["velocity"][0]
-        assert math.isclose(math.degrees(math.atan2(-v0[1], v0[0])), 70.0, abs_tol=1e-9)
-        assert math.isclose(np.hypot(*v0), 3.0, rel_tol=1e-12)
+        plan = launch(from_toml(run.scene_text), float(tr.attrs["surface_y"]), float(tr.attrs["touch_y"]))
+        np.testing.assert_allclose(v0, plan.velocity, rtol=1e-12)
+        h, g = plan.start_gap, 9.81
+        assert math.isclose(np.hypot(*v0), math.sqrt(3.0**2 - 2 * g * h), rel_tol=1e-12)
+        assert math.isclose(v0[0], 3.0 * math.cos(math.radians(70.0)), rel_tol=1e-12)
         assert run.frame(0).time == 0.0
 
 

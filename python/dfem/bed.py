@@ -81,6 +81,40 @@ def surface_height(vertices: np.ndarray, x: float, half_width: float) -> float:
     return float(v[near, 1].max()) if near.any() else float("nan")
 
 
+def touch_height(vertices: np.ndarray, x: float, radius: float) -> float:
+    """Centre height (m) of a disk of `radius` (m) centred above `x` (m) and lowered vertically
+    until it touches a grain: the largest over the grains' edges of ``y_p + sqrt(r^2 - (x_p - x)^2)``
+    (exact for straight edges); NaN if no edge comes within `radius` of x horizontally.
+
+    vertices : (n_grains, 3, 2) float64, m.
+    """
+    v = np.asarray(vertices, dtype=float).reshape(-1, 3, 2)
+    p0 = v.reshape(-1, 2)
+    p1 = v[:, [1, 2, 0], :].reshape(-1, 2)
+    u0 = p0[:, 0] - x
+    dx, dy = p1[:, 0] - p0[:, 0], p1[:, 1] - p0[:, 1]
+    # the part of each edge within |u| <= r, as an interval [lo, hi] of the edge parameter s
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sa, sb = (-radius - u0) / dx, (radius - u0) / dx
+        lo = np.where(dx != 0, np.minimum(sa, sb), np.where(np.abs(u0) <= radius, 0.0, np.inf))
+        hi = np.where(dx != 0, np.maximum(sa, sb), np.where(np.abs(u0) <= radius, 1.0, -np.inf))
+        lo, hi = np.maximum(lo, 0.0), np.minimum(hi, 1.0)
+        ok = lo <= hi
+        # where the edge is tangent to the circle: u / sqrt(r^2 - u^2) = dy / dx
+        m = dy / dx
+        u_star = radius * m / np.sqrt(1.0 + m * m)
+        s_star = np.where(dx != 0, (u_star - u0) / dx, lo)
+    if not ok.any():
+        return float("nan")
+    best = -np.inf
+    for s in (lo, hi, np.clip(s_star, lo, hi)):  # the height is concave along an edge: the max is among these
+        s = np.where(ok, s, 0.0)
+        u = u0 + s * dx
+        h = p0[:, 1] + s * dy + np.sqrt(np.clip(radius * radius - u * u, 0.0, None))
+        best = max(best, float(np.max(np.where(ok, h, -np.inf))))
+    return best
+
+
 def bulk_packing(vertices: np.ndarray, width: float, bin_size: float) -> float:
     """Grain area over the bin area under the mean free surface (a bulk packing fraction)."""
     e1 = vertices[:, 1] - vertices[:, 0]

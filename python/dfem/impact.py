@@ -1,17 +1,34 @@
 """One impact into a settled bed.
 
 Loads the bed's settled state (never re-settles it), finds the free surface under
-the aim point, places the projectile at the start height on its straight path,
-launches it (initial velocity, or a body impulse over ``launch_duration``) under
-constant gravity, and runs for ``run.duration`` or until the projectile has come
-to rest or left the bin. The projectile track is recorded densely
-(``outputs.track_interval``), frames at ``outputs.frame_interval``; frame 0 is
-the bed before the impact.
+the aim point, places the projectile on its path (by default the ballistic path
+that reaches the aim point with the requested speed and angle at first contact,
+see :mod:`dfem.projectile`), launches it (initial velocity, or a body impulse over
+``launch_duration``) under constant gravity, and runs until the impact class is
+decided or ``run.duration`` (the maximum) is reached. The projectile track is
+recorded densely (``outputs.track_interval``), frames at ``outputs.frame_interval``;
+frame 0 is the bed before the impact.
 
-"At rest" here is the analysis' rule (``dfem.analysis.classify``): speed and
-spin times radius below 0.05 sqrt(g r), held for ``run.rest_time`` after the
-first contact. "Left" means the disk is entirely outside the bin's width, or
-more than ten diameters above its walls.
+The run ends early, with the class resolved (the rules of
+:mod:`dfem.analysis.classify`, with the same thresholds):
+
+- at rest: speed and spin times radius below ``CLASS_REST_FROUDE`` sqrt(g r)
+  (0.05 sqrt(g r)), held for ``run.rest_time`` after the first contact;
+- left the bin: the disk entirely outside the bin's width, or more than ten
+  diameters above its walls;
+- ricochet: a contact-free flight of at least ``CLASS_FLIGHT_SAMPLES`` samples
+  after the first contact that has travelled ``CLASS_RICOCHET_TRAVEL`` r or
+  whose bottom is ``CLASS_RICOCHET_CLEARANCE`` r above the pre-impact surface.
+
+Each can be switched off (``run.stop_at_rest``, ``run.stop_when_left``,
+``run.stop_at_ricochet``). A run that reaches ``run.duration`` first is
+classified ``unresolved`` in its summary, with the reason.
+
+The bed is the bed: an impact scene whose grain material, friction or
+restitution (``materials.grain.*``, ``materials.friction``,
+``materials.restitution``, ``materials.wall_friction``,
+``materials.wall_restitution``) differs from the bed file's is refused (settle a
+bed with those materials); its geometry (``bed``) is always the bed file's.
 """
 
 from __future__ import annotations
@@ -25,15 +42,44 @@ from pathlib import Path
 import numpy as np
 
 from . import _core
-from .bed import surface_height, surface_profile
+from .bed import surface_height, surface_profile, touch_height
 from .io import RunFileError, RunWriter, check_resumable, open_run, repair_truncated
 from .model import ModelInfo
 from .progress import Interruptible, Progress
-from .projectile import launch, mesh
+from .analysis import defaults as class_defaults
+from .analysis.classify import classify_impact
+from .analysis.geometry import free_surface_profile
+from .analysis.track import Track
+from .projectile import Launch, impact_gravity, launch, mesh
 from .scene import Scene, from_toml, to_toml
 from .simulation import bin_obstacles, file_kept_on_stop, make_simulation, next_frame_time, record_frame, resumed_scene, started
 
-REST_FACTOR = 0.05  # of sqrt(g r): the analysis' "at rest"
+REST_FACTOR = class_defaults.CLASS_REST_FROUDE  # of sqrt(g r): the analysis' "at rest"
+LEFT_BIN = "projectile left the bin"  #: the stop reason of a run that ended with the disk out of the bin
+
+#: Scene fields that make the bed what it is at rest: an impact scene must not change them.
+BED_MATERIAL_FIELDS = (
+    "materials.grain.density", "materials.grain.youngs_modulus", "materials.grain.poisson_ratio",
+    "materials.friction", "materials.restitution", "materials.wall_friction", "materials.wall_restitution",
+)
+
+
+def check_bed_materials(scene: Scene, bed_scene: Scene, bed_path: str | Path = "the bed") -> None:
+    """Raises ValueError naming every field of :data:`BED_MATERIAL_FIELDS` where the impact `scene`
+    differs from the scene the bed was settled with (`bed_scene`), with both values."""
+    def get(sc, path):
+        obj = sc
+        for part in path.split("."):
+            obj = getattr(obj, part)
+        return obj
+
+    diffs = [f"{f} = {get(scene, f)!r} (the bed has {get(bed_scene, f)!r})" for f in BED_MATERIAL_FIELDS
+             if get(scene, f) != get(bed_scene, f)]
+    if diffs:
+        raise ValueError(
+            f"{bed_path}: the impact scene changes the bed's materials: {'; '.join(diffs)}. A bed rests under its own "
+            "materials and is not re-settled for an impact: settle a bed with these materials (dfem settle with "
+            "the same [materials]) and fire into it, or leave these fields as the bed's")
 
 
 def impact_model(bed_model: ModelInfo, scene: Scene, start: tuple[float, float], wall_height: float) -> ModelInfo:
@@ -81,6 +127,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
             model = old.model
             track_attrs = dict(old.track.attrs) if old.track is not None else {}
             bed_quality = {k: old.attrs[k] for k in ("bed_mass_scaling", "bed_rms_speed_m_s") if k in old.attrs}
+            vertices = old.grain_vertices(0)  # the bed before the impact: the pre-impact surface
         if "surface_y" not in track_attrs or "surface_top" not in cp:
             raise RunFileError(f"{path}: impact file without /track surface_y or checkpoint surface_top: cannot resume")
         writer = RunWriter.append(path, "impact")
@@ -88,7 +135,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         first_contact = float(cp.get("first_contact", math.nan))
         rest_since = float(cp.get("rest_since", math.nan))
         surface_y, top = float(track_attrs["surface_y"]), float(cp["surface_top"])
-        start, velocity = None, None
+        free_run, free_x0 = int(cp.get("free_run", 0)), float(cp.get("free_x0", math.nan))
     else:
         if Path(bed_path).exists() and path.exists() and os.path.samefile(bed_path, path):
             raise RunFileError(f"-o {path}: is the input bed file; choose another output path")
@@ -108,8 +155,9 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
             bed_quality = {"bed_mass_scaling": float(bed_summary.get("mass_scaling", 1.0)),
                            "bed_rms_speed_m_s": float(bed_summary.get("rms_grain_speed_m_s", math.nan))}
         scene = (scene or bed_scene).copy()
-        # The bed is what it is: its geometry and grain material come from the bed file.
-        scene.bed, scene.materials.grain = bed_scene.bed, bed_scene.materials.grain
+        # The bed is what it is: its geometry comes from the bed file, and its materials must be the bed's.
+        check_bed_materials(scene, bed_scene, bed_path)
+        scene.bed = bed_scene.bed
         scene.validate()
         if bed_quality["bed_mass_scaling"] > 1.0:
             warnings.warn(
@@ -122,8 +170,15 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         surface_y = surface_height(vertices, aim_x, r)
         _, prof = surface_profile(vertices, scene.bed.width, scene.bed.grain.size)
         top = float(np.nanmax(prof))
-        plan = launch(scene, surface_y)
-        start, velocity = plan.start, plan.velocity
+        touch_y = touch_height(vertices, aim_x, r)
+        plan = launch(scene, surface_y, touch_y)
+        clear_y = touch_height(vertices, plan.start[0], r)  # the lowest the disk's centre can be there
+        if plan.start[1] < clear_y:
+            raise ValueError(
+                f"projectile start ({plan.start[0]:.4f}, {plan.start[1]:.4f}) m puts the disk "
+                f"{clear_y - plan.start[1]:.4f} m into the bed: raise projectile.start_height, aim elsewhere "
+                "(projectile.aim_x) or steepen projectile.angle_deg")
+        start = plan.start
         model = impact_model(bed_model, scene, start, top + scene.bed.wall_margin)
         writer = RunWriter(
             path, "impact", to_toml(scene), model, seed,
@@ -131,27 +186,34 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
             stress=scene.effects.stress_output, strain=scene.effects.stress_output, contacts=scene.effects.contact_output,
         )
         track_attrs = dict(radius=r, angle_deg=scene.projectile.angle_deg, speed=scene.projectile.speed, aim_x=aim_x,
-                           surface_y=surface_y, launch=scene.projectile.launch)
+                           surface_y=surface_y, touch_y=touch_y, launch=scene.projectile.launch,
+                           launch_at=scene.projectile.launch_at)
         writer.set_track_attrs(**track_attrs)
         first_contact, rest_since = math.nan, math.nan
+        free_run, free_x0 = 0, math.nan
     sim = started(writer, lambda: make_simulation(model, scene))
     p = scene.projectile
     pb = int(model.projectile_body)
     r = 0.5 * p.diameter
-    g = scene.gravity.g if scene.effects.gravity else 0.0
+    g = impact_gravity(scene)
     sim.set_gravity([0.0], [[0.0, -g]])
+    # the same plan on resume: it depends on the scene, surface_y and touch_y only
+    plan = launch(scene, surface_y, track_attrs.get("touch_y") if resume else touch_y)
     if resume:
-        if velocity is None and p.launch == "impulse":
-            _add_impulse(sim, pb, scene)
+        if p.launch == "impulse":
+            sim.add_body_load(pb, plan.acceleration, 0.0, p.launch_duration)
         sim.load_state(state)
     else:
         sim.load_state(state, allow_extension=True)
         if p.launch == "velocity":
-            sim.set_body_velocity(pb, velocity)
+            sim.set_body_velocity(pb, plan.velocity)
         else:
-            _add_impulse(sim, pb, scene)
+            sim.add_body_load(pb, plan.acceleration, 0.0, p.launch_duration)
     o, run = scene.outputs, scene.run
     v_rest = REST_FACTOR * math.sqrt(max(g, 1e-12) * r)
+    pre_surface = free_surface_profile(vertices, 0.0, scene.bed.width)
+    n_flight = class_defaults.CLASS_FLIGHT_SAMPLES
+    ric_travel, ric_clear = class_defaults.CLASS_RICOCHET_TRAVEL * r, class_defaults.CLASS_RICOCHET_CLEARANCE * r
     rows: dict[str, list] = {k: [] for k in ("time", "position", "velocity", "spin", "in_contact", "contact_force")}
 
     def sample() -> tuple[bool, float, float]:
@@ -176,7 +238,8 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         flush_track()
         writer.append_energies(sim.energy_history(clear=True))
         writer.write_checkpoint(sim.save_state(), sim.time, sim.step_count, frame, first_contact=first_contact,
-                                rest_since=rest_since, surface_top=top, sample_steps=sample_steps, next_frame=next_frame)
+                                rest_since=rest_since, surface_top=top, sample_steps=sample_steps, next_frame=next_frame,
+                                free_run=free_run, free_x0=free_x0)
 
     def write_frame() -> int:
         return record_frame(writer, sim, scene)
@@ -202,12 +265,24 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
             resting = first_contact == first_contact and speed < v_rest and spin < v_rest
             rest_since = (rest_since if rest_since == rest_since else t) if resting else math.nan
             cx, cy = rows["position"][-1]
-            if t >= run.duration:
-                reason = f"duration {run.duration:g} s reached"
-            elif run.stop_at_rest and resting and t - rest_since >= run.rest_time:
+            # The current contact-free run after the first contact (a flight once it is n_flight samples long).
+            if first_contact == first_contact and not touching:
+                free_run += 1
+                if free_run == 1:
+                    free_x0 = cx
+            else:
+                free_run, free_x0 = 0, math.nan
+            flying = free_run >= n_flight
+            clearance = cy - r - float(pre_surface(cx)) if flying else -math.inf
+            if run.stop_at_rest and resting and t - rest_since >= run.rest_time:
                 reason = f"projectile at rest (speed < {v_rest:.3g} m/s) for {run.rest_time:g} s"
             elif run.stop_when_left and (cx - r > scene.bed.width or cx + r < 0.0 or cy - r > top + 10 * p.diameter):
-                reason = "projectile left the bin"
+                reason = LEFT_BIN
+            elif run.stop_at_ricochet and flying and (abs(cx - free_x0) >= ric_travel or clearance >= ric_clear):
+                reason = (f"ricochet: airborne for {abs(cx - free_x0) / r:.3g} r, bottom {clearance / r:.3g} r above the "
+                          "pre-impact surface")
+            elif t >= run.duration:
+                reason = f"duration {run.duration:g} s reached"
             if t >= next_frame or reason is not None:
                 next_frame = next_frame_time(t, next_frame, o.frame_interval)
                 write_checkpoint(write_frame())
@@ -216,7 +291,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
     with open_run(path) as done:
         tr = done.track
         balance = done.energies.get("balance_relative")
-    summary = _impact_summary(scene, sim, tr, surface_y, first_contact, reason, time.monotonic() - wall0)
+    summary = _impact_summary(scene, sim, tr, plan, pre_surface, first_contact, reason, time.monotonic() - wall0)
     summary["energy_balance_relative_max"] = float(np.nanmax(balance)) if balance is not None and len(balance) else None
     summary.update(bed_quality)
     writer.write_summary(summary)
@@ -226,35 +301,77 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
     return summary
 
 
-def _add_impulse(sim: _core.Simulation, body: int, scene: Scene) -> None:
-    p = scene.projectile
-    theta = math.radians(p.angle_deg)
-    a = p.speed / p.launch_duration
-    sim.add_body_load(body, (a * math.cos(theta), -a * math.sin(theta)), 0.0, p.launch_duration)
+def contact_velocity(time, position, velocity, in_contact, touch_y: float, g: float) -> tuple[float, tuple[float, float]]:
+    """Time (s) and velocity (m/s) of the first contact, from a sampled free flight.
+
+    time (n,) s, position (n, 2) m (disk centre), velocity (n, 2) m/s, in_contact (n,) bool;
+    touch_y : m, centre height at which the disk touches the surface; g : m/s^2 (along -y).
+    The last sample without contact is advanced ballistically to the time its centre reaches
+    `touch_y`, clamped to the interval up to the first sample in contact (the contact began
+    somewhere in it): the velocity before any deceleration. (NaN, (NaN, NaN)) without contact.
+    """
+    hit = np.flatnonzero(np.asarray(in_contact, dtype=bool))
+    if hit.size == 0:
+        return math.nan, (math.nan, math.nan)
+    b = int(hit[0])
+    if b == 0:
+        return float(time[0]), (float(velocity[0][0]), float(velocity[0][1]))
+    a = b - 1
+    (ya, vxa, vya), span = (float(position[a][1]), float(velocity[a][0]), float(velocity[a][1])), float(time[b] - time[a])
+    # ya + vya s - g s^2 / 2 = touch_y: the first non-negative root
+    if g > 0.0:
+        disc = vya * vya + 2.0 * g * (ya - touch_y)
+        s = (vya + math.sqrt(disc)) / g if disc >= 0.0 else span
+    else:
+        s = (touch_y - ya) / vya if vya < 0.0 else span
+    s = min(max(s, 0.0), span)
+    return float(time[a]) + s, (vxa, vya - g * s)
 
 
-def _impact_summary(scene: Scene, sim: _core.Simulation, track: dict, surface_y: float, first_contact: float, reason: str, wall: float) -> dict:
+def _impact_summary(scene: Scene, sim: _core.Simulation, track: dict, plan: Launch, pre_surface, first_contact: float,
+                    reason: str, wall: float) -> dict:
     r = 0.5 * scene.projectile.diameter
+    p = scene.projectile
     pos = np.asarray(track["position"])
     vel = np.asarray(track["velocity"])
     contact = np.asarray(track["in_contact"], dtype=bool)
-    hit = np.flatnonzero(contact)
-    v_in = vel[hit[0]] if hit.size else vel[-1]
+    g = plan.gravity
+    touch_y = plan.touch[1] if math.isfinite(plan.touch[1]) else plan.surface_y + r
+    t_c, v_in = contact_velocity(track["time"], pos, vel, contact, touch_y, g)
+    if not contact.any():
+        v_in = (float(vel[-1, 0]), float(vel[-1, 1]))
+    speed_in = math.hypot(*v_in)
+    angle_in = math.degrees(math.atan2(-v_in[1], v_in[0]))
+    tr = Track(np.asarray(track["time"]), pos, vel, np.asarray(track["spin"]), contact,
+               np.asarray(track["contact_force"]), r)
+    cls = classify_impact(tr, pre_surface, gravity=max(g, 1e-12), rest_time=scene.run.rest_time, left_bin=reason == LEFT_BIN)
     history_balance = float(sim.energies.get("balance_relative", float("nan")))
     return {
         "kind": "impact",
-        "angle_deg": scene.projectile.angle_deg,
-        "speed_m_s": scene.projectile.speed,
-        "launch": scene.projectile.launch,
+        "angle_deg": p.angle_deg,
+        "speed_m_s": p.speed,
+        "launch": p.launch,
+        "launch_at": p.launch_at,
         # v / sqrt(g r); None without gravity (no Froude scaling exists then)
-        "froude": scene.projectile.speed / math.sqrt(scene.gravity.g * r) if scene.gravity.g > 0 else None,
-        "surface_y_m": surface_y,
+        "froude": p.speed / math.sqrt(scene.gravity.g * r) if scene.gravity.g > 0 else None,
+        "surface_y_m": plan.surface_y,
+        "start_m": [float(plan.start[0]), float(plan.start[1])],
+        "start_gap_m": float(plan.start_gap),
         "first_contact_s": None if first_contact != first_contact else first_contact,
+        # the velocity just before the first contact (the last free sample advanced ballistically)
+        "contact_time_s": None if t_c != t_c else t_c,
+        "speed_at_contact_m_s": speed_in,
+        "angle_at_contact_deg": angle_in,
         "impact_velocity_m_s": [float(v_in[0]), float(v_in[1])],
-        "impact_angle_deg": float(math.degrees(math.atan2(-v_in[1], v_in[0]))),
+        "impact_angle_deg": angle_in,
+        "class": cls.label,
+        "class_reason": cls.reason,
+        "class_provisional": cls.provisional,
+        "n_hops": cls.n_hops,
+        "crater_depth_m": cls.max_depth,
         "final_velocity_m_s": [float(vel[-1, 0]), float(vel[-1, 1])],
         "final_position_m": [float(pos[-1, 0]), float(pos[-1, 1])],
-        "deepest_bottom_below_surface_m": float(surface_y - (pos[:, 1].min() - r)),
+        "deepest_bottom_below_surface_m": float(plan.surface_y - (pos[:, 1].min() - r)),
         "stop_reason": reason,
         "simulated_time_s": sim.time,
         "steps": sim.step_count,

@@ -1,4 +1,39 @@
-"""The projectile: its quad mesh and where and how it is launched."""
+"""The projectile: its quad mesh and where and how it is launched.
+
+Two definitions of an impact (``projectile.launch_at``):
+
+``"contact"`` (the default)
+    ``speed`` and ``angle_deg`` are the velocity *at first contact*. The disk is
+    placed on the ballistic parabola, under the impact's gravity g (zero when
+    ``effects.gravity`` is off), that brings its bottom onto the surface at the
+    aim point with that velocity. With the touch point T (the disk centre above
+    aim_x, lowered until it touches the grains, :func:`dfem.bed.touch_height`;
+    about surface_y + r) and the touch velocity v_T = V (cos θ, -sin θ), a time τ before
+    the touch the disk is at
+
+        x = x_T - V cos θ τ,   y = y_T + V sin θ τ - g τ² / 2,
+        v = (V cos θ, -V sin θ + g τ),
+
+    and τ is the smaller root of  V sin θ τ - g τ²/2 = start_height  (the last time
+    the disk is ``start_height`` above the touch point before it lands). A slow,
+    shallow shot whose path never rises that high (apex V² sin²θ / 2g below
+    ``start_height``) starts at the apex, τ = V sin θ / g; :attr:`Launch.start_gap`
+    says how high that is.
+
+``"start"``
+    The reference study's set-up: ``speed`` and ``angle_deg`` are the launch
+    velocity, and the disk starts ``start_height`` above the surface on the
+    *straight* line through the aim point (gravity then bends slow shots: a nominal
+    20° at 1 m/s reaches the bed at about 39°).
+
+With ``launch = "impulse"`` the disk starts at rest and a uniform acceleration a
+acts on it during [0, T_L), T_L = ``launch_duration``, together with gravity. For
+it to leave the impulse at the point P1 with the velocity v1 computed above,
+``a + g_vec = v1 / T_L`` and it starts at ``P0 = P1 - v1 T_L / 2``: both exact for
+a constant load (the engine changes the velocity by exactly a x T_L). In the
+``"start"`` mode the old rule is kept: a = V / T_L along the straight line,
+gravity not compensated.
+"""
 
 from __future__ import annotations
 
@@ -19,22 +54,59 @@ def mesh(scene: Scene, centre: tuple[float, float] = (0.0, 0.0)) -> tuple[np.nda
 
 @dataclass(frozen=True)
 class Launch:
-    """Where the projectile starts and how fast it goes."""
+    """Where the projectile starts and how it is set going (SI units, y up)."""
 
     start: tuple[float, float]  #: disk centre at t = 0, m
-    velocity: tuple[float, float]  #: launch velocity, m/s
-    aim: tuple[float, float]  #: point of the free surface the straight path meets, m
+    velocity: tuple[float, float]  #: velocity at t = 0 (velocity launch) or at the end of the impulse, m/s
+    aim: tuple[float, float]  #: point of the free surface the path meets, m
     surface_y: float  #: free-surface height under the aim point, m
+    acceleration: tuple[float, float] = (0.0, 0.0)  #: impulse body load during [0, launch_duration), m/s^2
+    touch: tuple[float, float] = (math.nan, math.nan)  #: disk centre when its bottom reaches the aim point, m
+    touch_velocity: tuple[float, float] = (math.nan, math.nan)  #: velocity there (launch_at = "contact"), m/s
+    flight_time: float = math.nan  #: s, from the end of the launch (t = 0, or the impulse's end) to the touch
+    start_gap: float = math.nan  #: m, height of the disk above its touch height where the free flight begins
+    gravity: float = 0.0  #: m/s^2, the g the path was computed for
 
 
-def launch(scene: Scene, surface_y: float) -> Launch:
+def impact_gravity(scene: Scene) -> float:
+    """The gravitational acceleration of an impact, m/s^2: ``gravity.g``, or 0 with ``effects.gravity`` off."""
+    return scene.gravity.g if scene.effects.gravity else 0.0
+
+
+def ballistic_state(touch, touch_velocity, g: float, tau: float) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Centre (m) and velocity (m/s) a time `tau` (s) before reaching `touch` with `touch_velocity`
+    on a free flight under gravity `g` (m/s^2, acting along -y)."""
+    (xt, yt), (vx, vy) = touch, touch_velocity
+    return (xt - vx * tau, yt - vy * tau - 0.5 * g * tau * tau), (vx, vy + g * tau)
+
+
+def rise_time(speed: float, angle_deg: float, g: float, height: float) -> float:
+    """Time (s) before the touch at which a shot arriving at `speed` (m/s) and `angle_deg` (below the
+    horizontal) under gravity `g` (m/s^2) was `height` (m) above the touch point: the smaller root of
+    ``V sin(theta) tau - g tau^2 / 2 = height``, or the time of the apex when the path never rises that
+    high (and ``inf`` for a path that never rises that high without gravity, V sin(theta) = 0)."""
+    vs = speed * math.sin(math.radians(angle_deg))
+    if height <= 0.0:
+        return 0.0
+    if g <= 0.0:
+        return height / vs if vs > 0.0 else math.inf
+    disc = vs * vs - 2.0 * g * height
+    if disc <= 0.0:
+        return vs / g  # the apex
+    # smaller root, written without cancellation: 2 h / (vs + sqrt(vs^2 - 2 g h))
+    return 2.0 * height / (vs + math.sqrt(disc))
+
+
+def launch(scene: Scene, surface_y: float, touch_y: float | None = None) -> Launch:
     """Start point and velocity for an impact on a surface at height `surface_y` (m).
 
-    The disk travels toward +x at ``angle_deg`` below the horizontal. Its straight
-    path (gravity neglected, as in the reference study) touches the surface at the
-    aim point; it starts ``start_height`` above the surface along that path. With an
-    impulse launch it starts at rest half the launch distance further back, so that
-    it is on the same path at full speed when the impulse ends.
+    The disk travels toward +x; ``launch_at = "contact"`` puts it on the ballistic path
+    that meets the aim point at ``speed`` and ``angle_deg``, ``"start"`` on the straight
+    path of the reference study (see the module doc). `touch_y` (m) is the centre height
+    at which the disk above the aim point touches the bed (:func:`dfem.bed.touch_height`;
+    default ``surface_y + r``); the ``"start"`` mode always uses ``surface_y + r``.
+    Raises ValueError when the start puts the disk outside the bin, or when a shot
+    without gravity cannot rise to ``start_height``.
     """
     p = scene.projectile
     r = 0.5 * p.diameter
@@ -42,14 +114,41 @@ def launch(scene: Scene, surface_y: float) -> Launch:
     d = (math.cos(theta), -math.sin(theta))
     aim_x = p.aim_x if p.aim_x is not None else 0.5 * scene.bed.width
     touch = (aim_x, surface_y + r)  # centre when the bottom reaches the surface
-    back = p.start_height / math.sin(theta)
-    start = (touch[0] - back * d[0], touch[1] - back * d[1])
-    if p.launch == "impulse":
-        run = 0.5 * p.speed * p.launch_duration
-        start = (start[0] - run * d[0], start[1] - run * d[1])
-    if start[0] - r < 0.0:
+    g = impact_gravity(scene)
+    if p.launch_at == "contact" and touch_y is not None:
+        touch = (aim_x, float(touch_y))
+    if p.launch_at == "start":
+        back = p.start_height / math.sin(theta)
+        start = (touch[0] - back * d[0], touch[1] - back * d[1])
+        velocity = (p.speed * d[0], p.speed * d[1])
+        accel = (0.0, 0.0)
+        if p.launch == "impulse":
+            run = 0.5 * p.speed * p.launch_duration
+            start = (start[0] - run * d[0], start[1] - run * d[1])
+            a = p.speed / p.launch_duration
+            accel = (a * d[0], a * d[1])
+        plan = Launch(start=start, velocity=velocity, aim=(aim_x, surface_y), surface_y=surface_y, acceleration=accel,
+                      start_gap=p.start_height, gravity=g)
+    else:
+        v_touch = (p.speed * d[0], p.speed * d[1])
+        tau = rise_time(p.speed, p.angle_deg, g, p.start_height)
+        if not math.isfinite(tau):
+            raise ValueError(
+                f"projectile.speed = {p.speed!r} at projectile.angle_deg = {p.angle_deg!r} without gravity never rises "
+                f"projectile.start_height = {p.start_height!r} m above the surface: give a speed > 0, "
+                "or projectile.start_height = 0, or projectile.launch_at = 'start'")
+        p1, v1 = ballistic_state(touch, v_touch, g, tau)
+        start, accel = p1, (0.0, 0.0)
+        if p.launch == "impulse":
+            T = p.launch_duration
+            start = (p1[0] - 0.5 * v1[0] * T, p1[1] - 0.5 * v1[1] * T)
+            accel = (v1[0] / T, v1[1] / T + g)  # a + (0, -g) = v1 / T
+        plan = Launch(start=start, velocity=v1, aim=(aim_x, surface_y), surface_y=surface_y, acceleration=accel,
+                      touch=touch, touch_velocity=v_touch, flight_time=tau, start_gap=p1[1] - touch[1], gravity=g)
+    left = plan.start[0] - r  # the path runs toward +x: the start is its leftmost point
+    if left < 0.0:
         raise ValueError(
-            f"projectile start x = {start[0]:.4f} m puts the disk outside the bin (its left edge at "
-            f"{start[0] - r:.4f} m < 0): aim further right (projectile.aim_x), lower projectile.start_height or steepen projectile.angle_deg"
+            f"projectile start x = {plan.start[0]:.4f} m puts the disk outside the bin (its left edge at "
+            f"{left:.4f} m < 0): aim further right (projectile.aim_x), lower projectile.start_height or steepen projectile.angle_deg"
         )
-    return Launch(start=start, velocity=(p.speed * d[0], p.speed * d[1]), aim=(aim_x, surface_y), surface_y=surface_y)
+    return plan

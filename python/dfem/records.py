@@ -8,6 +8,7 @@ import numpy as np
 
 from .analysis import FieldFrame, ImpactRecord, Track
 from .io import open_run
+from .impact import LEFT_BIN
 from .scene import from_toml
 
 # Frames with stress or contacts handed to the stress maps and force networks.
@@ -70,6 +71,8 @@ def impact_record(path: str | Path, label: str | None = None) -> ImpactRecord:
             fields=tuple(fields),
             label=label or Path(path).stem,
             bed_label=str(run.attrs.get("bed_source", "")) or None,
+            rest_time=scene.run.rest_time,
+            left_bin=str(run.attrs.get("stop_reason", "")) == LEFT_BIN,
         )
 
 

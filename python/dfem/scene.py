@@ -155,10 +155,17 @@ class Projectile:
 
     diameter: float = paper.PROJECTILE_DIAMETER  #: m
     refinement: int = 0  #: quad mesh level: 32 x 4^level quads
-    start_height: float = paper.START_HEIGHT  #: m, gap between the disk and the surface at the start
-    angle_deg: float = 30.0  #: degrees from the horizontal, in (0, 90]
-    speed: float = 5.0  #: m/s
-    aim_x: float | None = None  #: m, where the straight path meets the surface (default: mid-bin)
+    #: m, gap between the disk and the surface where its free flight begins (with launch_at = "contact",
+    #: or the apex of its path if that is lower: a slow, shallow shot never rises 2.2 cm)
+    start_height: float = paper.START_HEIGHT
+    angle_deg: float = 30.0  #: degrees below the horizontal, in (0, 90], at contact or at launch (see launch_at)
+    speed: float = 5.0  #: m/s, at contact or at launch (see launch_at)
+    aim_x: float | None = None  #: m, where the path meets the surface (default: mid-bin)
+    #: what speed and angle_deg mean: "contact" (the velocity when the disk first touches the bed at aim_x;
+    #: it starts on the ballistic path under gravity that gets it there) or "start" (the launch velocity
+    #: on the straight path through aim_x, start_height above the surface: the reference study's set-up,
+    #: where gravity bends slow shots)
+    launch_at: str = "contact"
     launch: str = "velocity"  #: "velocity" (initial velocity) or "impulse" (acceleration over launch_duration)
     launch_duration: float = paper.LAUNCH_DURATION  #: s
     rigid: bool = False  #: rigid disk instead of deformable quads
@@ -189,12 +196,16 @@ class Outputs:
 
 @dataclass
 class Run:
-    """Length and stop conditions of an impact."""
+    """Length and stop conditions of an impact: it runs until its class is decided, at most ``duration``."""
 
-    duration: float = 0.2  #: s
+    #: s, the longest the impact runs; it ends earlier once the class is resolved (the three stops
+    #: below); a run that reaches it is classified "unresolved"
+    duration: float = 0.5
     stop_at_rest: bool = True  #: stop once the projectile has been at rest for rest_time
     rest_time: float = 0.02  #: s
     stop_when_left: bool = True  #: stop once the projectile has left the bin
+    #: stop once a contact-free flight is a ricochet (travelled a diameter, or its bottom a radius above the surface)
+    stop_at_ricochet: bool = True
 
 
 @dataclass
@@ -333,6 +344,8 @@ _RULES: dict[str, tuple[str, Any]] = {
     "projectile.speed": ("must be finite and >= 0 (m/s)", _nonneg),
     "projectile.aim_x": ("must be None or finite (m)", lambda v: v is None or math.isfinite(v)),
     "projectile.launch": ("must be 'velocity' or 'impulse'", lambda v: v in ("velocity", "impulse")),
+    "projectile.launch_at": ("must be 'contact' (speed and angle at first contact) or 'start' (at launch, "
+                             "on the straight path)", lambda v: v in ("contact", "start")),
     "projectile.launch_duration": ("must be finite and > 0 (s)", _positive),
     "outputs.frame_interval": ("must be finite and > 0 (s)", _positive),
     "outputs.track_interval": ("must be finite and > 0 (s)", _positive),

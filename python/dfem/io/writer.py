@@ -516,7 +516,8 @@ class RunWriter(_RunFile):
         return self._columns("track")
 
     def set_track_attrs(self, **attrs):
-        """Set attributes of ``/track``: radius (m), angle_deg, speed (m/s), aim_x (m), surface_y (m), launch."""
+        """Set attributes of ``/track``: radius (m), angle_deg, speed (m/s), aim_x (m), surface_y (m), touch_y (m,
+        disk centre height at the touch above aim_x), launch, launch_at."""
         room = sum(_room((trailing, dtype, _ROWS_CHUNK), 0) for trailing, dtype in TRACK_FIELDS.values())
         with self._writing("the track attributes", room) as f:
             self._track_table()

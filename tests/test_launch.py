@@ -1,0 +1,194 @@
+"""Impacts defined at contact: the ballistic launch, checked against its theory and in the engine.
+
+The disk must reach the bed at the aim point with the requested speed and angle
+(``projectile.launch_at = "contact"``), with an initial velocity or with the
+reference study's 1 ms impulse, under gravity; the ``"start"`` mode keeps the
+study's straight-line set-up. The engine runs use a tiny bed (about 100 grains,
+settled under constant gravity for 0.3 s with mass scaling, still to 1e-6 m/s
+rms) and stop a few milliseconds after the contact.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from dfem import io
+from dfem.bed import touch_height
+from dfem.impact import contact_velocity, impact
+from dfem.projectile import launch, rise_time
+from dfem.scene import from_dict, from_toml, preset
+from dfem.settle import settle
+
+G = 9.81
+
+# The tiny bed is settled with mass scaling (it rests under its true weight: the impact says so).
+pytestmark = pytest.mark.filterwarnings("ignore:.*mass scaling:RuntimeWarning")
+
+TINY = """
+preset = "small"
+[bed]
+width = 0.06
+depth = 0.01
+[gravity]
+schedule = "constant"
+[settle]
+max_time = 0.3
+mass_scaling = 16.0
+frame_interval = 0.05
+[numerics]
+threads = 2
+[effects]
+stress_output = false
+"""
+
+
+def scene(angle, speed, kind="velocity", at="contact", **projectile):
+    return from_dict({"projectile": {"angle_deg": angle, "speed": speed, "launch": kind, "launch_at": at,
+                                     "aim_x": 0.1, **projectile}}, base=preset("small"))
+
+
+def fly(plan, scene_, t):
+    """Centre and velocity a time t after t = 0, integrated by hand: the impulse phase (constant
+    acceleration a - g for launch_duration from rest) and then free flight under g."""
+    p = scene_.projectile
+    x0, v0, a = np.array(plan.start), np.array(plan.velocity), np.array(plan.acceleration)
+    g = np.array([0.0, -plan.gravity])
+    if p.launch == "impulse":
+        T = p.launch_duration
+        x0 = x0 + 0.5 * (a + g) * T * T
+        v0 = (a + g) * T
+        t = t - T
+    return x0 + v0 * t + 0.5 * g * t * t, v0 + g * t
+
+
+@pytest.mark.parametrize("kind", ["velocity", "impulse"])
+@pytest.mark.parametrize("angle, speed", [(20.0, 1.0), (45.0, 3.0), (70.0, 7.0), (90.0, 2.0), (30.0, 0.5)])
+def test_the_path_reaches_the_touch_point_with_the_requested_velocity(angle, speed, kind):
+    # Integrate the launch forward (by hand, not with the formulas of dfem.projectile) to the
+    # flight time it reports: the centre must be at the touch point with v = V (cos t, -sin t).
+    sc = scene(angle, speed, kind)
+    touch_y = 0.05 + sc.projectile.diameter / 2 + 1.0e-4
+    plan = launch(sc, 0.05, touch_y)
+    t_end = plan.flight_time + (sc.projectile.launch_duration if kind == "impulse" else 0.0)
+    x, v = fly(plan, sc, t_end)
+    th = math.radians(angle)
+    np.testing.assert_allclose(x, [0.1, touch_y], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(v, [speed * math.cos(th), -speed * math.sin(th)], rtol=0, atol=1e-12)
+    # Where the free flight begins the disk is start_height above the touch point, or at the apex
+    # of a path that never rises that high (V^2 sin^2 / 2g).
+    apex = (speed * math.sin(th)) ** 2 / (2 * G)
+    assert plan.start_gap == pytest.approx(min(sc.projectile.start_height, apex), rel=1e-9)
+    if kind == "impulse":  # starts at rest: the velocity change of the impulse is v1 + g T
+        assert np.hypot(*plan.acceleration) * sc.projectile.launch_duration > 0
+
+
+def test_without_gravity_the_path_is_straight():
+    sc = from_dict({"effects": {"gravity": False}}, base=scene(20.0, 1.0))
+    plan = launch(sc, 0.05)
+    th = math.radians(20.0)
+    assert plan.gravity == 0.0
+    assert plan.velocity == pytest.approx((math.cos(th), -math.sin(th)), abs=1e-15)
+    assert plan.start_gap == pytest.approx(sc.projectile.start_height)
+    assert rise_time(1.0, 20.0, 0.0, 0.0) == 0.0
+
+
+def test_the_start_mode_is_the_straight_line_set_up():
+    # launch_at = "start": start_height above the surface on the straight line through the aim
+    # point at the launch velocity; with the impulse half the launch distance further back.
+    for kind in ("velocity", "impulse"):
+        sc = scene(20.0, 1.0, kind, at="start", aim_x=0.13)
+        p, r, th = sc.projectile, sc.projectile.diameter / 2, math.radians(20.0)
+        d = np.array([math.cos(th), -math.sin(th)])
+        back = p.start_height / math.sin(th) + (0.5 * p.speed * p.launch_duration if kind == "impulse" else 0.0)
+        plan = launch(sc, 0.05)
+        np.testing.assert_allclose(plan.start, np.array([0.13, 0.05 + r]) - back * d, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(plan.velocity, p.speed * d, rtol=0, atol=1e-15)
+        if kind == "impulse":
+            np.testing.assert_allclose(plan.acceleration, p.speed / p.launch_duration * d, rtol=1e-15)
+
+
+def test_a_start_outside_the_bin_is_named():
+    with pytest.raises(ValueError, match="outside the bin"):
+        launch(scene(20.0, 1.0, aim_x=0.02), 0.05)
+
+
+def test_touch_height_is_exact_for_an_edge_and_a_vertex():
+    r = 0.008
+    flat = np.array([[[-1.0, 0.0], [1.0, 0.0], [0.0, -1.0]]])
+    assert touch_height(flat, 0.3, r) == pytest.approx(r, abs=1e-15)
+    # a lone corner at (3 mm, 1 mm): touched by the disk's lower arc, y + sqrt(r^2 - u^2)
+    spike = np.array([[[0.003, 0.001], [0.003, -0.01], [0.0031, -0.01]]])
+    assert touch_height(spike, 0.0, r) == pytest.approx(0.001 + math.sqrt(r * r - 0.003**2), rel=1e-12)
+    # a 45 degree slope y = x: tangent where the circle's normal is perpendicular to it, r sqrt(2)
+    slope = np.array([[[-0.05, -0.05], [0.05, 0.05], [0.05, -0.05]]])
+    assert touch_height(slope, 0.0, r) == pytest.approx(r * math.sqrt(2.0), rel=1e-12)
+    assert math.isnan(touch_height(flat + [5.0, 0.0], 0.0, r))
+
+
+def test_contact_velocity_advances_the_last_free_sample_ballistically():
+    # A free fall sampled at 1 ms that reaches touch_y = 0 between samples 3 and 4.
+    t = np.arange(6) * 1e-3
+    y0, vy0 = 0.01, -3.0
+    y = y0 + vy0 * t - 0.5 * G * t * t
+    pos = np.column_stack([t, y])
+    vel = np.column_stack([np.ones(6), vy0 - G * t])
+    contact = y <= 0.0
+    tc, v = contact_velocity(t, pos, vel, contact, 0.0, G)
+    t_exact = (vy0 + math.sqrt(vy0 * vy0 + 2 * G * y0)) / G  # y0 + vy0 t - g t^2/2 = 0
+    assert tc == pytest.approx(t_exact, rel=1e-12)
+    assert v[1] == pytest.approx(vy0 - G * t_exact, rel=1e-12) and v[0] == 1.0
+    assert math.isnan(contact_velocity(t, pos, vel, np.zeros(6, bool), 0.0, G)[0])
+
+
+@pytest.fixture(scope="module")
+def tiny_bed(tmp_path_factory):
+    path = tmp_path_factory.mktemp("bed") / "tiny_settled_bed.h5"
+    settle(from_toml(TINY), path, quiet=True)
+    return path
+
+
+SHOTS = {(20.0, 1.0): dict(start_height=0.003, duration=0.0125), (70.0, 7.0): dict(start_height=0.022, duration=0.0045)}
+
+
+@pytest.mark.parametrize("kind", ["velocity", "impulse"])
+@pytest.mark.parametrize("angle, speed", list(SHOTS))
+def test_the_disk_reaches_the_bed_at_the_requested_angle_and_speed(tiny_bed, tmp_path, angle, speed, kind):
+    shot = SHOTS[(angle, speed)]
+    sc = from_dict({"projectile": {"angle_deg": angle, "speed": speed, "launch": kind, "aim_x": 0.04,
+                                   "start_height": shot["start_height"]},
+                    "run": {"duration": shot["duration"] + (1e-3 if kind == "impulse" else 0.0)},
+                    "outputs": {"frame_interval": 0.02}}, base=from_toml(TINY))
+    out = tmp_path / "shot.h5"
+    s = impact(tiny_bed, out, sc, quiet=True)
+    assert s["first_contact_s"] is not None, s["stop_reason"]
+    assert abs(s["angle_at_contact_deg"] - angle) < 0.5, s
+    assert abs(s["speed_at_contact_m_s"] / speed - 1) < 0.01, s
+    assert s["impact_angle_deg"] == s["angle_at_contact_deg"]
+    assert math.hypot(*s["impact_velocity_m_s"]) == pytest.approx(s["speed_at_contact_m_s"], rel=1e-12)
+    # The track itself: the last sample before contact is on the requested path (less than one
+    # sample interval, g dt, from the contact velocity).
+    with io.open_run(out) as run:
+        tr = run.track
+        i = int(np.argmax(np.asarray(tr["in_contact"]))) - 1
+        v = np.asarray(tr["velocity"][i])
+        dt = sc.outputs.track_interval
+    assert abs(math.degrees(math.atan2(-v[1], v[0])) - angle) < 0.5
+    assert abs(np.hypot(*v) / speed - 1) < 0.01 + G * dt / speed
+
+
+def test_the_start_mode_launches_on_the_straight_line_in_the_engine(tiny_bed, tmp_path):
+    # launch_at = "start": the first sample is the launch itself, V along the nominal angle,
+    # and gravity then steepens the path, so the disk reaches the bed steeper and faster.
+    sc = from_dict({"projectile": {"angle_deg": 70.0, "speed": 3.0, "launch_at": "start", "aim_x": 0.04},
+                    "run": {"duration": 0.012}, "outputs": {"frame_interval": 0.02}}, base=from_toml(TINY))
+    s = impact(tiny_bed, tmp_path / "start.h5", sc, quiet=True)
+    with io.open_run(tmp_path / "start.h5") as run:
+        v0, x0 = np.asarray(run.track["velocity"][0]), np.asarray(run.track["position"][0])
+    th = math.radians(70.0)
+    np.testing.assert_allclose(v0, [3.0 * math.cos(th), -3.0 * math.sin(th)], rtol=1e-12)
+    r = sc.projectile.diameter / 2
+    back = sc.projectile.start_height / math.sin(th)
+    np.testing.assert_allclose(x0, [0.04 - back * math.cos(th), s["surface_y_m"] + r + sc.projectile.start_height],
+                               rtol=0, atol=1e-9)
+    assert s["angle_at_contact_deg"] > 70.0 and s["speed_at_contact_m_s"] > 3.0
