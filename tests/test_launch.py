@@ -165,6 +165,8 @@ def test_the_disk_reaches_the_bed_at_the_requested_angle_and_speed(tiny_bed, tmp
     assert abs(s["angle_at_contact_deg"] - angle) < 0.5, s
     assert abs(s["speed_at_contact_m_s"] / speed - 1) < 0.01, s
     assert s["impact_angle_deg"] == s["angle_at_contact_deg"]
+    # Stopped by the duration a few ms after the contact: the class is not decided yet.
+    assert s["stop_reason"].startswith("duration") and s["class"] == "unresolved" and s["class_reason"]
     assert math.hypot(*s["impact_velocity_m_s"]) == pytest.approx(s["speed_at_contact_m_s"], rel=1e-12)
     # The track itself: the last sample before contact is on the requested path (less than one
     # sample interval, g dt, from the contact velocity).
@@ -192,3 +194,21 @@ def test_the_start_mode_launches_on_the_straight_line_in_the_engine(tiny_bed, tm
     np.testing.assert_allclose(x0, [0.04 - back * math.cos(th), s["surface_y_m"] + r + sc.projectile.start_height],
                                rtol=0, atol=1e-9)
     assert s["angle_at_contact_deg"] > 70.0 and s["speed_at_contact_m_s"] > 3.0
+
+
+def test_an_impact_scene_that_changes_the_beds_materials_is_refused(tiny_bed, tmp_path):
+    # The bed rests under its own materials: a scene with other grain density or friction would
+    # fire into a bed out of equilibrium. Refused, naming each field with both values.
+    sc = from_dict({"materials": {"friction": 0.3, "grain": {"density": 3000.0}}}, base=from_toml(TINY))
+    with pytest.raises(ValueError) as e:
+        impact(tiny_bed, tmp_path / "x.h5", sc, quiet=True)
+    msg = str(e.value)
+    bed = from_toml(TINY).materials
+    assert f"materials.friction = 0.3 (the bed has {bed.friction!r})" in msg
+    assert f"materials.grain.density = 3000.0 (the bed has {bed.grain.density!r})" in msg
+    assert "restitution" not in msg and "settle a bed with these materials" in msg
+    assert not (tmp_path / "x.h5").exists()
+    # The disk's material is the impact's own: no refusal.
+    ok = from_dict({"materials": {"disk": {"density": 7800.0}}, "projectile": {"aim_x": 0.04, "speed": 7.0, "angle_deg": 70.0},
+                    "run": {"duration": 1e-3}}, base=from_toml(TINY))
+    assert impact(tiny_bed, tmp_path / "steel.h5", ok, quiet=True)["first_contact_s"] is None
