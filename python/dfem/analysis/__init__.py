@@ -15,11 +15,13 @@ Modules, one idea each:
 - :mod:`.track`     the projectile Track and surface helpers
 - :mod:`.crater`    transient crater depth
 - :mod:`.classify`  impact classes and the Froude number
+- :mod:`.behaviour` class probabilities per cell and the full-stop / ricochet boundary
 - :mod:`.stress`    von Mises stress, contact force network, disk kinetic energy
 - :mod:`.figures`   one function per figure, each returning a Figure
 - :mod:`.report`    ImpactRecord, analyze (figures + metrics.json), analyze_many
 """
 
+from .behaviour import BehaviourMap, Boundary, Cell, behaviour_statistics, cell_statistics
 from .classify import CLASSES, ImpactClass, classify_impact, froude_number
 from .crater import CraterDepth, surface_crater_depth, transient_crater_depth
 from .geometry import (
@@ -47,6 +49,7 @@ from .track import Track
 from .voronoi import SetVoronoiResult, cell_outlines, set_voronoi
 
 __all__ = [
+    "BehaviourMap", "Boundary", "Cell", "behaviour_statistics", "cell_statistics",
     "CLASSES", "ImpactClass", "classify_impact", "froude_number",
     "CraterDepth", "surface_crater_depth", "transient_crater_depth",
     "SurfaceProfile", "free_surface_profile", "grain_areas", "grain_centroids", "grain_size", "grain_vertices",

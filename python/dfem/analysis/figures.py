@@ -9,6 +9,8 @@ and thresholds are parameters whose defaults are the paper's (see
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.colors import ListedColormap, LogNorm, Normalize
@@ -245,6 +247,80 @@ def behaviour_map(angles, speeds, labels, radius=defaults.PROJECTILE_RADIUS, gra
     return fig
 
 
+#: Markers of the cells that hold no class: only unresolved runs, or only failed ones.
+NO_CLASS_MARKERS = {
+    "unresolved": dict(marker="x", color="grey", label="unresolved only"),
+    "failed": dict(marker="X", color="darkorange", label="failed only"),
+}
+
+
+def behaviour_map_uncertain(behaviour, radius=defaults.PROJECTILE_RADIUS, gravity=defaults.GRAVITY, ax=None,
+                            title=None, annotate=True, min_alpha=0.25):
+    """Behaviour map with its uncertainty (paper Fig. 3, with replicates per cell).
+
+    behaviour : :class:`dfem.analysis.behaviour.BehaviourMap`, or result rows (list of
+        dicts, see :mod:`dfem.analysis.behaviour`) to compute it from.
+    Each cell shows the paper's marker of its majority class with opacity equal to the
+    agreement (majority fraction; at least ``min_alpha`` so that it stays visible) and,
+    with ``annotate``, the count ``k/n`` when not unanimous and the numbers of unresolved
+    (``u``) and failed (``f``) runs. Cells without a resolved run get their own grey /
+    orange marker: unresolved and failed runs are never drawn as a class. The black line
+    is the full-stop / ricochet boundary (P(ricochet) = 0.5) per angle, the grey band its
+    bootstrap spread (16th-84th percentile). radius : m and gravity : m/s^2 of the
+    Froude number v / sqrt(g r) on the top axis.
+    Returns Figure.
+    """
+    from .behaviour import BehaviourMap, behaviour_statistics
+
+    bm = behaviour if isinstance(behaviour, BehaviourMap) else behaviour_statistics(behaviour)
+    fig, ax = _new_axes(ax, figsize=(7.0, 4.8))
+    seen = set()
+    for c in bm.cells:
+        if c.majority is not None:
+            style = CLASS_MARKERS[c.majority]
+            label = style["label"] if c.majority not in seen else None
+            seen.add(c.majority)
+            alpha = max(min_alpha, float(c.agreement))
+            ax.scatter([c.speed_m_s], [c.angle_deg], marker=style["marker"], c=style["color"], s=44, alpha=alpha,
+                       label=label, edgecolors="none" if style["marker"] not in "x+" else None)
+        else:
+            kind = "failed" if c.n_failed and not c.n_unresolved else "unresolved"
+            style = NO_CLASS_MARKERS[kind]
+            ax.scatter([c.speed_m_s], [c.angle_deg], marker=style["marker"], c=style["color"], s=44,
+                       label=style["label"] if kind not in seen else None)
+            seen.add(kind)
+        if annotate:
+            notes = []
+            if c.majority is not None and c.agreement < 1.0:
+                notes.append(f"{c.counts[c.majority]}/{c.n}")
+            if c.n_unresolved:
+                notes.append(f"{c.n_unresolved}u")
+            if c.n_failed:
+                notes.append(f"{c.n_failed}f")
+            if notes:
+                ax.annotate(" ".join(notes), (c.speed_m_s, c.angle_deg), xytext=(0, -11), textcoords="offset points",
+                            ha="center", va="top", fontsize=6, color="dimgrey")
+    b = [x for x in bm.boundaries if math.isfinite(x.speed_m_s)]
+    if b:
+        ang = np.array([x.angle_deg for x in b])
+        ax.plot([x.speed_m_s for x in b], ang, color="black", lw=1.2,
+                label="boundary P(" + "+".join(bm.ricochet_classes) + ") = 0.5")
+        lo = np.array([x.low_m_s for x in b])
+        hi = np.array([x.high_m_s for x in b])
+        ok = np.isfinite(lo) & np.isfinite(hi)
+        if ok.any():
+            ax.fill_betweenx(ang[ok], lo[ok], hi[ok], color="grey", alpha=0.3, lw=0, label="boundary spread (bootstrap 16-84 %)")
+    ax.set_xlabel("impact speed (m/s)")
+    ax.set_ylabel("impact angle (deg from horizontal)")
+    scale = float(froude_number(1.0, radius, gravity))
+    top = ax.secondary_xaxis("top", functions=(lambda v: v * scale, lambda f: f / scale))
+    top.set_xlabel(r"Froude number $v/\sqrt{g r}$")
+    ax.legend(fontsize="x-small", loc="best")
+    if title:
+        ax.set_title(title)
+    return fig
+
+
 def stress_map(vertices, stress, modulus=defaults.GRAIN_YOUNG_MODULUS, ax=None,
                value_range=defaults.STRESS_MAP_RANGE, log=True, cmap="inferno", title=None):
     """Von Mises stress of every grain element normalised by Young's modulus (paper Appendix II).
@@ -332,6 +408,8 @@ __all__ = [
     "skin_depth_curves",
     "depth_versus_speed",
     "behaviour_map",
+    "behaviour_map_uncertain",
+    "NO_CLASS_MARKERS",
     "stress_map",
     "force_network_map",
     "kinetic_energy_plot",
