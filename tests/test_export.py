@@ -1,7 +1,5 @@
 """ParaView files, snapshots, movies and energy plots from run files."""
 
-import shutil
-import subprocess
 import sys
 import xml.etree.ElementTree as ET
 
@@ -248,22 +246,30 @@ def test_energy_figure_without_energies(tmp_path):
 # ---------------------------------------------------------------------------- movies
 
 
-def test_movie_falls_back_to_gif_without_ffmpeg(run_path, tmp_path, monkeypatch):
-    monkeypatch.setattr(export, "_ffmpeg_path", lambda: None)
-    with pytest.warns(RuntimeWarning, match="ffmpeg"):
-        out = export_movie(run_path, tmp_path / "movie.mp4", fps=10, dpi=40)
-    assert out == tmp_path / "movie.gif" and out.exists() and not (tmp_path / "movie.mp4").exists()
+def test_a_movie_is_an_mp4_from_the_imageio_ffmpeg_wheel_with_every_frame(run_path, tmp_path):
+    # No system ffmpeg needed: the wheel's executable writes it; read back, it holds every frame.
+    import imageio_ffmpeg
+
+    assert export._ffmpeg_path() == imageio_ffmpeg.get_ffmpeg_exe()
+    out = export_movie(run_path, tmp_path / "movie.mp4", fps=10, dpi=40)
+    assert out == tmp_path / "movie.mp4" and out.stat().st_size > 0
+    n_frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(out))
+    assert n_frames == N_FRAMES and seconds == pytest.approx(N_FRAMES / 10, abs=0.051)
+    reader = imageio_ffmpeg.read_frames(str(out))
+    meta = reader.__next__()
+    w, h = meta["size"]
+    frames = [np.frombuffer(f, np.uint8).reshape(h, w, 3) for f in reader]
+    assert len(frames) == N_FRAMES and w % 2 == 0 and h % 2 == 0
+    assert (frames[0] != frames[-1]).any()  # the frames differ: the disk moved
+    # A path without a suffix becomes an MP4.
+    assert export_movie(run_path, tmp_path / "plain", dpi=30, frames=[0]) == tmp_path / "plain.mp4"
+
+
+def test_a_gif_asked_for_is_a_gif(run_path, tmp_path):
+    out = export_movie(run_path, tmp_path / "movie.gif", fps=10, dpi=40)
     with Image.open(out) as gif:
         assert gif.format == "GIF" and gif.n_frames == N_FRAMES
         assert gif.info["duration"] == 100 and gif.info["loop"] == 0
-        sizes = set()
-        first = np.asarray(gif.convert("RGB"))
-        for k in range(gif.n_frames):
-            gif.seek(k)
-            sizes.add(gif.size)
-        last = np.asarray(gif.convert("RGB"))
-    assert len(sizes) == 1
-    assert (first != last).any()  # the frames differ: the disk moved
 
 
 def test_gif_requested_explicitly_with_frames_and_field(run_path, tmp_path, monkeypatch):
@@ -305,13 +311,3 @@ def test_movie_reports_ffmpeg_failure(run_path, tmp_path, monkeypatch):
     exe.write_text(f"#!{sys.executable}\nimport sys\nsys.stderr.write('Unknown encoder')\nsys.exit(1)\n")
     with pytest.raises(RuntimeError, match="Unknown encoder"):  # exits before reading its input
         export_movie(run_path, tmp_path / "movie.mp4", dpi=30)
-
-
-@pytest.mark.skipif(shutil.which("ffmpeg") is None, reason="ffmpeg not installed")
-def test_movie_mp4_with_ffmpeg(run_path, tmp_path):
-    out = export_movie(run_path, tmp_path / "movie.mp4", fps=10, dpi=40)
-    assert out == tmp_path / "movie.mp4" and out.stat().st_size > 0
-    if shutil.which("ffprobe"):
-        probe = subprocess.run(["ffprobe", "-v", "error", "-count_frames", "-select_streams", "v:0", "-show_entries",
-                                "stream=nb_read_frames", "-of", "csv=p=0", str(out)], capture_output=True, text=True)
-        assert int(probe.stdout.strip()) == N_FRAMES

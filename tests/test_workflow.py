@@ -245,7 +245,7 @@ def test_demo_writes_what_it_says(tmp_path):
     assert summary["bed_reused"] is True
     for f in ("impact.h5", "snapshot.png", "energy.png", "summary.json", "analysis/metrics.json"):
         assert (out / f).exists(), f
-    assert (out / Path(summary["movie"]).name).exists()
+    assert Path(summary["movie"]).name == "impact.mp4" and (out / "impact.mp4").exists()  # on every install
     assert set(summary["files"]) >= {"impact.h5", "snapshot.png", "energy.png"}
 
 

@@ -18,7 +18,6 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse  # noqa: E402
 import json  # noqa: E402
 import logging  # noqa: E402
-import shutil  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
@@ -163,7 +162,7 @@ def packaged_small_bed() -> Path:
 
 
 def cmd_demo(args) -> int:
-    """Settled small bed (shipped, or settled now) -> one 30 deg, 5 m/s impact -> movie,
+    """Settled small bed (shipped, or settled now) -> one 30 deg, 5 m/s impact -> impact.mp4,
     snapshot, energy plot, analysis and a JSON summary in one folder."""
     from .analysis import analyze
     from .export import energy_figure, export_movie, snapshot_figure
@@ -196,7 +195,7 @@ def cmd_demo(args) -> int:
     summary = impact(bed, run_path, scene, quiet=args.quiet)
     metrics = analyze(impact_record(run_path), out / "analysis")
     with open_run(run_path) as run:
-        movie = export_movie(run, out / ("impact.mp4" if shutil.which("ffmpeg") else "impact.gif"), field="speed")
+        movie = export_movie(run, out / "impact.mp4", field="speed")
         snapshot_figure(run, -1, field="von_mises" if run.frame(-1).stress is not None else "speed").savefig(out / "snapshot.png", dpi=120)
         energy_figure(run).savefig(out / "energy.png", dpi=120)
     result = {
@@ -325,7 +324,7 @@ def parser() -> argparse.ArgumentParser:
     ex = sub.add_parser("export", help="ParaView files and/or a movie of a run")
     ex.add_argument("run")
     ex.add_argument("--vtk", help="folder for VTU frames and the PVD collection")
-    ex.add_argument("--movie", help="MP4 (with ffmpeg) or GIF file")
+    ex.add_argument("--movie", help="movie file: MP4 (H.264), or a GIF when it ends in .gif")
     ex.add_argument("--field", default="speed", choices=["speed", "body", "von_mises", "displacement"])
     ex.add_argument("--fps", type=_positive_int, default=20, help="frames per second of the movie (>= 1)")
     ex.add_argument("--quiet", action="store_true")

@@ -3,8 +3,9 @@
 Every function takes a ``Run`` (``dfem.io.open_run``) or the path of a run file.
 Figures are ``matplotlib.figure.Figure`` objects on the Agg canvas (no pyplot,
 no global state). Movies are drawn frame by frame and streamed to the encoder
-(ffmpeg for MP4 when it is on PATH, else a GIF written by Pillow), so memory
-does not grow with the number of frames. SI units; y up.
+(MP4 through the ffmpeg of the ``imageio-ffmpeg`` wheel, a dependency, so every
+install writes MP4; a GIF by Pillow only when asked for by a ``.gif`` path), so
+memory does not grow with the number of frames. SI units; y up.
 """
 
 from __future__ import annotations
@@ -12,10 +13,8 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
-import shutil
 import subprocess
 import tempfile
-import warnings
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -397,8 +396,10 @@ def snapshot_figure(run, frame=-1, field="speed", ax=None, xlim=None, ylim=None)
 
 
 def _ffmpeg_path():
-    """The ffmpeg executable on PATH, or None."""
-    return shutil.which("ffmpeg")
+    """The ffmpeg executable shipped in the ``imageio-ffmpeg`` wheel (or the one ``IMAGEIO_FFMPEG_EXE`` names)."""
+    import imageio_ffmpeg
+
+    return imageio_ffmpeg.get_ffmpeg_exe()
 
 
 class _FfmpegSink:
@@ -471,9 +472,10 @@ def _rgba(fig):
 def export_movie(run, path, field="speed", fps=20, dpi=100, frames=None, xlim=None, ylim=None) -> Path:
     """A movie of the run coloured by ``field`` (see ``snapshot_figure``), with the projectile path.
 
-    MP4 (H.264) through ffmpeg when it is on PATH; otherwise, or when ``path`` ends in
-    ``.gif``, a GIF written by Pillow (a requested ``.mp4`` then becomes ``.gif`` next
-    to it, with a warning). Colour limits and axes are fixed over the movie.
+    MP4 (H.264, yuv420p) through the ffmpeg of the ``imageio-ffmpeg`` wheel; a GIF written
+    by Pillow when ``path`` ends in ``.gif``; a path without a suffix gets ``.mp4``. Any
+    other suffix is given to ffmpeg, which picks the container from it. Colour limits and
+    axes are fixed over the movie.
     fps : frames per second. dpi : pixels per inch. frames : indices (default all).
     Returns the path written.
     """
@@ -483,11 +485,6 @@ def export_movie(run, path, field="speed", fps=20, dpi=100, frames=None, xlim=No
     if path.suffix == "":
         path = path.with_suffix(".mp4")
     exe = None if path.suffix.lower() == ".gif" else _ffmpeg_path()
-    if path.suffix.lower() != ".gif" and exe is None:
-        gif = path.with_suffix(".gif")
-        warnings.warn(f"ffmpeg not found on PATH: writing {gif} instead of {path}", RuntimeWarning, stacklevel=2)
-        log.warning("ffmpeg not found on PATH: writing %s instead of %s", gif, path)
-        path = gif
     path.parent.mkdir(parents=True, exist_ok=True)
     with _opened(run) as r:
         idx = _frame_indices(r, frames)
