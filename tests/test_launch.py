@@ -212,3 +212,26 @@ def test_an_impact_scene_that_changes_the_beds_materials_is_refused(tiny_bed, tm
     ok = from_dict({"materials": {"disk": {"density": 7800.0}}, "projectile": {"aim_x": 0.04, "speed": 7.0, "angle_deg": 70.0},
                     "run": {"duration": 1e-3}}, base=from_toml(TINY))
     assert impact(tiny_bed, tmp_path / "steel.h5", ok, quiet=True)["first_contact_s"] is None
+
+
+def test_a_run_ends_when_its_ricochet_is_decided_and_the_file_says_the_same(tiny_bed, tmp_path):
+    # 20 deg at 6 m/s skips off the tiny bed: the run stops once the flight has gone a diameter
+    # (the classifier's ricochet rule), well before run.duration, and the summary's class is
+    # what the analysis reads from the stored track.
+    from dfem.analysis.classify import classify_impact
+    from dfem.analysis.geometry import free_surface_profile
+    from dfem.records import impact_record
+
+    over = {"projectile": {"angle_deg": 20.0, "speed": 6.0, "aim_x": 0.02, "start_height": 0.003},
+            "run": {"duration": 0.05}, "outputs": {"frame_interval": 0.05}}
+    s = impact(tiny_bed, tmp_path / "skip.h5", from_dict(over, base=from_toml(TINY)), quiet=True)
+    assert s["stop_reason"].startswith("ricochet") and s["class"] == "ricochet"
+    assert s["simulated_time_s"] < 0.05
+    rec = impact_record(tmp_path / "skip.h5")
+    x0, x1, _ = rec.bin_bounds
+    c = classify_impact(rec.track, free_surface_profile(rec.vertices_pre, x0, x1), gravity=rec.gravity)
+    assert c.label == "ricochet" and c.reason == s["class_reason"]
+    # With the stop off it flies on (and lands or leaves) until another stop or the duration.
+    over["run"].update(stop_at_ricochet=False, duration=0.012)
+    s2 = impact(tiny_bed, tmp_path / "on.h5", from_dict(over, base=from_toml(TINY)), quiet=True)
+    assert not s2["stop_reason"].startswith("ricochet") and s2["simulated_time_s"] > s["simulated_time_s"]
