@@ -41,7 +41,8 @@ def _scene_with(args, base):
     over: dict = {"projectile": {}, "run": {}, "numerics": {}}
     for key, section, name in [
         ("angle", "projectile", "angle_deg"), ("speed", "projectile", "speed"), ("aim_x", "projectile", "aim_x"),
-        ("launch", "projectile", "launch"), ("duration", "run", "duration"), ("threads", "numerics", "threads"),
+        ("launch", "projectile", "launch"), ("launch_at", "projectile", "launch_at"), ("duration", "run", "duration"),
+        ("threads", "numerics", "threads"),
     ]:
         value = getattr(args, key, None)
         if value is not None:
@@ -103,7 +104,8 @@ def cmd_impact(args) -> int:
         with open_run(args.bed) as bed:
             base = from_toml(bed.scene_text)
         summary = impact(args.bed, args.output, _scene_with(args, base), quiet=args.quiet)
-    _print_summary(args, summary, ["stop_reason", "impact_angle_deg", "final_velocity_m_s", "deepest_bottom_below_surface_m", "steps", "wall_time_s"])
+    _print_summary(args, summary, ["stop_reason", "class", "class_reason", "angle_at_contact_deg", "speed_at_contact_m_s",
+                                   "final_velocity_m_s", "crater_depth_m", "steps", "wall_time_s"])
     return 0
 
 
@@ -279,7 +281,7 @@ def parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="settled small bed, one 30 deg 5 m/s impact, movie, figures and summary")
     d.add_argument("-o", "--output", help="output folder (default: dfem-demo)")
     d.add_argument("--resettle", action="store_true", help="settle the small bed instead of reusing the shipped one")
-    d.add_argument("--duration", type=float, help="s of impact to simulate (default: the scene's, 0.2 s)")
+    d.add_argument("--duration", type=float, help="longest s of impact to simulate (default: the scene's, 0.5 s; it stops once the class is decided)")
     d.add_argument("--threads", type=_threads)
     d.add_argument("--quiet", action="store_true")
     d.set_defaults(func=cmd_demo)
@@ -303,11 +305,13 @@ def parser() -> argparse.ArgumentParser:
     im = sub.add_parser("impact", help="fire the projectile into a settled bed, write an impact file")
     im.add_argument("bed", help="bed file from dfem settle")
     im.add_argument("-o", "--output", required=True)
-    im.add_argument("--angle", type=float, help="degrees from the horizontal")
-    im.add_argument("--speed", type=float, help="m/s")
-    im.add_argument("--aim-x", type=float, dest="aim_x", help="m, where the straight path meets the surface")
+    im.add_argument("--angle", type=float, help="degrees below the horizontal (at contact, or at launch: --launch-at)")
+    im.add_argument("--speed", type=float, help="m/s (at contact, or at launch: --launch-at)")
+    im.add_argument("--aim-x", type=float, dest="aim_x", help="m, where the path meets the surface")
     im.add_argument("--launch", choices=["velocity", "impulse"])
-    im.add_argument("--duration", type=float, help="s")
+    im.add_argument("--launch-at", dest="launch_at", choices=["contact", "start"],
+                    help="angle and speed at first contact (default) or at launch on the straight path (the study's)")
+    im.add_argument("--duration", type=float, help="s, the longest the impact runs (it stops once its class is decided)")
     im.add_argument("--scene", help="scene file or preset whose projectile/run/numerics to use")
     im.add_argument("--threads", type=_threads)
     im.add_argument("--resume", action="store_true", help="continue an interrupted impact from its last checkpoint")

@@ -1,6 +1,7 @@
 """analyze / analyze_many on synthetic impacts, and the metrics JSON schema."""
 
 import copy
+import dataclasses
 import json
 import os
 
@@ -141,12 +142,17 @@ def test_analyze_many_from_records_matches(runs):
 
 
 def test_a_miss_without_aim_point_has_null_site_and_no_contact_class(record, tmp_path, synth):
-    # The projectile flies over the bed: no contact, no impact point, so no impact site.
+    # The projectile flies over the bed and out of the bin: no contact, no impact point, so no
+    # impact site. (Had the record ended with it still over the bed, the class would be open.)
     b = synth.TrackBuilder().start(0.0, 0.1).to(0.08, 0.1, 0.02, contact=False)
-    miss = ImpactRecord(record.vertices_pre, record.vertices_post, b.build(), record.bin_bounds, 20.0, 4.0)
+    miss = ImpactRecord(record.vertices_pre, record.vertices_post, b.build(), record.bin_bounds, 20.0, 4.0,
+                        left_bin=True)
     m = analyze(miss, str(tmp_path), only=("packing", "class", "crater"))
     check_metrics(m)
     assert m["class"]["label"] == "no-contact" and m["class"]["first_contact_time_s"] is None
+    still_over = dataclasses.replace(miss, left_bin=False)
+    c = analyze(still_over, str(tmp_path / "open"), only=("class",))["class"]
+    assert c["label"] == "unresolved" and c["provisional"] == "no-contact"
     assert m["impact"]["impact_x_m"] is None
     assert all(v is None for v in m["packing"]["impact_site"].values())
     assert m["crater"]["transient_depth_m"] == 0.0
