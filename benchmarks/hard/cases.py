@@ -386,8 +386,9 @@ def shot(speed: float, angle: float, *, aim: float = 0.07, start_height: float =
     straight path meeting the surface at `aim` (m), from `start_height` (m) above it."""
     b = shipped_bed()
     given = dict(scene or {})
-    given["projectile"] = {**given.get("projectile", {}), "speed": speed, "angle_deg": angle, "aim_x": aim,
-                           "start_height": start_height}
+    # launch_at = "start": the straight path these cases (and their recorded table) were defined with
+    given["projectile"] = {"launch_at": "start", **given.get("projectile", {}), "speed": speed, "angle_deg": angle,
+                           "aim_x": aim, "start_height": start_height}
     sc = from_dict(given, base=b["scene"])
     sc.bed = b["scene"].bed  # the bed is what it is
     r = 0.5 * sc.projectile.diameter
