@@ -118,7 +118,7 @@ def test_analyze_many_from_metrics(runs, tmp_path):
     loaded = [json.loads(json.dumps(m)) for m in metrics]
     figs = analyze_many(loaded, out_dir=str(tmp_path))
     assert set(figs) == {"skin_depth_curves_30deg", "skin_depth_curves_60deg", "depth_versus_speed",
-                         "behaviour_map_AA", "behaviour_map_BB", "site_packing_versus_angle"}
+                         "behaviour_map_AA", "behaviour_map_BB", "site_packing_versus_angle", "behaviour_map_uncertain"}
     assert sorted(os.listdir(tmp_path)) == sorted(f"{k}.png" for k in figs)
     # One curve per run of that angle, one MSD + one TCD line per angle, one line per bed.
     assert len(figs["skin_depth_curves_30deg"].axes[0].get_lines()) == 4
@@ -129,6 +129,11 @@ def test_analyze_many_from_metrics(runs, tmp_path):
     expected = np.mean([m["packing"]["impact_site"]["mean_phi"] for m in aa])
     assert site[0].get_ydata()[0] == pytest.approx(expected)
     assert sum(len(c.get_offsets()) for c in figs["behaviour_map_AA"].axes[0].collections) == 4
+    # Beds AA and BB share the four cells: the pooled map has one marker per cell (both runs agree).
+    pooled = figs["behaviour_map_uncertain"].axes[0]
+    assert sorted(tuple(c.get_offsets()[0]) for c in pooled.collections) == [(2.0, 30.0), (2.0, 60.0), (5.0, 30.0),
+                                                                              (5.0, 60.0)]
+    assert all(c.get_alpha() == 1.0 for c in pooled.collections)
 
 
 def test_analyze_many_from_records_matches(runs):

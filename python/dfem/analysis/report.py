@@ -428,6 +428,7 @@ def analyze_many(items, out_dir=None, dpi=150):
       ``skin_depth_curves_<angle>deg`` (one per angle, a curve per speed),
       ``depth_versus_speed`` (MSD and TCD, a series per angle),
       ``behaviour_map`` or ``behaviour_map_<bed>`` (one per bed label),
+      ``behaviour_map_uncertain`` (all beds pooled, when a cell holds several runs),
       ``site_packing_versus_angle`` (a line per bed label).
     A figure whose data are absent from every run is left out.
     """
@@ -472,6 +473,16 @@ def analyze_many(items, out_dir=None, dpi=150):
                                 np.array([np.mean(sites[a]) for a in angles])))
     if site_series:
         figs["site_packing_versus_angle"] = figures.site_packing_versus_angle(site_series)
+    # Replicates (several runs in a cell, over beds or aim offsets): the map with its uncertainty.
+    classified = [m for m in metrics if m.get("class")]
+    cells = {(m["impact"]["angle_deg"], m["impact"]["speed_m_s"]) for m in classified}
+    if classified and len(cells) < len(classified):
+        i0 = classified[0]["impact"]
+        rows = [{"angle_deg": m["impact"]["angle_deg"], "speed_m_s": m["impact"]["speed_m_s"], "status": "ok",
+                 "class": m["class"]["label"], "bed": m.get("bed_label"),
+                 "crater_depth_m": (m.get("crater") or {}).get("transient_depth_m")} for m in classified]
+        figs["behaviour_map_uncertain"] = figures.behaviour_map_uncertain(
+            rows, radius=i0["projectile_radius_m"], gravity=i0["gravity_m_s2"])
     if out_dir is not None:
         os.makedirs(out_dir, exist_ok=True)
         for name, fig in figs.items():
