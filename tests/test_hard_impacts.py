@@ -34,7 +34,9 @@ def shots(tmp_path_factory):
     out = {}
     for name, (speed, angle, height, aim) in SHOTS.items():
         scene = from_dict({
-            "projectile": {"angle_deg": angle, "speed": speed, "start_height": height, "aim_x": aim},
+            # the straight-line launch these shots were defined with: the head-on shot's depth at 12 ms
+            # is in its slow sinking phase and moves by millimetres with a 0.2 mm change of the start
+            "projectile": {"angle_deg": angle, "speed": speed, "start_height": height, "aim_x": aim, "launch_at": "start"},
             "run": {"duration": 0.012, "stop_at_rest": False},
             "outputs": {"frame_interval": 0.006},
         }, base=preset("small"))
