@@ -235,3 +235,41 @@ def test_a_run_ends_when_its_ricochet_is_decided_and_the_file_says_the_same(tiny
     over["run"].update(stop_at_ricochet=False, duration=0.012)
     s2 = impact(tiny_bed, tmp_path / "on.h5", from_dict(over, base=from_toml(TINY)), quiet=True)
     assert not s2["stop_reason"].startswith("ricochet") and s2["simulated_time_s"] > s["simulated_time_s"]
+
+
+def test_an_impact_interrupted_in_flight_resumes_to_the_same_track_and_stop(tiny_bed, tmp_path, monkeypatch):
+    # Interrupted while the 20 deg / 6 m/s shot is airborne (the checkpoint then holds the flight
+    # in progress) and an impulse launch (re-applied on resume): the resumed run stops at the same
+    # sample, for the same reason, with the same track and summary class.
+    from dfem import progress
+
+    over = {"projectile": {"angle_deg": 20.0, "speed": 6.0, "aim_x": 0.02, "start_height": 0.003, "launch": "impulse"},
+            "run": {"duration": 0.05}, "outputs": {"frame_interval": 0.05}}
+    sc = from_dict(over, base=from_toml(TINY))
+    whole = impact(tiny_bed, tmp_path / "whole.h5", sc, quiet=True)
+    with io.open_run(tmp_path / "whole.h5") as run:
+        tr = run.track
+        contact = np.asarray(tr["in_contact"])
+        i0 = int(np.argmax(contact))
+        airborne = [i for i in range(i0 + 5, len(contact)) if not contact[i - 4:i + 1].any()]
+    assert airborne, "the shot never flew"
+    calls = {"n": 0}
+    original = progress.Progress.update
+
+    def update(self, *a, **k):
+        calls["n"] += 1
+        if calls["n"] == airborne[0]:
+            raise KeyboardInterrupt
+        return original(self, *a, **k)
+
+    monkeypatch.setattr(progress.Progress, "update", update)
+    with pytest.raises(KeyboardInterrupt):
+        impact(tiny_bed, tmp_path / "cut.h5", sc, quiet=False)
+    monkeypatch.undo()
+    with io.open_run(tmp_path / "cut.h5") as run:
+        assert int(run.checkpoint[1]["free_run"]) > 0  # stopped in flight
+    again = impact(tiny_bed, tmp_path / "cut.h5", quiet=True, resume=True)
+    assert again["stop_reason"] == whole["stop_reason"] and again["class"] == whole["class"] == "ricochet"
+    with io.open_run(tmp_path / "whole.h5") as x, io.open_run(tmp_path / "cut.h5") as y:
+        for k in x.track:
+            assert np.array_equal(x.track[k], y.track[k]), k
