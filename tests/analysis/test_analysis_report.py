@@ -1,6 +1,7 @@
 """analyze / analyze_many on synthetic impacts, and the metrics JSON schema."""
 
 import copy
+import dataclasses
 import json
 import os
 
@@ -117,7 +118,7 @@ def test_analyze_many_from_metrics(runs, tmp_path):
     loaded = [json.loads(json.dumps(m)) for m in metrics]
     figs = analyze_many(loaded, out_dir=str(tmp_path))
     assert set(figs) == {"skin_depth_curves_30deg", "skin_depth_curves_60deg", "depth_versus_speed",
-                         "behaviour_map_AA", "behaviour_map_BB", "site_packing_versus_angle"}
+                         "behaviour_map_AA", "behaviour_map_BB", "site_packing_versus_angle", "behaviour_map_uncertain"}
     assert sorted(os.listdir(tmp_path)) == sorted(f"{k}.png" for k in figs)
     # One curve per run of that angle, one MSD + one TCD line per angle, one line per bed.
     assert len(figs["skin_depth_curves_30deg"].axes[0].get_lines()) == 4
@@ -128,6 +129,11 @@ def test_analyze_many_from_metrics(runs, tmp_path):
     expected = np.mean([m["packing"]["impact_site"]["mean_phi"] for m in aa])
     assert site[0].get_ydata()[0] == pytest.approx(expected)
     assert sum(len(c.get_offsets()) for c in figs["behaviour_map_AA"].axes[0].collections) == 4
+    # Beds AA and BB share the four cells: the pooled map has one marker per cell (both runs agree).
+    pooled = figs["behaviour_map_uncertain"].axes[0]
+    assert sorted(tuple(c.get_offsets()[0]) for c in pooled.collections) == [(2.0, 30.0), (2.0, 60.0), (5.0, 30.0),
+                                                                              (5.0, 60.0)]
+    assert all(c.get_alpha() == 1.0 for c in pooled.collections)
 
 
 def test_analyze_many_from_records_matches(runs):
@@ -141,12 +147,17 @@ def test_analyze_many_from_records_matches(runs):
 
 
 def test_a_miss_without_aim_point_has_null_site_and_no_contact_class(record, tmp_path, synth):
-    # The projectile flies over the bed: no contact, no impact point, so no impact site.
+    # The projectile flies over the bed and out of the bin: no contact, no impact point, so no
+    # impact site. (Had the record ended with it still over the bed, the class would be open.)
     b = synth.TrackBuilder().start(0.0, 0.1).to(0.08, 0.1, 0.02, contact=False)
-    miss = ImpactRecord(record.vertices_pre, record.vertices_post, b.build(), record.bin_bounds, 20.0, 4.0)
+    miss = ImpactRecord(record.vertices_pre, record.vertices_post, b.build(), record.bin_bounds, 20.0, 4.0,
+                        left_bin=True)
     m = analyze(miss, str(tmp_path), only=("packing", "class", "crater"))
     check_metrics(m)
     assert m["class"]["label"] == "no-contact" and m["class"]["first_contact_time_s"] is None
+    still_over = dataclasses.replace(miss, left_bin=False)
+    c = analyze(still_over, str(tmp_path / "open"), only=("class",))["class"]
+    assert c["label"] == "unresolved" and c["provisional"] == "no-contact"
     assert m["impact"]["impact_x_m"] is None
     assert all(v is None for v in m["packing"]["impact_site"].values())
     assert m["crater"]["transient_depth_m"] == 0.0
