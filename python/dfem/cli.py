@@ -1,4 +1,4 @@
-"""The ``dfem`` command: demo, scene, settle, impact, analyze, export, info.
+"""The ``dfem`` command: demo, scene, settle, impact, sweep, analyze, export, info.
 
 Every long run shows a progress line (``--quiet`` for scripts). Every failure
 goes through :func:`main`: one line on stderr naming the file, field or value
@@ -106,6 +106,18 @@ def cmd_impact(args) -> int:
         summary = impact(args.bed, args.output, _scene_with(args, base), quiet=args.quiet)
     _print_summary(args, summary, ["stop_reason", "impact_angle_deg", "final_velocity_m_s", "deepest_bottom_below_surface_m", "steps", "wall_time_s"])
     return 0
+
+
+def cmd_sweep(args) -> int:
+    from .sweep import sweep
+
+    report = sweep(args.beds, args.angles, args.speeds, args.output, replicates=args.replicates,
+                   aim_spacing=args.aim_spacing, scene=args.scene, scheduler=args.scheduler, n_workers=args.workers,
+                   retries=args.retries, site_packing=not args.no_site_packing, quiet=args.quiet)
+    if not args.quiet:
+        print(f"{report.total} runs: {report.skipped} already complete, {report.ran} run now ({report.ok} ok, "
+              f"{report.failed} failed) in {report.wall_time_s:.0f} s; results: {report.results}")
+    return EXIT_RUN if report.failed else 0
 
 
 def _distinct(output, other, what: str) -> None:
@@ -314,6 +326,22 @@ def parser() -> argparse.ArgumentParser:
     im.add_argument("--resume", action="store_true", help="continue an interrupted impact from its last checkpoint")
     im.add_argument("--quiet", action="store_true")
     im.set_defaults(func=cmd_impact)
+
+    sw = sub.add_parser("sweep", help="many impacts (beds x angles x speeds x replicates) on Dask, a results table")
+    sw.add_argument("beds", nargs="+", metavar="BED", help="settled bed files (dfem settle)")
+    sw.add_argument("--angles", required=True, help="degrees from the horizontal: start:stop:step (stop included) or a,b,c")
+    sw.add_argument("--speeds", required=True, help="m/s: start:stop:step (stop included) or a,b,c")
+    sw.add_argument("--replicates", type=_positive_int, default=1, help="runs per cell, aims moved by the aim spacing (default 1)")
+    sw.add_argument("--aim-spacing", type=float, dest="aim_spacing",
+                    help="m between replicate aims (0, +1, -1, +2, ... spacings from the scene's aim; default the projectile radius)")
+    sw.add_argument("--scene", help="scene file or preset whose projectile/run/outputs/numerics to use (default: each bed's)")
+    sw.add_argument("--scheduler", help="address of a running Dask scheduler (default: a local cluster, one worker per core)")
+    sw.add_argument("--workers", type=_positive_int, help="worker processes of the local cluster (default: the cores)")
+    sw.add_argument("--retries", type=int, default=1, help="extra tries of a task whose worker died (default 1)")
+    sw.add_argument("--no-site-packing", action="store_true", help="skip the impact-site packing (one Set Voronoi per bed and worker)")
+    sw.add_argument("-o", "--output", required=True, help="sweep directory: runs/, results.csv, results.jsonl, sweep.json")
+    sw.add_argument("--quiet", action="store_true")
+    sw.set_defaults(func=cmd_sweep)
 
     an = sub.add_parser("analyze", help="figures and metrics.json of an impact")
     an.add_argument("run")
