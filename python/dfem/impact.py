@@ -129,6 +129,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
             path, "impact", to_toml(scene), model, seed,
             attrs={"bed_source": str(bed_path), "bed_source_abs": os.path.abspath(bed_path), **bed_quality},
             stress=scene.effects.stress_output, strain=scene.effects.stress_output, contacts=scene.effects.contact_output,
+            compression=scene.outputs.compression, compression_level=scene.outputs.compression_level,
         )
         track_attrs = dict(radius=r, angle_deg=scene.projectile.angle_deg, speed=scene.projectile.speed, aim_x=aim_x,
                            surface_y=surface_y, launch=scene.projectile.launch)

@@ -185,6 +185,10 @@ class Outputs:
     frame_interval: float = 0.005  #: s
     track_interval: float = 1.0e-4  #: s, projectile track sampling
     ledger_interval: int = 50  #: steps between energy ledger records
+    #: HDF5 filter of the frame datasets (positions, velocities, stress, strain, contacts):
+    #: "none", "gzip" (smaller, slower to write) or "lzf" (fast, less compact)
+    compression: str = "none"
+    compression_level: int = 4  #: gzip level, 1 (fast) to 9 (small); unused by the other filters
 
 
 @dataclass
@@ -219,6 +223,9 @@ class Scene:
     """A whole scene."""
 
     name: str = "paper"
+    #: accuracy against run time (None, "fast", "balanced" or "reference"; see FIDELITY): given in
+    #: a scene file or dict, it sets the knobs of FIDELITY that the same file or dict does not set
+    fidelity: str | None = None
     materials: Materials = field(default_factory=Materials)
     bed: Bed = field(default_factory=Bed)
     gravity: Gravity = field(default_factory=Gravity)
@@ -232,6 +239,10 @@ class Scene:
     def copy(self) -> Scene:
         """A deep copy."""
         return from_dict(to_dict(self))
+
+    def with_fidelity(self, name: str) -> Scene:
+        """A copy with every knob of the fidelity preset `name` (:data:`FIDELITY`) set."""
+        return from_dict({"fidelity": name}, base=self)
 
     def validate(self) -> Scene:
         """Raises :class:`SceneError` listing every problem; returns self when valid.
@@ -286,6 +297,34 @@ def preset(name: str) -> Scene:
     raise SceneError([f"preset = {name!r}: must be one of {', '.join(PRESETS)}"])
 
 
+# ----- fidelity --------------------------------------------------------------
+
+#: What accuracy costs in time, chosen from the trade-off study (benchmarks/bench_tradeoff.py,
+#: README; each knob's wall time and error measured alone on a 20 ms impact on the small bed):
+#: "fast" takes the largest safe step (0.95 of the stable increment: 0.81x the time) and drops
+#: the local dashpot of the contact nodes (0.84x; both within the ensemble spread of the
+#: defaults); "balanced" is the defaults; "reference" is that study's reference (0.45 of the
+#: increment, 40 steps per contact, the 128-quad disk: about 6.5x the time, energy balance
+#: error 2e-4). The penalty stays 0.1 E t in all three: x0.3 is faster but lets the disk sink
+#: 0.5 mm deeper, x3 is dearer and no closer. Rigid grains are not offered: not measured yet.
+FIDELITY = {
+    "fast": {"numerics": {"dt_safety": 0.95, "penalty_scale": 1.0, "contact_resolution": 10.0, "local_damping": 0.0},
+             "projectile": {"refinement": 0}},
+    "balanced": {"numerics": {"dt_safety": 0.8, "penalty_scale": 1.0, "contact_resolution": 10.0, "local_damping": 0.05},
+                 "projectile": {"refinement": 0}},
+    "reference": {"numerics": {"dt_safety": 0.45, "penalty_scale": 1.0, "contact_resolution": 40.0, "local_damping": 0.05},
+                  "projectile": {"refinement": 1}},
+}
+
+
+def _with_fidelity(data: dict) -> dict:
+    """`data` over the knobs of its ``fidelity`` preset (the keys `data` gives win)."""
+    name = data.get("fidelity")
+    if isinstance(name, str) and name in FIDELITY:
+        return _merge(FIDELITY[name], data)
+    return data
+
+
 # ----- validation ----------------------------------------------------------
 
 def _finite_number(v: Any) -> bool:
@@ -337,6 +376,9 @@ _RULES: dict[str, tuple[str, Any]] = {
     "outputs.frame_interval": ("must be finite and > 0 (s)", _positive),
     "outputs.track_interval": ("must be finite and > 0 (s)", _positive),
     "outputs.ledger_interval": ("must be an integer >= 1", lambda v: isinstance(v, int) and v >= 1),
+    "outputs.compression": ("must be 'none', 'gzip' or 'lzf'", lambda v: v in ("none", "gzip", "lzf")),
+    "outputs.compression_level": ("must be an integer in [1, 9]", lambda v: isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 9),
+    "fidelity": (f"must be unset or one of {', '.join(repr(k) for k in FIDELITY)}", lambda v: v is None or v in FIDELITY),
     "run.duration": ("must be finite and > 0 (s)", _positive),
     "run.rest_time": ("must be finite and >= 0 (s)", _nonneg),
     "numerics.dt_safety": ("must be in (0, 1]", lambda v: 0 < v <= 1),
@@ -537,8 +579,9 @@ def _from_dict(cls: type, data: dict, prefix: str, problems: list[str]):
 
 def from_dict(data: dict, base: Scene | None = None) -> Scene:
     """A validated scene from nested dicts; keys not given keep the values of `base`
-    (default: the ``paper`` scene). Raises :class:`SceneError` listing every problem."""
-    merged = _merge(to_dict(base if base is not None else Scene()), data)
+    (default: the ``paper`` scene). A ``fidelity`` key sets the knobs of its preset
+    (:data:`FIDELITY`) that `data` does not set. Raises :class:`SceneError` listing every problem."""
+    merged = _merge(to_dict(base if base is not None else Scene()), _with_fidelity(data))
     problems: list[str] = []
     scene = _from_dict(Scene, merged, "", problems)
     if scene is not None:

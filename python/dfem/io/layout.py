@@ -290,12 +290,31 @@ def _set_length(ds, n):
     ds.id.set_extent((int(n),) + ds.shape[1:])
 
 
+def _filter(compression, level=None):
+    """(HDF5 filter name, its option) of a compression choice ("none"/None, "gzip" with a
+    level 1-9 (default 4), "lzf"), None for no filter; ValueError naming an unknown choice."""
+    if compression in (None, "none"):
+        return None
+    if compression == "lzf":
+        return ("lzf", None)
+    if compression == "gzip":
+        level = 4 if level is None else level
+        if isinstance(level, bool) or not isinstance(level, int) or not 1 <= level <= 9:
+            raise ValueError(f"compression_level = {level!r}: must be an integer in [1, 9]")
+        return ("gzip", level)
+    raise ValueError(f"compression = {compression!r}: must be 'none', 'gzip' or 'lzf'")
+
+
 def _resizable(group, name, trailing, dtype, chunk_rows, compression):
-    """An empty dataset (0, *trailing) extensible along axis 0."""
+    """An empty dataset (0, *trailing) extensible along axis 0; `compression` is None, a
+    (filter, option) pair from :func:`_filter` or a filter name."""
     chunk = (max(1, chunk_rows),) + tuple(max(1, d) for d in trailing)
+    if isinstance(compression, str):
+        compression = _filter(compression)
+    filt, opts = compression if compression is not None else (None, None)
     return group.create_dataset(name, shape=(0,) + tuple(trailing), maxshape=(None,) + tuple(trailing),
-                                dtype=dtype, chunks=chunk, compression=compression,
-                                shuffle=compression is not None)
+                                dtype=dtype, chunks=chunk, compression=filt, compression_opts=opts,
+                                shuffle=filt is not None)
 
 
 def _room(ds, rows) -> int:

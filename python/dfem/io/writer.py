@@ -36,7 +36,7 @@ from .layout import (
     _FRAME_DATASETS, _ROOT_ATTRS, _ROWS_CHUNK, _STATE_CHUNK, CHECKSUM_COLUMNS, CONTACT_FIELDS, FORMAT,
     FORMAT_VERSION, KINDS, TRACK_FIELDS, FileInUseError, RunFileError, RunWriteError, _append_rows,
     _check_format, _clock_crc, _crc, _first_after, _MODEL_ARRAYS, _n_frames, _open_h5, _os_reason, _plain,
-    _read_model, _resizable, _room, _row_crcs, _RunFile, _write_at, _write_model, ATTRS_CRC, ROW_CRC, _attrs_crc,
+    _filter, _read_model, _resizable, _room, _row_crcs, _RunFile, _write_at, _write_model, ATTRS_CRC, ROW_CRC, _attrs_crc,
     truncation,
 )
 
@@ -130,7 +130,9 @@ class RunWriter(_RunFile):
     scene_text : the validated scene as TOML. model : ModelInfo. seed : int, the bed's seed.
     attrs : extra root attributes (str, numbers or arrays; not the reserved names).
     stress, strain, contacts : whether frames carry element stress, strain and contacts.
-    gzip : compress the frame datasets (smaller, slower; off by default).
+    gzip : compress the frame datasets (smaller, slower; off by default); the same as
+    ``compression="gzip"``. compression : "none", "gzip" or "lzf" (HDF5 filters of the frame
+    datasets, with byte shuffling); compression_level : gzip level 1-9 (default 4).
 
     The file is locked against a second writer (:class:`FileInUseError`). A write
     that fails for lack of room (or any OS error) raises :class:`RunWriteError`
@@ -142,7 +144,7 @@ class RunWriter(_RunFile):
     """
 
     def __init__(self, path, kind, scene_text, model: ModelInfo, seed, attrs=None, *, stress=False,
-                 strain=False, contacts=False, gzip=False):
+                 strain=False, contacts=False, gzip=False, compression=None, compression_level=None):
         if kind not in KINDS:
             raise ValueError(f"kind = {kind!r}: must be one of {', '.join(KINDS)}")
         if not isinstance(model, ModelInfo):
@@ -160,7 +162,7 @@ class RunWriter(_RunFile):
         self._f = None
         self._fd = None
         self._fallocate = True
-        compression = "gzip" if gzip else None
+        compression = _filter("gzip" if gzip and compression in (None, "none") else compression, compression_level)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._fd = _lock(self.path, create=True)
         try:
