@@ -173,3 +173,39 @@ def test_the_command_names_a_bad_range(tiny_bed, tmp_path, capsys):
     assert cli.main(["sweep", str(tiny_bed), "--angles", "20:70", "--speeds", "1", "-o", str(tmp_path / "s")]) == 2
     err = capsys.readouterr().err
     assert "angles = '20:70'" in err and "start:stop:step" in err
+
+
+def test_without_dask_the_sweep_says_what_to_install(tiny_bed, shot, tmp_path, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
+    with pytest.raises(SweepError, match=r"pip install 'dfem\[sweep\]'"):
+        sweep([tiny_bed], "70", "2", tmp_path / "s", scene=shot, quiet=True)
+
+
+class _Terminal:
+    def __init__(self, tty):
+        self.text, self.tty = "", tty
+
+    def write(self, s):
+        self.text += s
+
+    def flush(self):
+        pass
+
+    def isatty(self):
+        return self.tty
+
+
+def test_the_progress_line_is_rewritten_on_a_terminal_and_appended_otherwise():
+    from dfem.sweep import SweepProgress
+
+    for tty in (True, False):
+        out = _Terminal(tty)
+        p = SweepProgress(total=5, skipped=1, stream=out)
+        p.finished({"status": "ok", "wall_time_s": 10.0, "run_id": "a"}, running=2, workers=2)
+        p.finished({"status": "failed", "wall_time_s": 2.0, "run_id": "b", "error": "boom"}, running=2, workers=2)
+        last = p.line(running=2, workers=2)
+        # 2 runs left of 5 (1 skipped, 1 ok, 1 failed): mean wall 6 s x ceil(2 / 2) = 6 s.
+        assert "2/5 done (1 skipped), 2 running, 1 failed, ETA 6 s" in last
+        assert (out.text.count("\r") >= 2 and "\n" not in out.text) if tty else (out.text.count("\n") == 2 and "b failed: boom" in out.text)

@@ -378,6 +378,8 @@ def _failure(e: BaseException, args) -> tuple[int, str]:
 
     out = getattr(args, "output", None)
     if isinstance(e, KeyboardInterrupt):
+        if getattr(args, "command", None) == "sweep":
+            return EXIT_INTERRUPT, f"interrupted; the rows in {out}/results.csv are kept (run the same command again to continue)"
         return EXIT_INTERRUPT, "interrupted; the output file is left readable (resume with --resume)"
     if isinstance(e, _core.SimulationError):
         kept = f" (the output {out} is left readable up to the failure)" if out else ""
