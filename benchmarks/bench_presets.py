@@ -6,10 +6,11 @@ fidelity preset (``fidelity = "fast" | "balanced" | "reference"``, see
 ``dfem.scene.FIDELITY``), with :func:`dfem.sweep.sweep`. For each preset: the
 sweep's wall time and the sum of the runs' wall times (one engine thread each),
 the class agreement with ``reference`` (the fraction of runs, same cell and
-replicate, with the same class), and the crater-depth difference from
+replicate, with the same class), the crater-depth difference from
 ``reference`` per cell (mean over the replicates) in units of the replicate
 scatter (the reference's replicate standard deviation pooled over the cells:
-|difference| / scatter below 1 is within the ensemble's own spread).
+|difference| / scatter below 1 is within the ensemble's own spread), and the
+rms difference of the same run (same cell, replicate and aim) in mm.
 
 The issue's grid is the default (1-7 m/s by 1 x 20-70 degrees by 10, 3
 replicates: 126 runs per preset, several CPU hours per preset on this machine).
@@ -72,6 +73,8 @@ def compare(rows_by_preset: dict) -> dict:
                               "reference_mean_depth_m": float(np.mean(b)), "difference_m": float(np.mean(a) - np.mean(b)),
                               "difference_over_scatter": float((np.mean(a) - np.mean(b)) / scatter) if scatter > 0 else None})
         z = [abs(d["difference_over_scatter"]) for d in diffs if d["difference_over_scatter"] is not None]
+        paired = [_f(r["crater_depth_m"]) - _f(ref[r["run_id"]]["crater_depth_m"]) for r in both
+                  if _f(r["crater_depth_m"]) is not None and _f(ref[r["run_id"]]["crater_depth_m"]) is not None]
         walls = [float(r["wall_time_s"]) for r in rows if r.get("wall_time_s") is not None]
         bal = [_f(r["energy_balance_relative_max"]) for r in ok if _f(r["energy_balance_relative_max"]) is not None]
         out["presets"][name] = {
@@ -81,6 +84,9 @@ def compare(rows_by_preset: dict) -> dict:
             "crater_depth_cells": diffs,
             "median_abs_difference_over_scatter": float(np.median(z)) if z else None,
             "max_abs_difference_over_scatter": float(np.max(z)) if z else None,
+            # the same run (cell, replicate, aim) at this preset and at reference
+            "paired_rms_difference_m": float(np.sqrt(np.mean(np.square(paired)))) if paired else None,
+            "paired_max_abs_difference_m": float(np.max(np.abs(paired))) if paired else None,
             "run_wall_s_sum": float(np.sum(walls)), "run_wall_s_mean": float(np.mean(walls)) if walls else None,
             "energy_balance_max": float(np.max(bal)) if bal else None,
         }
@@ -147,7 +153,15 @@ def main():
     ap.add_argument("--scheduler", help="a running Dask scheduler instead")
     ap.add_argument("--keep", help="directory for the sweeps (kept; default a temporary one); rerunning resumes")
     ap.add_argument("-o", "--output", default=str(RESULTS / "presets.json"))
+    ap.add_argument("--reanalyse", action="store_true",
+                    help="recompute the comparison, table and plot from the rows already in --output (no runs)")
     args = ap.parse_args()
+    out = Path(args.output)
+    if args.reanalyse:
+        result = json.loads(out.read_text())
+        result["comparison"] = compare(result["rows"])
+        _write(result, out, list(result["rows"]))
+        return
     presets = [p.strip() for p in args.presets.split(",")]
     if "reference" not in presets:
         sys.exit("--presets: must include reference (the others are compared with it)")
@@ -186,14 +200,23 @@ def main():
         "comparison": compare(rows),
         "rows": rows,
     }
-    out = Path(args.output)
+    _write(result, out, presets)
+
+
+def _nan(x):
+    return float("nan") if x is None else x
+
+
+def _write(result: dict, out: Path, presets: list) -> None:
+    """Writes the JSON and the plot, prints the table."""
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=1))
     plot(result, out.with_suffix(".png"))
+    sweeps = result["sweeps"]
     c = result["comparison"]
     print(f"\nreplicate scatter of the reference's crater depth: {1e3 * c['scatter_m']:.3f} mm")
     print(f"{'preset':10s} {'sweep s':>8s} {'s/run':>7s} {'x bal.':>7s} {'classes = ref':>14s} {'|Δdepth|/σ med':>15s} "
-          f"{'max':>6s} {'balance':>8s}")
+          f"{'max':>6s} {'same run rms mm':>16s} {'balance':>8s}")
     base = c["presets"].get("balanced", {}).get("run_wall_s_mean")
     for name in presets:
         p = c["presets"][name]
@@ -203,7 +226,7 @@ def main():
         mx = p["max_abs_difference_over_scatter"]
         print(f"{name:10s} {sweeps[name]['wall_s']:8.0f} {p['run_wall_s_mean'] or float('nan'):7.1f} {ratio:7.2f} {agree:>14s} "
               f"{med if med is not None else float('nan'):15.2f} {mx if mx is not None else float('nan'):6.2f} "
-              f"{p['energy_balance_max'] or float('nan'):8.1e}")
+              f"{_nan(p['paired_rms_difference_m']) * 1e3:16.3f} {_nan(p['energy_balance_max']):8.1e}")
     print(f"written: {out}, {out.with_suffix('.png')}")
 
 
