@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from dfem import cli
+from dfem.analysis import CLASSES
 from dfem.io import open_run
 from dfem.scene import from_dict, from_toml, to_toml
 from dfem.settle import settle
@@ -105,7 +106,9 @@ def test_four_impacts_give_four_rows_and_a_rerun_recomputes_nothing(tiny_bed, sh
         # Froude number v / sqrt(g r) of the launch speed.
         assert float(r["froude"]) == pytest.approx(float(r["speed_m_s"]) / (9.81 * 0.5 * shot.projectile.diameter) ** 0.5, rel=1e-9)
         assert 0.0 < float(r["site_packing"]) <= 1.0  # a packing fraction (the tiny bed is loose)
-        assert float(r["crater_depth_m"]) > 0  # the disk touched the bed within 4 ms
+        assert r["class"] in CLASSES and float(r["crater_depth_m"]) >= 0
+        # Speed and angle at contact exactly when the disk touched a grain (the tiny bed is still falling).
+        assert (r["speed_at_contact_m_s"] is None) == (r["class"] == "no-contact")
     assert len((out / "results.jsonl").read_text().splitlines()) == 4
     stamps = {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()}
 
