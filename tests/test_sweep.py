@@ -68,7 +68,8 @@ def test_ranges_include_their_end_and_bad_ones_are_named():
     # 0.1 + 2 * 0.1 is 0.30000000000000004: the end is still reached, and rounded.
     assert parse_values("0.1:0.3:0.1") == [0.1, 0.2, 0.3]
     assert parse_values("20, 45,70") == [20.0, 45.0, 70.0]
-    for bad in ("20:70", "70:20:5", "20:70:0", "a,b", "", "1:2:nan"):
+    assert parse_values("3,20:40:10") == [3.0, 20.0, 30.0, 40.0]
+    for bad in ("20:70", "70:20:5", "20:70:0", "a,b", "", "1:2:nan", "1:2:3:4", "inf"):
         with pytest.raises(SweepError, match="angles"):
             parse_values(bad, "angles")
 
@@ -209,6 +210,20 @@ def test_the_progress_line_is_rewritten_on_a_terminal_and_appended_otherwise():
         p.finished({"status": "ok", "wall_time_s": 10.0, "run_id": "a"}, running=2, workers=2)
         p.finished({"status": "failed", "wall_time_s": 2.0, "run_id": "b", "error": "boom"}, running=2, workers=2)
         last = p.line(running=2, workers=2)
-        # 2 runs left of 5 (1 skipped, 1 ok, 1 failed): mean wall 6 s x ceil(2 / 2) = 6 s.
-        assert "2/5 done (1 skipped), 2 running, 1 failed, ETA 6 s" in last
+        # 2 runs left of 5 (1 skipped, 1 ok, 1 failed): the ok run's 10 s x ceil(2 / 2) = 10 s.
+        assert "2/5 done (1 skipped), 2 running, 1 failed, ETA 10 s" in last
         assert (out.text.count("\r") >= 2 and "\n" not in out.text) if tty else (out.text.count("\n") == 2 and "b failed: boom" in out.text)
+
+
+def test_a_second_sweep_into_a_busy_directory_is_refused(tiny_bed, shot, tmp_path):
+    import fcntl
+
+    out = tmp_path / "s"
+    out.mkdir()
+    fd = os.open(out / ".sweep.lock", os.O_RDWR | os.O_CREAT)
+    fcntl.flock(fd, fcntl.LOCK_EX)  # as a running sweep holds it
+    try:
+        with pytest.raises(SweepError, match="another sweep is writing"):
+            sweep([tiny_bed], "70", "2", out, scene=shot, quiet=True)
+    finally:
+        os.close(fd)

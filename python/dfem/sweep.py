@@ -52,7 +52,7 @@ COLUMNS = (
 #: Environment of the workers of the default LocalCluster: numerical libraries on one thread.
 PINNED_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 RESULTS_CSV, RESULTS_JSONL, SWEEP_JSON, RUNS = "results.csv", "results.jsonl", "sweep.json", "runs"
-_RANGE_HELP = "'start:stop:step' (stop included, step > 0) or a comma list such as '20,45,70'"
+_RANGE_HELP = "'start:stop:step' (stop included, step > 0), a comma list such as '20,45,70', or both ('3,20:70:10')"
 
 
 class SweepError(ValueError):
@@ -63,28 +63,32 @@ class SweepError(ValueError):
 
 def parse_values(text: str, name: str = "values") -> list[float]:
     """The numbers of ``"start:stop:step"`` (stop included when the steps reach it within
-    1e-9 of a step; float-safe) or of a comma list ``"a,b,c"``. SweepError names `name`
-    and what is allowed when `text` is neither."""
+    1e-9 of a step; float-safe), of a comma list ``"a,b,c"``, or of a comma list of both
+    (``"3,20:70:10"``), in the order given. SweepError names `name` and what is allowed
+    when `text` is none of these."""
     s = str(text).strip()
     bad = SweepError(f"{name} = {text!r}: must be {_RANGE_HELP}")
-    try:
-        if ":" in s:
-            parts = [float(p) for p in s.split(":")]
-            if len(parts) != 3:
-                raise bad
-            a, b, step = parts
-            if not all(math.isfinite(v) for v in parts) or step <= 0 or b < a:
-                raise SweepError(f"{name} = {text!r}: needs finite start <= stop and step > 0 ({_RANGE_HELP})")
-            n = int(math.floor((b - a) / step + 1e-9)) + 1
-            if n > 100_000:
-                raise SweepError(f"{name} = {text!r}: {n} values; at most 100000")
-            return [round(a + i * step, 12) for i in range(n)]
-        values = [float(p) for p in s.split(",") if p.strip()]
-    except ValueError as e:
-        if isinstance(e, SweepError):
-            raise
-        raise bad from None
-    if not values or not all(math.isfinite(v) for v in values):
+    values: list[float] = []
+    for piece in (p.strip() for p in s.split(",")):
+        if not piece:
+            continue
+        try:
+            parts = [float(p) for p in piece.split(":")]
+        except ValueError:
+            raise bad from None
+        if not all(math.isfinite(v) for v in parts) or len(parts) not in (1, 3):
+            raise bad
+        if len(parts) == 1:
+            values.append(parts[0])
+            continue
+        a, b, step = parts
+        if step <= 0 or b < a:
+            raise SweepError(f"{name} = {text!r}: {piece!r} needs start <= stop and step > 0 ({_RANGE_HELP})")
+        n = int(math.floor((b - a) / step + 1e-9)) + 1
+        if len(values) + n > 100_000:
+            raise SweepError(f"{name} = {text!r}: more than 100000 values")
+        values.extend(round(a + i * step, 12) for i in range(n))
+    if not values:
         raise bad
     return values
 
@@ -366,21 +370,24 @@ class Results:
 
 class SweepProgress:
     """One line for the whole sweep: done / running / failed of total and an ETA (mean wall
-    time of the finished runs x the runs left / the workers); refreshed in place on a TTY,
-    a plain line per finished run otherwise."""
+    time of the runs finished ok (of the failed ones while none is) x the runs left / the
+    workers); refreshed in place on a TTY, a plain line per finished run otherwise.
+    "running" is the runs left, at most one per worker thread."""
 
     def __init__(self, total: int, skipped: int, quiet: bool = False, stream=None):
         self.total, self.skipped, self.quiet = total, skipped, quiet
         self.stream = stream or sys.stderr
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self.done = self.failed = 0
-        self.walls: list[float] = []
+        self.walls: list[float] = []  # of the runs that succeeded (a failed launch takes no time)
+        self.failed_walls: list[float] = []
         self.start = time.monotonic()
 
     def line(self, running: int, workers: int) -> str:
         """The progress text."""
         left = self.total - self.skipped - self.done - self.failed
-        mean = sum(self.walls) / len(self.walls) if self.walls else None
+        walls = self.walls or self.failed_walls
+        mean = sum(walls) / len(walls) if walls else None
         eta = "?" if mean is None else f"{mean * math.ceil(left / max(workers, 1)):.0f} s"
         skipped = f" ({self.skipped} skipped)" if self.skipped else ""
         return (f"sweep: {self.skipped + self.done}/{self.total} done{skipped}, {running} running, {self.failed} failed, "
@@ -393,7 +400,7 @@ class SweepProgress:
         else:
             self.failed += 1
         if row.get("wall_time_s") is not None:
-            self.walls.append(float(row["wall_time_s"]))
+            (self.walls if row.get("status") == "ok" else self.failed_walls).append(float(row["wall_time_s"]))
         if self.quiet:
             return
         if self.tty:
@@ -511,6 +518,30 @@ def sweep(beds, angles, speeds, out_dir, *, replicates: int = 1, aim_spacing: fl
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / RUNS).mkdir(exist_ok=True)
+    lock = _lock_directory(out_dir)
+    try:
+        return _sweep(specs, out_dir, distributed, client, scheduler, n_workers, retries, site_packing, quiet, stream, t0)
+    finally:
+        os.close(lock)
+
+
+def _lock_directory(out_dir: Path) -> int:
+    """An fd holding an exclusive flock on ``DIR/.sweep.lock``; SweepError if another sweep holds it."""
+    fd = os.open(out_dir / ".sweep.lock", os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        import fcntl
+
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except ImportError:  # pragma: no cover (no flock: no protection)
+        pass
+    except OSError:
+        os.close(fd)
+        raise SweepError(f"-o {out_dir}: another sweep is writing this directory; wait for it or choose another") from None
+    return fd
+
+
+def _sweep(specs, out_dir, distributed, client, scheduler, n_workers, retries, site_packing, quiet, stream, t0) -> SweepReport:
+    """The body of :func:`sweep`, with the directory locked."""
     _check_directory(out_dir, specs)
     ids = {s.run_id for s in specs}
     old = {r["run_id"]: r for r in read_results(out_dir / RESULTS_CSV) if r.get("run_id")}
