@@ -104,7 +104,7 @@ class RunSpec:
     (m/s), replicate and aim point (m), with the full scene as TOML text."""
 
     run_id: str
-    bed: str  #: path of the settled bed file
+    bed: str  #: absolute path of the settled bed file (workers elsewhere must see it there)
     bed_label: str  #: the bed file's stem, as in run_id and the results' ``bed`` column
     angle_deg: float
     speed_m_s: float
@@ -198,7 +198,7 @@ def plan(beds, angles, speeds, replicates: int = 1, aim_spacing: float | None = 
                         s = from_dict(over, base=base)
                     except SceneError as e:
                         raise SweepError(f"bed {bed}, angle {a:g} deg, speed {v:g} m/s: " + "; ".join(e.problems)) from None
-                    specs.append(RunSpec(run_id(label, a, v, k), str(bed), label, a, v, k, aim, to_toml(s)))
+                    specs.append(RunSpec(run_id(label, a, v, k), os.path.abspath(bed), label, a, v, k, aim, to_toml(s)))
     return specs
 
 
