@@ -325,7 +325,9 @@ def read_results(path) -> list[dict]:
 
 
 class Results:
-    """The sweep's results.csv and results.jsonl, appended and flushed one row at a time."""
+    """The sweep's results.csv and results.jsonl: rewritten once with the rows in `keep`
+    (results.jsonl keeps its own typed lines for them), then appended and flushed one row
+    at a time."""
 
     def __init__(self, out_dir: Path, keep: list[dict]):
         self.csv_path, self.jsonl_path = out_dir / RESULTS_CSV, out_dir / RESULTS_JSONL
@@ -337,18 +339,18 @@ class Results:
                     old_json[r["run_id"]] = r
                 except (ValueError, KeyError, TypeError):
                     continue
-        # Rewritten whole once (kept rows only), then appended to.
-        for path, text in ((self.csv_path, None), (self.jsonl_path, None)):
-            tmp = path.with_name(path.name + ".tmp")
-            with open(tmp, "w", newline="") as f:
-                if path is self.csv_path:
-                    w = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
-                    w.writeheader()
-                    w.writerows(keep)
-                else:
-                    for r in keep:
-                        f.write(json.dumps(old_json.get(r["run_id"], r)) + "\n")
-            os.replace(tmp, path)
+        # Rewritten whole once (the kept rows only), then appended to.
+        tmp = self.csv_path.with_name(RESULTS_CSV + ".tmp")
+        with open(tmp, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
+            w.writeheader()
+            w.writerows(keep)
+        os.replace(tmp, self.csv_path)
+        tmp = self.jsonl_path.with_name(RESULTS_JSONL + ".tmp")
+        with open(tmp, "w") as f:
+            for r in keep:
+                f.write(json.dumps(old_json.get(r["run_id"], r)) + "\n")
+        os.replace(tmp, self.jsonl_path)
         self._csv = open(self.csv_path, "a", newline="")
         self._writer = csv.DictWriter(self._csv, fieldnames=COLUMNS, extrasaction="ignore")
         self._jsonl = open(self.jsonl_path, "a")
