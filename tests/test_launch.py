@@ -22,7 +22,8 @@ from dfem.settle import settle
 
 G = 9.81
 
-# The tiny bed is settled with mass scaling (it rests under its true weight: the impact says so).
+# The tiny bed is settled with mass scaling 4 and unloaded to rest under its true weight (a bed
+# still moving would move its surface under the planned touch; the impact warns of the scaling).
 pytestmark = pytest.mark.filterwarnings("ignore:.*mass scaling:RuntimeWarning")
 
 TINY = """
@@ -33,8 +34,8 @@ depth = 0.01
 [gravity]
 schedule = "constant"
 [settle]
-max_time = 0.3
-mass_scaling = 16.0
+max_time = 0.6
+mass_scaling = 4.0
 frame_interval = 0.05
 [numerics]
 threads = 2
@@ -273,3 +274,47 @@ def test_an_impact_interrupted_in_flight_resumes_to_the_same_track_and_stop(tiny
     with io.open_run(tmp_path / "whole.h5") as x, io.open_run(tmp_path / "cut.h5") as y:
         for k in x.track:
             assert np.array_equal(x.track[k], y.track[k]), k
+
+
+def _floor(x0=-0.05, x1=0.05, n=50):
+    """A row of flat triangles whose tops are the line y = 0 (m)."""
+    xs = np.linspace(x0, x1, n + 1)
+    return np.array([[[a, -0.002], [b, -0.002], [b, 0.0]] for a, b in zip(xs[:-1], xs[1:])] +
+                    [[[a, -0.002], [b, 0.0], [a, 0.0]] for a, b in zip(xs[:-1], xs[1:])])
+
+
+def _outline(r=0.008, n=16, turn=0.0):
+    a = np.radians(-90.0 + turn) + 2 * np.pi * np.arange(n) / n
+    return np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
+
+
+def _path(angle=20.0, speed=1.0, height=0.003, r=0.008):
+    from dfem.projectile import rise_time
+
+    th = math.radians(angle)
+    return (0.0, r), (speed * math.cos(th), -speed * math.sin(th)), rise_time(speed, angle, G, height)
+
+
+def test_first_touch_finds_the_grain_in_the_way_and_the_polygon_s_own_touch():
+    import shapely
+
+    from dfem.bed import first_touch
+    from dfem.projectile import ballistic_state
+
+    touch, vt, tau = _path()
+    # On a flat floor a 16-gon with a vertex at the bottom touches where the circle would.
+    assert abs(first_touch(_floor(), touch, vt, G, tau, _outline())) * 1.0 < 1e-8
+    # Turned by half a side, its lowest point is r (1 - cos 11.25 deg) = 154 um higher: it
+    # reaches y = 0 later, where the path has come down by that much.
+    u = first_touch(_floor(), touch, vt, G, tau, _outline(turn=11.25))
+    (xc, yc), _ = ballistic_state(touch, vt, G, u)
+    assert u < 0 and yc == pytest.approx(0.008 * math.cos(math.radians(11.25)), abs=1e-8)
+    # A grain standing 2 mm up, 6 mm before the aim point, is met first, on its apex.
+    bump = np.array([[[-0.008, 0.0], [-0.004, 0.0], [-0.006, 0.002]]])
+    beds = np.concatenate([_floor(), bump])
+    u = first_touch(beds, touch, vt, G, tau, _outline())
+    assert u > 0
+    (xc, yc), _ = ballistic_state(touch, vt, G, u)
+    disk = shapely.Polygon(np.array([xc, yc]) + _outline())
+    assert disk.distance(shapely.Polygon(bump[0])) < 1e-8
+    assert disk.distance(shapely.union_all([shapely.Polygon(t) for t in _floor()])) > 1e-5

@@ -115,6 +115,63 @@ def touch_height(vertices: np.ndarray, x: float, radius: float) -> float:
     return best
 
 
+def first_touch(vertices: np.ndarray, touch, touch_velocity, g: float, flight_time: float, outline: np.ndarray) -> float:
+    """When a projectile of boundary `outline` (its convex polygon's vertices relative to its
+    centre, (k, 2) m, counter-clockwise) on a free flight under `g` (m/s^2 along -y), planned to
+    reach `touch` (m, its centre) with `touch_velocity` (m/s) after `flight_time` (s), first
+    touches a grain: the time (s) before the planned touch, > 0 when a grain is met earlier,
+    < 0 when the polygon (inside its circumscribed circle) meets the bed only later, along the
+    continued path (up to two diameters further); `flight_time` when it touches at the start,
+    and 0 when it meets nothing.
+
+    The path is sampled every 1/50 of the outline's radius and the first touch refined by
+    bisection to 1 nm along the path (polygon distances by shapely).
+    """
+    import shapely
+
+    (xt, yt), (vx, vy) = touch, touch_velocity
+    outline = np.asarray(outline, dtype=float).reshape(-1, 2)
+    radius = float(np.max(np.hypot(outline[:, 0], outline[:, 1])))
+    t0 = max(float(flight_time), 0.0)
+    speed = max(math.hypot(vx, vy + g * t0), math.hypot(vx, vy), 1e-12)
+    after = 4.0 * radius / speed  # how far past the planned touch to look
+
+    def centre(u):
+        u = np.asarray(u, dtype=float)
+        return np.stack([xt - vx * u, yt - vy * u - 0.5 * g * u * u], axis=-1)
+
+    v = np.asarray(vertices, dtype=float).reshape(-1, 3, 2)
+    path = centre(np.linspace(t0, -after, 16))
+    lo_box, hi_box = path.min(axis=0) - 2.0 * radius, path.max(axis=0) + 2.0 * radius
+    v = v[((v.max(axis=1) >= lo_box) & (v.min(axis=1) <= hi_box)).all(axis=1)]
+    if not len(v):
+        return 0.0
+    grains = shapely.union_all(shapely.polygons(v))
+    shapely.prepare(grains)
+
+    def gaps(u):
+        """Distance (m) between the outline on the path and the grains at times u (0 once they overlap)."""
+        c = centre(np.atleast_1d(u))
+        return shapely.distance(shapely.polygons(c[:, None, :] + outline[None, :, :]), grains)
+
+    n = int(min(20000, max(16, math.ceil((t0 + after) * speed / (radius / 50.0)))))
+    u = np.linspace(t0, -after, n + 1)  # from the start toward and past the planned touch
+    touching = gaps(u) <= 0.0
+    if not touching.any():
+        return 0.0
+    k = int(np.argmax(touching))
+    if k == 0:
+        return t0
+    a, b = float(u[k - 1]), float(u[k])  # clear at a, touching at b (a > b)
+    while (a - b) * speed > 1e-9:
+        m = 0.5 * (a + b)
+        if gaps(m)[0] > 0.0:
+            a = m
+        else:
+            b = m
+    return a
+
+
 def bulk_packing(vertices: np.ndarray, width: float, bin_size: float) -> float:
     """Grain area over the bin area under the mean free surface (a bulk packing fraction)."""
     e1 = vertices[:, 1] - vertices[:, 0]

@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _core
-from .bed import surface_height, surface_profile, touch_height
+from .bed import first_touch, surface_height, surface_profile, touch_height
 from .io import RunFileError, RunWriter, check_resumable, open_run, repair_truncated
 from .model import ModelInfo
 from .progress import Interruptible, Progress
@@ -50,7 +50,7 @@ from .analysis import defaults as class_defaults
 from .analysis.classify import classify_impact
 from .analysis.geometry import free_surface_profile
 from .analysis.track import Track
-from .projectile import Launch, impact_gravity, launch, mesh
+from .projectile import Launch, ballistic_state, impact_gravity, launch, mesh
 from .scene import Scene, from_toml, to_toml
 from .simulation import bin_obstacles, file_kept_on_stop, make_simulation, next_frame_time, record_frame, resumed_scene, started
 
@@ -172,6 +172,20 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         top = float(np.nanmax(prof))
         touch_y = touch_height(vertices, aim_x, r)
         plan = launch(scene, surface_y, touch_y)
+        touch_x = aim_x
+        if scene.projectile.launch_at == "contact":
+            # Where the disk's own polygon (its mesh, inside the circle) first meets a grain along
+            # the path: a grain standing up before the aim point is met earlier, a hollow later.
+            # Each move translates the path; repeated until the planned touch is the first one.
+            nodes, _ = mesh(scene)
+            ring = nodes[np.hypot(nodes[:, 0], nodes[:, 1]) > r * (1.0 - 1e-9)]
+            outline = ring[np.argsort(np.arctan2(ring[:, 1], ring[:, 0]))]
+            for _ in range(20):
+                u = first_touch(vertices, plan.touch, plan.touch_velocity, plan.gravity, plan.flight_time, outline)
+                if abs(u) * scene.projectile.speed < 1e-7:
+                    break
+                (touch_x, touch_y), _ = ballistic_state(plan.touch, plan.touch_velocity, plan.gravity, u)
+                plan = launch(scene, surface_y, touch_y, touch_x)
         clear_y = touch_height(vertices, plan.start[0], r)  # the lowest the disk's centre can be there
         if plan.start[1] < clear_y:
             raise ValueError(
@@ -187,7 +201,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
             compression=scene.outputs.compression, compression_level=scene.outputs.compression_level,
         )
         track_attrs = dict(radius=r, angle_deg=scene.projectile.angle_deg, speed=scene.projectile.speed, aim_x=aim_x,
-                           surface_y=surface_y, touch_y=touch_y, launch=scene.projectile.launch,
+                           surface_y=surface_y, touch_y=touch_y, touch_x=touch_x, launch=scene.projectile.launch,
                            launch_at=scene.projectile.launch_at)
         writer.set_track_attrs(**track_attrs)
         first_contact, rest_since = math.nan, math.nan
@@ -198,8 +212,9 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
     r = 0.5 * p.diameter
     g = impact_gravity(scene)
     sim.set_gravity([0.0], [[0.0, -g]])
-    # the same plan on resume: it depends on the scene, surface_y and touch_y only
-    plan = launch(scene, surface_y, track_attrs.get("touch_y") if resume else touch_y)
+    # the same plan on resume: it depends on the scene, surface_y and the touch point only
+    plan = (launch(scene, surface_y, track_attrs.get("touch_y"), track_attrs.get("touch_x")) if resume
+            else launch(scene, surface_y, touch_y, touch_x))
     if resume:
         if p.launch == "impulse":
             sim.add_body_load(pb, plan.acceleration, 0.0, p.launch_duration)

@@ -8,7 +8,9 @@ Two definitions of an impact (``projectile.launch_at``):
     ``effects.gravity`` is off), that brings its bottom onto the surface at the
     aim point with that velocity. With the touch point T (the disk centre above
     aim_x, lowered until it touches the grains, :func:`dfem.bed.touch_height`;
-    about surface_y + r) and the touch velocity v_T = V (cos θ, -sin θ), a time τ before
+    about surface_y + r; then moved by :func:`dfem.impact.impact` to where the disk's
+    mesh polygon first meets a grain along the path, :func:`dfem.bed.first_touch`)
+    and the touch velocity v_T = V (cos θ, -sin θ), a time τ before
     the touch the disk is at
 
         x = x_T - V cos θ τ,   y = y_T + V sin θ τ - g τ² / 2,
@@ -97,14 +99,16 @@ def rise_time(speed: float, angle_deg: float, g: float, height: float) -> float:
     return 2.0 * height / (vs + math.sqrt(disc))
 
 
-def launch(scene: Scene, surface_y: float, touch_y: float | None = None) -> Launch:
+def launch(scene: Scene, surface_y: float, touch_y: float | None = None, touch_x: float | None = None) -> Launch:
     """Start point and velocity for an impact on a surface at height `surface_y` (m).
 
     The disk travels toward +x; ``launch_at = "contact"`` puts it on the ballistic path
     that meets the aim point at ``speed`` and ``angle_deg``, ``"start"`` on the straight
     path of the reference study (see the module doc). `touch_y` (m) is the centre height
     at which the disk above the aim point touches the bed (:func:`dfem.bed.touch_height`;
-    default ``surface_y + r``); the ``"start"`` mode always uses ``surface_y + r``.
+    default ``surface_y + r``), `touch_x` (m) where the disk first touches (default: the aim
+    point; see :func:`dfem.bed.first_touch`); the ``"start"`` mode always uses the aim point
+    and ``surface_y + r``.
     Raises ValueError when the start puts the disk outside the bin, or when a shot
     without gravity cannot rise to ``start_height``.
     """
@@ -116,7 +120,7 @@ def launch(scene: Scene, surface_y: float, touch_y: float | None = None) -> Laun
     touch = (aim_x, surface_y + r)  # centre when the bottom reaches the surface
     g = impact_gravity(scene)
     if p.launch_at == "contact" and touch_y is not None:
-        touch = (aim_x, float(touch_y))
+        touch = (aim_x if touch_x is None else float(touch_x), float(touch_y))
     if p.launch_at == "start":
         back = p.start_height / math.sin(theta)
         start = (touch[0] - back * d[0], touch[1] - back * d[1])
