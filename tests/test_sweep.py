@@ -111,6 +111,14 @@ def test_four_impacts_give_four_rows_and_a_rerun_recomputes_nothing(tiny_bed, sh
         # Speed and angle at contact exactly when the disk touched a grain (the tiny bed is still falling).
         assert (r["speed_at_contact_m_s"] is None) == (r["class"] == "no-contact")
     assert len((out / "results.jsonl").read_text().splitlines()) == 4
+    # The map of the table: one cell per (angle, speed), each run counted once, as its row says.
+    assert report.behaviour == out / "behaviour.json" and (out / "behaviour.png").stat().st_size > 0
+    cells = json.loads(report.behaviour.read_text())["cells"]
+    assert {(c["angle_deg"], c["speed_m_s"]) for c in cells} == {(60, 2), (60, 3), (70, 2), (70, 3)}
+    for c in cells:
+        row = next(r for r in rows if (float(r["angle_deg"]), float(r["speed_m_s"])) == (c["angle_deg"], c["speed_m_s"]))
+        resolved = row["class"] not in (None, "unresolved")
+        assert c["n_runs"] == 1 and c["n"] == int(resolved) and c["majority"] == (row["class"] if resolved else None)
     stamps = {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()}
 
     # The same command again: every run complete with its row, nothing submitted.

@@ -441,6 +441,7 @@ class SweepReport:
     results: Path
     rows: list = field(default_factory=list)
     dashboard: str | None = None
+    behaviour: Path | None = None
 
 
 def _dask():
@@ -583,9 +584,76 @@ def _sweep(specs, out_dir, distributed, client, scheduler, n_workers, retries, s
         if own_cluster is not None:
             own_cluster.close()
     progress.note(progress.line(0, 0).split(", ETA")[0] + f"; results: {out_dir / RESULTS_CSV}")
+    try:
+        behaviour = write_behaviour_map(out_dir)
+        progress.note(f"behaviour map: {behaviour} and {behaviour.with_suffix('.png')}")
+    except (ValueError, OSError) as e:  # the table is complete; only the map could not be drawn
+        behaviour = None
+        progress.note(f"behaviour map not written: {_one_line(e)}")
     ok = sum(r["status"] == "ok" for r in rows)
     return SweepReport(len(specs), len(specs) - len(todo), len(rows), ok, len(rows) - ok, time.monotonic() - t0,
-                       out_dir / RESULTS_CSV, rows, dashboard)
+                       out_dir / RESULTS_CSV, rows, dashboard, behaviour)
+
+
+def _json_safe(x):
+    """`x` with NaN as None and arrays as lists (for json.dumps)."""
+    if isinstance(x, dict):
+        return {str(k): _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    if hasattr(x, "tolist"):
+        return _json_safe(x.tolist())
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def write_behaviour_map(out_dir) -> Path:
+    """The behaviour map of the sweep in `out_dir` from its results.csv: per (angle, speed) cell
+    the class counts, probabilities, majority and agreement, and per angle the full-stop /
+    ricochet boundary with its spread (:func:`dfem.analysis.behaviour.behaviour_statistics`),
+    written to ``behaviour.json``, and the figure with the paper's markers
+    (``behaviour.png``, :func:`dfem.analysis.figures.behaviour_map_uncertain`). Returns the
+    JSON's path. ValueError when the table has no row."""
+    from dataclasses import asdict as _asdict
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .analysis import figures
+    from .analysis.behaviour import behaviour_statistics
+    from .scene import from_toml
+
+    out_dir = Path(out_dir)
+    rows = []
+    for r in read_results(out_dir / RESULTS_CSV):
+        depth = _float(r.get("crater_depth_m"))
+        rows.append({"angle_deg": float(r["angle_deg"]), "speed_m_s": float(r["speed_m_s"]), "status": r["status"],
+                     "class": r.get("class"), "bed": r.get("bed"), "replicate": r.get("replicate"), "crater_depth_m": depth})
+    if not rows:
+        raise ValueError(f"{out_dir / RESULTS_CSV}: no rows")
+    bm = behaviour_statistics(rows)
+    radius, gravity = None, None
+    try:
+        scenes = json.loads((out_dir / SWEEP_JSON).read_text()).get("scenes", {})
+        sc = from_toml(next(iter(scenes.values())))
+        radius, gravity = 0.5 * sc.projectile.diameter, sc.gravity.g
+    except (OSError, ValueError, StopIteration):
+        pass
+    path = out_dir / "behaviour.json"
+    doc = {"cells": [_asdict(c) for c in bm.cells], "boundaries": [_asdict(b) for b in bm.boundaries],
+           "ricochet_classes": list(bm.ricochet_classes), "runs": len(rows),
+           "projectile_radius_m": radius, "gravity_m_s2": gravity}
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(_json_safe(doc), indent=1))
+    os.replace(tmp, path)
+    kw = {} if radius is None else {"radius": radius, "gravity": gravity}
+    fig = figures.behaviour_map_uncertain(bm, title=f"{len(rows)} runs ({out_dir.name})", **kw)
+    fig.savefig(path.with_suffix(".png"), dpi=150)
+    plt.close(fig)
+    return path
 
 
 def _workers(client) -> int:
