@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from dfem import _core as core
 from dfem import bed, paper, scene
 from dfem.scene import SceneError, from_dict, from_toml, preset, to_toml
 
@@ -75,7 +76,10 @@ def test_presets_follow_the_reference_study():
     p = preset("paper")
     assert (p.bed.width, p.bed.depth) == (paper.BED_WIDTH, paper.BED_DEPTH)
     assert p.projectile.diameter == paper.PROJECTILE_DIAMETER and p.materials.friction == paper.FRICTION
-    assert p.gravity.rows() == list(paper.SHAKE_TABLE)
+    # the shake is the engine's table (Table 2), read from Python, not a copy of it
+    t, a = core.shake_schedule()
+    assert p.gravity.rows() == [(float(ti), float(ai[1])) for ti, ai in zip(t, a)]
+    assert not hasattr(paper, "SHAKE_TABLE")
     # "about 8,500 grains": packing x bin area / grain area with legs of 3 mm.
     assert 8000 < p.bed.grain_count() < 9000
     s = preset("small")

@@ -24,5 +24,11 @@ GRAVITY = 9.81  # m/s^2
 START_HEIGHT = 0.022  # m, projectile start "about 2.2 cm above the bed"
 LAUNCH_DURATION = 1.0e-3  # s, the "one millisecond impulse"
 
-# Table 2: the shake applied during settling, (time s, vertical gravity m/s^2).
-SHAKE_TABLE = ((0.0, -9.81), (0.3, -9.81), (0.55, 5.0), (0.8, -12.0), (1.1, -9.81), (1.4, -9.81))
+# Table 2 (the shake applied during settling) lives in the engine only:
+# dfem-core load::paper_shake_schedule, read from Python by dfem.scene.shake_rows.
+
+# Section 3.2.2: the plate push that calibrates the skin zone's strain threshold.
+PLATE_WIDTH = 0.05  # m, "a 5 cm horizontal rigid plate"
+PLATE_PUSH_RATE = 2.5e-4  # m/s, "a slow rate of 0.25 mm/s"
+PLATE_PUSH_DISTANCE = 0.01  # m, "for 1 cm"
+YIELD_STRAIN = 3.0e-4  # the von Mises distortion the paper measured at yield on its own model

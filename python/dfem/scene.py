@@ -110,6 +110,15 @@ class Bed:
         return self.lattice_spacing if self.lattice_spacing is not None else 2.2 * self.grain.radius()
 
 
+def shake_rows() -> list[tuple[float, float]]:
+    """The reference study's shake table (Table 2) as (time s, vertical gravity m/s^2) rows,
+    read from the engine (``dfem._core.shake_schedule``), the only copy."""
+    from . import _core
+
+    t, a = _core.shake_schedule()
+    return [(float(ti), float(ai[1])) for ti, ai in zip(t, a)]
+
+
 @dataclass
 class Gravity:
     """Gravity during settling (impacts use constant ``g``)."""
@@ -120,8 +129,8 @@ class Gravity:
 
     def rows(self) -> list[tuple[float, float]]:
         """The schedule as (time, vertical acceleration) rows."""
-        if self.schedule == "shake":
-            return [tuple(r) for r in paper.SHAKE_TABLE]
+        if self.schedule == "shake":  # the engine's table (one copy: dfem-core load::paper_shake_schedule)
+            return shake_rows()
         if self.schedule == "table":
             return [(float(t), float(a)) for t, a in (self.table or [])]
         return [(0.0, -self.g)]
