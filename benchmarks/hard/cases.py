@@ -392,8 +392,8 @@ def shot(speed: float, angle: float, *, aim: float = 0.07, start_height: float =
     sc = from_dict(given, base=b["scene"])
     sc.bed = b["scene"].bed  # the bed is what it is
     r = 0.5 * sc.projectile.diameter
-    surface_y = surface_height(b["vertices"], aim, r)
-    _, prof = surface_profile(b["vertices"], sc.bed.width, sc.bed.grain.size)
+    surface_y = surface_height(b["vertices"], aim, sc.bed.width)
+    _, prof = surface_profile(b["vertices"], sc.bed.width)
     plan = launch(sc, surface_y)
     model = impact_model(b["model"], sc, plan.start, float(np.nanmax(prof)) + sc.bed.wall_margin)
     sim = make_simulation(model, sc, config={"threads": 1, **(config or {})})

@@ -56,29 +56,26 @@ def lattice_top(scene: Scene) -> float:
     return math.ceil(bed.grain_count() / cols) * bed.spacing()
 
 
-def surface_profile(vertices: np.ndarray, width: float, bin_size: float) -> tuple[np.ndarray, np.ndarray]:
-    """Free-surface height of a bed: the highest grain vertex in each x bin.
+def surface_profile(vertices: np.ndarray, width: float, bin_size: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The bed's free surface over the bin [0, `width`] (m): bin centres ``x (k,)`` and heights
+    ``y (k,)``, metres. The one definition, :func:`dfem.analysis.geometry.free_surface_profile`
+    (the upper envelope of the grains' edges, bins of `bin_size`, default half a grain),
+    also used by the analysis for every depth.
 
-    vertices : (n_grains, 3, 2) float64, metres. Returns bin centres ``x (k,)`` and
-    heights ``y (k,)`` in metres (NaN for an empty bin); grains outside [0, width] are ignored.
+    vertices : (n_grains, 3, 2) float64, metres.
     """
-    edges = np.arange(0.0, width + 0.5 * bin_size, bin_size)
-    if edges[-1] < width:
-        edges = np.append(edges, width)
-    v = vertices.reshape(-1, 2)
-    idx = np.digitize(v[:, 0], edges) - 1
-    ok = (idx >= 0) & (idx < len(edges) - 1)
-    y = np.full(len(edges) - 1, -np.inf)
-    np.maximum.at(y, idx[ok], v[ok, 1])
-    y[~np.isfinite(y)] = np.nan
-    return 0.5 * (edges[1:] + edges[:-1]), y
+    from .analysis.geometry import free_surface_profile
+
+    p = free_surface_profile(np.asarray(vertices, dtype=float).reshape(-1, 3, 2), 0.0, width, dx=bin_size)
+    return p.x, p.y
 
 
-def surface_height(vertices: np.ndarray, x: float, half_width: float) -> float:
-    """Highest grain vertex within ``[x - half_width, x + half_width]``, m (NaN if none)."""
-    v = vertices.reshape(-1, 2)
-    near = np.abs(v[:, 0] - x) <= half_width
-    return float(v[near, 1].max()) if near.any() else float("nan")
+def surface_height(vertices: np.ndarray, x: float, width: float) -> float:
+    """Height (m) of the free surface at `x` (m): the profile of :func:`surface_profile` over the bin
+    [0, `width`] at its default bins, interpolated between bin centres; the zero of every depth
+    (the aim, the summary's crater depth and the analysis' transient crater depth)."""
+    xs, ys = surface_profile(vertices, width)
+    return float(np.interp(x, xs, ys))
 
 
 def touch_height(vertices: np.ndarray, x: float, radius: float) -> float:
@@ -121,4 +118,4 @@ def bulk_packing(vertices: np.ndarray, width: float, bin_size: float) -> float:
     e2 = vertices[:, 2] - vertices[:, 0]
     area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum()
     _, y = surface_profile(vertices, width, bin_size)
-    return float(area / (width * np.nanmean(y)))
+    return float(area / (width * np.mean(y)))

@@ -167,9 +167,9 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
                 RuntimeWarning, stacklevel=2)
         r = 0.5 * scene.projectile.diameter
         aim_x = scene.projectile.aim_x if scene.projectile.aim_x is not None else 0.5 * scene.bed.width
-        surface_y = surface_height(vertices, aim_x, r)
-        _, prof = surface_profile(vertices, scene.bed.width, scene.bed.grain.size)
-        top = float(np.nanmax(prof))
+        surface_y = surface_height(vertices, aim_x, scene.bed.width)  # the analysis' zero of depths
+        _, prof = surface_profile(vertices, scene.bed.width)
+        top = float(np.max(prof))
         touch_y = touch_height(vertices, aim_x, r)
         plan = launch(scene, surface_y, touch_y)
         clear_y = touch_height(vertices, plan.start[0], r)  # the lowest the disk's centre can be there
@@ -372,7 +372,9 @@ def _impact_summary(scene: Scene, sim: _core.Simulation, track: dict, plan: Laun
         "crater_depth_m": cls.max_depth,
         "final_velocity_m_s": [float(vel[-1, 0]), float(vel[-1, 1])],
         "final_position_m": [float(pos[-1, 0]), float(pos[-1, 1])],
-        "deepest_bottom_below_surface_m": float(plan.surface_y - (pos[:, 1].min() - r)),
+        # below the pre-impact free surface under the disk's centre (the same zero as crater_depth_m
+        # and the analysis' transient crater depth), not clamped at zero
+        "deepest_bottom_below_surface_m": float(np.max(pre_surface(pos[:, 0]) - (pos[:, 1] - r))),
         "stop_reason": reason,
         "simulated_time_s": sim.time,
         "steps": sim.step_count,
