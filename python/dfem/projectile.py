@@ -68,6 +68,32 @@ class Launch:
     gravity: float = 0.0  #: m/s^2, the g the path was computed for
 
 
+def mesh_mass_properties(nodes, quads, density: float, thickness: float = 1.0) -> tuple[float, float, tuple[float, float]]:
+    """Mass (kg), polar moment of inertia about its centroid (kg m^2) and centroid (m) of a
+    uniform body meshed by `quads`, exact for its polygons (what the engine integrates: the
+    32-quad disk is a polygon inscribed in the circle, lighter than pi r^2 rho).
+
+    nodes : (n, 2) float64, m. quads : (q, 4) int, counter-clockwise. density : kg/m^3.
+    thickness : m (out of plane).
+    """
+    v = np.asarray(nodes, dtype=float)[np.asarray(quads, dtype=np.intp)]  # (q, 4, 2)
+    if v.ndim != 3 or v.shape[1:] != (4, 2):
+        raise ValueError(f"quads must index (q, 4) nodes of (n, 2) coordinates, got vertices of shape {v.shape}")
+    if not (math.isfinite(density) and density > 0 and math.isfinite(thickness) and thickness > 0):
+        raise ValueError(f"density = {density}, thickness = {thickness}: must be finite and > 0 (kg/m^3, m)")
+    a, b = v, np.roll(v, -1, axis=1)
+    cross = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]  # (q, 4): shoelace terms
+    area = 0.5 * cross.sum()
+    if not area > 0:
+        raise ValueError(f"the quads enclose no area ({area} m^2): are they counter-clockwise?")
+    c = ((a + b) * cross[..., None]).sum(axis=(0, 1)) / (6.0 * area)
+    j0 = (cross * (a[..., 0] ** 2 + a[..., 0] * b[..., 0] + b[..., 0] ** 2
+                   + a[..., 1] ** 2 + a[..., 1] * b[..., 1] + b[..., 1] ** 2)).sum() / 12.0  # about the origin
+    mass = density * thickness * area
+    inertia = density * thickness * j0 - mass * float(c @ c)
+    return float(mass), float(inertia), (float(c[0]), float(c[1]))
+
+
 def impact_gravity(scene: Scene) -> float:
     """The gravitational acceleration of an impact, m/s^2: ``gravity.g``, or 0 with ``effects.gravity`` off."""
     return scene.gravity.g if scene.effects.gravity else 0.0

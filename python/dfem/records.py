@@ -68,6 +68,8 @@ def impact_record(path: str | Path, label: str | None = None) -> ImpactRecord:
             frames=tuple(frames[1:-1]),
             energy_time=np.asarray(tr["time"]),
             kinetic=_projectile_kinetic(track, m, scene),
+            projectile_mass=projectile_mass_properties(m, scene)[0],
+            projectile_inertia=projectile_mass_properties(m, scene)[1],
             fields=tuple(fields),
             label=label or Path(path).stem,
             bed_label=str(run.attrs.get("bed_source", "")) or None,
@@ -76,10 +78,18 @@ def impact_record(path: str | Path, label: str | None = None) -> ImpactRecord:
         )
 
 
+def projectile_mass_properties(model, scene) -> tuple[float, float]:
+    """Mass (kg) and polar moment of inertia about its centroid (kg m^2) of the run's
+    projectile, from its mesh in the run file (the polygon the engine integrates, not pi r^2)."""
+    from .projectile import mesh_mass_properties
+
+    quads = model.quads[model.quad_body == model.projectile_body]
+    mass, inertia, _ = mesh_mass_properties(model.nodes0, quads, scene.materials.disk.density, model.thickness)
+    return mass, inertia
+
+
 def _projectile_kinetic(track: Track, model, scene) -> np.ndarray:
-    """Kinetic energy of the disk (translation + rotation of a uniform disk), J per metre."""
-    r = track.radius
-    mass = scene.materials.disk.density * np.pi * r * r * model.thickness
-    inertia = 0.5 * mass * r * r
+    """Kinetic energy of the disk, translation + rotation with its mesh's mass and inertia, J."""
+    mass, inertia = projectile_mass_properties(model, scene)
     v2 = (track.velocity**2).sum(axis=1)
     return 0.5 * mass * v2 + 0.5 * inertia * track.spin**2

@@ -16,6 +16,7 @@ from ..paper import (  # noqa: E402
     GRAIN_YOUNGS_MODULUS as GRAIN_YOUNG_MODULUS,
     GRAVITY,
     PROJECTILE_DIAMETER,
+    YIELD_STRAIN,
 )
 
 PROJECTILE_RADIUS = PROJECTILE_DIAMETER / 2  # m
@@ -51,8 +52,18 @@ SET_VORONOI_TOP_OFFSET_FRACTION = 0.25
 IMPACT_SITE_RADIUS_FACTOR = 1.0
 
 # --- strain and the skin zone (paper sec. 3.2.2) -----------------------------
-# Quasi-static flow strain of the bed, the threshold of the skin zone.
-SKIN_STRAIN_THRESHOLD = 3.0e-4
+# Quasi-static flow strain of the bed, the threshold of the skin zone: the
+# paper's value, measured on the paper's model. dfem measures its own with a
+# plate push (dfem yield, dfem.plate); the analysis uses that when given one
+# (--threshold-from yield.json) and says which it used.
+SKIN_STRAIN_THRESHOLD = YIELD_STRAIN
+# A skin zone is saturated (no depth is a result) when more than this fraction
+# of the analysed grains is above the threshold (dfem): the measure then sees
+# the whole bed, not a zone under the crater.
+SKIN_SATURATED_FRACTION = 0.9
+# ... or when its lower line comes within this many grain sizes of the floor
+# in some column (dfem): the zone is then bounded by the bin, not by the bed.
+SKIN_FLOOR_MARGIN = 1.0
 # Neighbourhood of the least-squares displacement-gradient fit, in grain sizes
 # (dfem; issue 4 asks for about 1.5-2): at phi ~ 0.8 a radius of 1.75 grain
 # sizes holds about 14 neighbouring centroids.
@@ -68,6 +79,19 @@ SKIN_GRID_FACTOR = 0.5
 SKIN_SMOOTHING_FACTOR = 5.0
 # Bin width of the free-surface profile, in grain sizes (dfem).
 SURFACE_BIN_FACTOR = 0.5
+
+# --- the yield point of a plate push (dfem.analysis.yielding; dfem choices) ---
+# Moving average of the plate's force over this travel, m: 25 um, five force
+# samples of the default push, half the width of the shortest elastic rises
+# measured on the small bed (about 50 um from 20 % of the peak to the peak).
+YIELD_SMOOTHING = 2.5e-5
+# The first peak counts once it reaches this fraction of the curve's maximum.
+YIELD_PEAK_FRACTION = 0.5
+# The elastic tangent is fitted between these fractions of the peak force.
+YIELD_RISE_LOW = 0.2
+YIELD_RISE_HIGH = 0.8
+# Yield: the force falls this fraction below the elastic tangent (a 10 % offset).
+YIELD_DEPARTURE = 0.1
 
 # --- impact classes (paper sec. 2 and 3.1; thresholds are dfem choices) ------
 # All lengths are multiples of the projectile radius r; speeds are multiples of

@@ -153,7 +153,10 @@ def strain_contour(skin, ax=None, title=None):
     ax.imshow(strained, origin="lower", extent=extent, cmap=cmap, vmin=0, vmax=1, interpolation="nearest",
               aspect="equal")
     ax.plot(skin.x, skin.surface, color="red", lw=1.2, label="free surface")
-    ax.plot(skin.x, skin.lower, color="red", lw=1.2, ls="--", label="skin zone lower boundary")
+    if getattr(skin, "valid", True):
+        ax.plot(skin.x, skin.lower, color="red", lw=1.2, ls="--", label="skin zone lower boundary")
+    else:  # no lower line presented as a result
+        _invalid_note(ax, skin.reason)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.legend(loc="lower right", fontsize="small")
@@ -161,12 +164,22 @@ def strain_contour(skin, ax=None, title=None):
     return fig
 
 
-def skin_depth_curves(curves, smooth_window=None, align_left=True, ax=None, title=None):
+def _invalid_note(ax, reason):
+    """A boxed note across the axes: the quantity drawn is not a result, and why."""
+    import textwrap
+
+    ax.text(0.5, 0.5, "no skin depth:\n" + textwrap.fill(str(reason), 60), transform=ax.transAxes, ha="center",
+            va="center", fontsize="small", color="darkred", bbox=dict(facecolor="white", edgecolor="darkred", alpha=0.9))
+
+
+def skin_depth_curves(curves, smooth_window=None, align_left=True, ax=None, title=None, invalid=None):
     """Skin depth versus x for a set of runs (paper Fig. 11).
 
     curves : sequence of (label, x (k,) metres, depth (k,) metres); depth
         already smoothed, or raw with ``smooth_window`` samples of moving average.
     align_left : shift each curve so that its leftmost point is zero, as the paper does.
+    invalid : None, or why the depths are not a result (a saturated skin zone): the
+        curves are then drawn grey and dotted under a boxed note saying so.
     Returns Figure (one line per run).
     """
     from .skin import moving_average
@@ -179,7 +192,12 @@ def skin_depth_curves(curves, smooth_window=None, align_left=True, ax=None, titl
             d = moving_average(d, smooth_window)
         if align_left and d.size:
             d = d - d[0]
-        ax.plot(np.asarray(x) * 1e3, d * 1e3, color=colour, label=str(label))
+        if invalid is None:
+            ax.plot(np.asarray(x) * 1e3, d * 1e3, color=colour, label=str(label))
+        else:
+            ax.plot(np.asarray(x) * 1e3, d * 1e3, color="0.6", ls=":", label=f"{label} (not a result)")
+    if invalid is not None:
+        _invalid_note(ax, invalid)
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("skin depth (mm)")
     if curves:

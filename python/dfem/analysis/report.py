@@ -33,13 +33,24 @@ that is not available (NaN, or a section not computed or not applicable) is
   ``n_grains``), ``impact_site`` (``mean_phi``, ``n_grains``, ``x_m``,
   ``y_m``, ``radius_m``; all null without an impact point), ``shrink``,
   ``spacing_m``
-- ``skin``: null or ``threshold``, ``mean_depth_m`` (over the skin's
-  extent), ``mean_depth_all_m`` (over the bed width), ``max_depth_m``,
-  ``width_m``, ``area_m2``, ``n_ill_conditioned`` (int), ``cutoff_m``,
-  ``x_m``, ``depth_m``, ``depth_smoothed_m`` (lists of floats)
+- ``skin``: null or ``threshold`` (the von Mises distortion threshold used),
+  ``threshold_source`` (str: ``paper`` for the paper's 3e-4, calibrated on the
+  paper's model, or the yield.json it was read from), ``valid`` (bool: a depth
+  is a result), ``saturated`` (bool: the zone fills the bed), ``reason`` (str,
+  why not valid; empty if valid), ``strained_fraction`` (of the analysed
+  grains above the threshold), ``n_grains`` (int, grains analysed),
+  ``touches_floor`` (bool), ``mean_depth_m`` (over the skin's extent),
+  ``mean_depth_all_m`` (over the bed width), ``max_depth_m``, ``width_m``,
+  ``area_m2`` (these five null unless valid), ``raw_mean_depth_m`` (the mean
+  depth as measured, whatever its validity: diagnostics only),
+  ``n_ill_conditioned`` (int), ``cutoff_m``, ``x_m``, ``depth_m``,
+  ``depth_smoothed_m`` (lists of floats, as measured)
 - ``stress``: null or ``frames``: list of {``time_s``,
   ``max_von_mises_over_e``, ``mean_von_mises_over_e``, ``n_contacts`` (int|null)}
 - ``energy``: null or ``kinetic_initial_j``, ``kinetic_max_j``, ``kinetic_final_j``
+  (the disk's, J per metre of thickness, with the mass and inertia of its mesh),
+  ``projectile_mass_kg``, ``projectile_inertia_kg_m2`` (from the mesh: the
+  inscribed polygon's area and polar moment about its centroid; null if not given)
 - ``figures``: list of PNG file names written
 """
 
@@ -91,12 +102,15 @@ METRICS_SCHEMA = {
         "shrink": "float", "spacing_m": "float",
     },
     "skin": {
-        "threshold": "float", "mean_depth_m": "float", "mean_depth_all_m": "float", "max_depth_m": "float",
+        "threshold": "float", "threshold_source": "str", "valid": "bool", "saturated": "bool", "reason": "str",
+        "strained_fraction": "float", "n_grains": "int", "touches_floor": "bool", "raw_mean_depth_m": "float",
+        "mean_depth_m": "float", "mean_depth_all_m": "float", "max_depth_m": "float",
         "width_m": "float", "area_m2": "float", "n_ill_conditioned": "int", "cutoff_m": "float",
         "x_m": "list[float]", "depth_m": "list[float]", "depth_smoothed_m": "list[float]",
     },
     "stress": {"frames": "list[frame]"},
-    "energy": {"kinetic_initial_j": "float", "kinetic_max_j": "float", "kinetic_final_j": "float"},
+    "energy": {"kinetic_initial_j": "float", "kinetic_max_j": "float", "kinetic_final_j": "float",
+               "projectile_mass_kg": "float", "projectile_inertia_kg_m2": "float"},
     "figures": "list[str]",
 }
 STRESS_FRAME_SCHEMA = {"time_s": "float", "max_von_mises_over_e": "float", "mean_von_mises_over_e": "float",
@@ -137,6 +151,8 @@ class ImpactRecord:
     fields : sequence of FieldFrame (stress/contacts at some frames: stress maps,
         force networks).
     energy_time : (n,) s and kinetic : (n,) J, projectile kinetic energy, or None.
+    projectile_mass : kg and projectile_inertia : kg m^2 (about its centroid), from the
+        projectile's mesh (the kinetic energy uses them), or None.
     label, bed_label : names of the run and of its bed (for cross-run figures).
     rest_time : s, how long the disk must be still at the end of the track to be at rest
     (the run's ``run.rest_time``). left_bin : the record ended because the disk left the bin.
@@ -160,6 +176,8 @@ class ImpactRecord:
     bed_label: str | None = None
     rest_time: float = defaults.CLASS_REST_TIME
     left_bin: bool = False
+    projectile_mass: float | None = None
+    projectile_inertia: float | None = None
 
     def __post_init__(self):
         v0, v1 = as_vertices(self.vertices_pre), as_vertices(self.vertices_post)
@@ -212,8 +230,15 @@ def _impact_x(record):
     return float(record.track.position[contact[0], 0]) if contact.size else float("nan")
 
 
-def _compute(record, only):
+PAPER_THRESHOLD_SOURCE = "paper (3e-4, calibrated on the paper's own model, not on dfem's)"
+
+
+def _compute(record, only, threshold=None, threshold_source=None):
     """Every requested metric and the intermediate results the figures need."""
+    if threshold is None:
+        threshold, threshold_source = defaults.SKIN_STRAIN_THRESHOLD, PAPER_THRESHOLD_SOURCE
+    elif not (isinstance(threshold, (int, float)) and math.isfinite(threshold) and threshold > 0):
+        raise ValueError(f"threshold = {threshold!r}: must be a finite von Mises distortion > 0")
     sections = set(SECTIONS if only is None else only)
     unknown = sections - set(SECTIONS)
     if unknown:
@@ -282,12 +307,18 @@ def _compute(record, only):
 
     if "strain" in sections:
         strain = grain_strain(record.vertices_pre, record.vertices_post)
-        skin = skin_zone(record.vertices_post, strain.distortion, record.bin_bounds)
+        skin = skin_zone(record.vertices_post, strain.distortion, record.bin_bounds, threshold=threshold)
         out.update(strain=strain, skin=skin)
+        ok = skin.valid
         m["skin"] = {
-            "threshold": _f(skin.threshold), "mean_depth_m": _f(skin.mean_depth),
-            "mean_depth_all_m": _f(skin.mean_depth_all), "max_depth_m": _f(skin.max_depth),
-            "width_m": _f(skin.width), "area_m2": _f(skin.area),
+            "threshold": _f(skin.threshold), "threshold_source": str(threshold_source or "given"),
+            "valid": bool(skin.valid), "saturated": bool(skin.saturated), "reason": skin.reason,
+            "strained_fraction": _f(skin.strained_fraction), "n_grains": int(skin.n_grains),
+            "touches_floor": bool(skin.touches_floor), "raw_mean_depth_m": _f(skin.mean_depth),
+            "mean_depth_m": _f(skin.mean_depth) if ok else None,
+            "mean_depth_all_m": _f(skin.mean_depth_all) if ok else None,
+            "max_depth_m": _f(skin.max_depth) if ok else None,
+            "width_m": _f(skin.width) if ok else None, "area_m2": _f(skin.area) if ok else None,
             "n_ill_conditioned": int(strain.gradient.ill_conditioned.sum()), "cutoff_m": _f(strain.cutoff),
             "x_m": [float(v) for v in skin.x], "depth_m": [float(v) for v in skin.depth],
             "depth_smoothed_m": [float(v) for v in skin.depth_smoothed],
@@ -309,20 +340,26 @@ def _compute(record, only):
 
     if "energy" in sections and record.kinetic is not None and record.energy_time is not None:
         ke = np.asarray(record.kinetic, dtype=float)
-        m["energy"] = {"kinetic_initial_j": _f(ke[0]), "kinetic_max_j": _f(ke.max()), "kinetic_final_j": _f(ke[-1])}
+        m["energy"] = {"kinetic_initial_j": _f(ke[0]), "kinetic_max_j": _f(ke.max()), "kinetic_final_j": _f(ke[-1]),
+                       "projectile_mass_kg": _f(record.projectile_mass),
+                       "projectile_inertia_kg_m2": _f(record.projectile_inertia)}
     return m, out
 
 
-def measure(record, only=None):
-    """Metrics of one impact without drawing anything (dict, schema in the module doc)."""
-    return _compute(record, only)[0]
+def measure(record, only=None, threshold=None, threshold_source=None):
+    """Metrics of one impact without drawing anything (dict, schema in the module doc);
+    `threshold` (von Mises distortion; default the paper's, 3e-4) and its source text as in :func:`analyze`."""
+    return _compute(record, only, threshold, threshold_source)[0]
 
 
-def analyze(record, out_dir, only=None, dpi=150):
+def analyze(record, out_dir, only=None, dpi=150, threshold=None, threshold_source=None):
     """Write every figure that applies (PNG) and metrics.json into ``out_dir``; return the metrics.
 
     record : ImpactRecord. out_dir : directory (created if missing).
     only : iterable of section names (SECTIONS), default all.
+    threshold : skin-zone distortion threshold (default the paper's 3e-4; dfem's own from
+    ``dfem yield``, :func:`dfem.plate.read_threshold`); threshold_source : where it came from
+    (written to metrics.json).
     Figures (``<name>.png``): packing_map_pre, packing_map_post,
     packing_histogram, packing_change_map (packing); strain_contour,
     skin_depth (strain); stress_map_NN, force_network_NN for each FieldFrame
@@ -330,7 +367,7 @@ def analyze(record, out_dir, only=None, dpi=150):
     Returns dict (schema in the module doc).
     """
     os.makedirs(out_dir, exist_ok=True)
-    m, out = _compute(record, only)
+    m, out = _compute(record, only, threshold, threshold_source)
     figs = {}
     if "voronoi_pre" in out:
         pre, post, change = out["voronoi_pre"], out["voronoi_post"], out["change"]
@@ -343,9 +380,12 @@ def analyze(record, out_dir, only=None, dpi=150):
     if "skin" in out:
         skin = out["skin"]
         figs["strain_contour"] = figures.strain_contour(skin)
+        title = (f"skin depth, mean {skin.mean_depth * 1e3:.1f} mm" if skin.valid else
+                 f"no skin depth: {'zone fills the bed' if skin.saturated else 'no zone'} "
+                 f"(threshold {skin.threshold:.2g})")
         figs["skin_depth"] = figures.skin_depth_curves([("smoothed", skin.x, skin.depth_smoothed),
                                                         ("raw", skin.x, skin.depth)], align_left=False,
-                                                       title=f"skin depth, mean {skin.mean_depth * 1e3:.1f} mm")
+                                                       title=title, invalid=None if skin.valid else skin.reason)
     for k, fr in enumerate(record.fields if m["stress"] is not None else ()):
         if fr.stress is not None:
             figs[f"stress_map_{k:02d}"] = figures.stress_map(fr.vertices, fr.stress, record.grain_modulus,
@@ -440,10 +480,17 @@ def analyze_many(items, out_dir=None, dpi=150):
     for angle, runs in by_angle.items():
         runs = sorted(runs, key=lambda m: m["impact"]["speed_m_s"])
         curves = [(f"{m['impact']['speed_m_s']:g} m/s", m["skin"]["x_m"], m["skin"]["depth_smoothed_m"])
-                  for m in runs if m.get("skin")]
+                  for m in runs if m.get("skin") and m["skin"].get("valid", True)]
+        n_bad = sum(1 for m in runs if m.get("skin") and not m["skin"].get("valid", True))
+        if n_bad and not curves:
+            figs[f"skin_depth_curves_{angle:g}deg"] = figures.skin_depth_curves(
+                [], title=f"skin depth, {angle:g} deg impacts",
+                invalid=f"{n_bad} run(s): the skin zone fills the bed, no depth")
+            curves = None
         if curves:
             figs[f"skin_depth_curves_{angle:g}deg"] = figures.skin_depth_curves(
-                curves, title=f"skin depth, {angle:g} deg impacts")
+                curves, title=f"skin depth, {angle:g} deg impacts" + (f" ({n_bad} saturated run(s) left out)"
+                                                                      if n_bad else ""))
         pts = [(m["impact"]["speed_m_s"], _nan(m["skin"]["mean_depth_m"]) if m.get("skin") else np.nan,
                 _nan(m["crater"]["transient_depth_m"]) if m.get("crater") else np.nan) for m in runs]
         if any(np.isfinite(p[1]) or np.isfinite(p[2]) for p in pts):

@@ -18,7 +18,14 @@ Paper sec. 3.2.2. How dfem measures it (a raster, labelled with scipy.ndimage):
 5. depth(x) is smoothed with a moving average of ``window`` metres;
 6. the mean skin depth is the mean raw depth over the columns where the depth
    is positive (the skin's horizontal extent); the mean over every column of
-   the bed is reported too.
+   the bed is reported too;
+7. validity: a skin zone that fills the bed is not a skin zone. It is
+   *saturated* when more than ``saturated_fraction`` of the analysed grains
+   (inside the bin, with a strain fit) are above the threshold, or when its
+   lower line comes within ``floor_margin`` of the floor in some column (the
+   zone is then bounded by the bin, not by the bed's response). A saturated
+   zone has ``valid`` False and a ``reason``; its depths describe the bin, not
+   a result (the report gives no depth for it).
 """
 
 from __future__ import annotations
@@ -45,6 +52,10 @@ class SkinZone(NamedTuple):
     grid_y : (n_rows,) row centres; distortion_grid : (n_rows, n_cols), NaN
     above the surface; mask : (n_rows, n_cols) bool skin pixels;
     threshold, pitch, window : floats used.
+    strained_fraction : float, fraction of the analysed grains above the threshold;
+    n_grains : int, grains analysed; touches_floor : bool, the lower line comes
+    within the floor margin somewhere; saturated : bool; valid : bool (not
+    saturated and not empty); reason : str, why not valid ("" if valid).
     """
 
     x: np.ndarray
@@ -63,6 +74,12 @@ class SkinZone(NamedTuple):
     threshold: float
     pitch: float
     window: float
+    strained_fraction: float = float("nan")
+    n_grains: int = 0
+    touches_floor: bool = False
+    saturated: bool = False
+    valid: bool = True
+    reason: str = ""
 
 
 def moving_average(values, size):
@@ -72,7 +89,7 @@ def moving_average(values, size):
 
 
 def skin_zone(vertices, distortion, bin_bounds, threshold=defaults.SKIN_STRAIN_THRESHOLD,
-              pitch=None, window=None):
+              pitch=None, window=None, saturated_fraction=defaults.SKIN_SATURATED_FRACTION, floor_margin=None):
     """Skin zone, skin depth versus x and mean skin depth of one frame (module doc).
 
     vertices : (n_grains, 3, 2) float64, metres, the frame whose strain is given
@@ -82,13 +99,21 @@ def skin_zone(vertices, distortion, bin_bounds, threshold=defaults.SKIN_STRAIN_T
     threshold : float, distortion threshold (paper: 3e-4).
     pitch : float, metres, raster pitch (default ``SKIN_GRID_FACTOR`` x grain size).
     window : float, metres, moving-average width (default ``SKIN_SMOOTHING_FACTOR`` x grain size).
+    saturated_fraction : float in (0, 1], strained fraction of the grains above which the zone is saturated.
+    floor_margin : float, metres, a lower line this close to the floor saturates the zone
+        (default ``SKIN_FLOOR_MARGIN`` x grain size).
     Returns SkinZone.
     """
+    if not (np.isfinite(threshold) and threshold > 0):
+        raise ValueError(f"threshold = {threshold}: must be a finite distortion > 0")
+    if not 0.0 < saturated_fraction <= 1.0:
+        raise ValueError(f"saturated_fraction = {saturated_fraction}: must be in (0, 1]")
     v = as_vertices(vertices)
     eps = np.asarray(distortion, dtype=float)
     size = grain_size(v)
     pitch = defaults.SKIN_GRID_FACTOR * size if pitch is None else float(pitch)
     window = defaults.SKIN_SMOOTHING_FACTOR * size if window is None else float(window)
+    floor_margin = defaults.SKIN_FLOOR_MARGIN * size if floor_margin is None else float(floor_margin)
     x_min, x_max, y_floor = map(float, bin_bounds)
     c = grain_centroids(v)
     inside = (c[:, 0] >= x_min) & (c[:, 0] <= x_max) & (c[:, 1] >= y_floor)
@@ -121,6 +146,18 @@ def skin_zone(vertices, distortion, bin_bounds, threshold=defaults.SKIN_STRAIN_T
     depth = profile.y - lower
     smooth = moving_average(depth, round(window / dx))
     positive = depth > 0
+    n_good = int(good.sum())
+    fraction = float((eps[good] > threshold).mean()) if n_good else float("nan")
+    touches = bool((has & (lower <= y_floor + floor_margin)).any())
+    reasons = []
+    if n_good and fraction > saturated_fraction:
+        reasons.append(f"{fraction:.1%} of the {n_good} grains are above the threshold {threshold:.3g} "
+                       f"(saturated above {saturated_fraction:.0%})")
+    if touches:
+        reasons.append(f"the zone reaches the floor (lower line within {floor_margin * 1e3:.3g} mm of it)")
+    saturated = bool(reasons)
+    if not saturated and not positive.any():
+        reasons.append("no grain connected to the surface is above the threshold")
     return SkinZone(
         x=x,
         surface=profile.y,
@@ -138,4 +175,10 @@ def skin_zone(vertices, distortion, bin_bounds, threshold=defaults.SKIN_STRAIN_T
         threshold=float(threshold),
         pitch=float(dx),
         window=float(window),
+        strained_fraction=fraction,
+        n_grains=n_good,
+        touches_floor=touches,
+        saturated=saturated,
+        valid=not reasons,
+        reason="; ".join(reasons),
     )
