@@ -1,93 +1,118 @@
-"""Skin zone: an imposed strained layer of known depth is measured back."""
+"""The skin zone on synthetic displacement fields: a known strained layer gives its depth,
+a bed strained everywhere is reported saturated, with no depth, in metrics and figures."""
 
 import numpy as np
 import pytest
 
-from dfem.analysis import free_surface_profile, grain_centroids, moving_average, skin_zone
+from dfem.analysis import Track, measure
+from dfem.analysis.report import ImpactRecord, check_metrics
+from dfem.analysis.skin import skin_zone
+from dfem.analysis.strain import grain_strain
+
+A = 3e-3  # m, grain leg
+NX, NY = 40, 20  # cells: a bed 120 mm wide and 60 mm deep
+BOUNDS = (0.0, NX * A, 0.0)
+THRESHOLD = 3e-4
 
 
-def layered_distortion(v, bounds, depth_of_x, strained=1e-3, quiet=1e-5):
-    """Distortion ``strained`` for grains whose centroid is less than depth_of_x(x) below the surface."""
-    c = grain_centroids(v)
-    surface = free_surface_profile(v, bounds[0], bounds[1])
-    below = surface(c[:, 0]) - c[:, 1]
-    return np.where(below < depth_of_x(c[:, 0]), strained, quiet)
+def lattice():
+    """Right-triangle grains, two per square cell of side A, floor at y = 0: (n, 3, 2) m."""
+    tris = []
+    for i in range(NX):
+        for j in range(NY):
+            x, y = i * A, j * A
+            tris.append([[x, y], [x + A, y], [x, y + A]])
+            tris.append([[x + A, y], [x + A, y + A], [x, y + A]])
+    return np.array(tris)
 
 
-def bump(x, centre=0.04, height=0.012, width=0.012):
-    """Skin depth imposed: a Gaussian bump, metres."""
-    return height * np.exp(-(((x - centre) / width) ** 2))
+def sheared_above(v, y_base, gamma):
+    """Simple shear u_x = gamma (y - y_base) above y_base, at rest below: each grain moves
+    rigidly with the displacement of its centroid (grains are stiff; the bed deforms)."""
+    c = v.mean(axis=1)
+    ux = gamma * np.maximum(c[:, 1] - y_base, 0.0)
+    w = v.copy()
+    w[..., 0] += ux[:, None]
+    return w
 
 
-def test_imposed_layer_depth_is_recovered(small_bed, synth):
-    v, bounds = small_bed
-    eps = layered_distortion(v, bounds, bump)
-    skin = skin_zone(v, eps, bounds)
-    a = synth.LEG
-    deep = bump(skin.x) > 2 * a
-    assert deep.sum() >= 10
-    # Resolution: the layer's boundary is drawn through grain centroids, so it is
-    # known to about one grain size.
-    np.testing.assert_allclose(skin.depth[deep], bump(skin.x[deep]), atol=a)
-    far = bump(skin.x) < 1e-6
-    assert (skin.depth[far] == 0).all()
-    np.testing.assert_allclose(skin.surface - skin.lower, skin.depth)
-    # Mean skin depth: over the columns where the skin exists.
-    assert skin.mean_depth == pytest.approx(skin.depth[skin.depth > 0].mean())
-    assert skin.mean_depth_all == pytest.approx(skin.depth.mean())
-    assert skin.width == pytest.approx((skin.depth > 0).sum() * skin.pitch)
-    assert skin.max_depth == pytest.approx(0.012, abs=a)
+@pytest.mark.parametrize("depth_cells", [4, 9])
+def test_a_sheared_layer_gives_its_depth_within_a_grain(depth_cells):
+    v = lattice()
+    surface = NY * A
+    depth = depth_cells * A
+    gamma = 1e-2  # von Mises distortion ~ gamma / sqrt(3) = 5.8e-3, twenty times the threshold
+    w = sheared_above(v, surface - depth, gamma)
+    eps = grain_strain(v, w).distortion
+    skin = skin_zone(w, eps, BOUNDS, threshold=THRESHOLD)
+    assert skin.valid and not skin.saturated and skin.reason == ""
+    # away from the side walls (where the fit has neighbours on one side only)
+    inner = (skin.x > 0.15 * BOUNDS[1]) & (skin.x < 0.85 * BOUNDS[1])
+    assert np.abs(skin.depth[inner] - depth).max() <= A
+    assert np.mean(skin.depth[inner]) == pytest.approx(depth, abs=A)
+    # next to the walls the fit is one-sided and the kink at the layer's base leaks deeper, never shallower
+    assert skin.mean_depth >= depth - A
+    # the strained fraction is the layer's share of the bed, nowhere near saturation
+    assert skin.strained_fraction == pytest.approx(depth / surface, abs=2 * A / surface)
 
 
-def test_a_strained_pocket_not_connected_to_the_surface_is_not_skin(small_bed):
-    v, bounds = small_bed
-    c = grain_centroids(v)
-    eps = layered_distortion(v, bounds, bump)
-    pocket = np.hypot(c[:, 0] - 0.07, c[:, 1] - 0.008) < 0.004  # deep, far from the bump
-    eps[pocket] = 1e-2
-    skin = skin_zone(v, eps, bounds)
-    ref = skin_zone(v, layered_distortion(v, bounds, bump), bounds)
-    np.testing.assert_array_equal(skin.mask, ref.mask)
-    np.testing.assert_allclose(skin.depth, ref.depth)
-    # ... but it is above the threshold in the raster.
-    gx, gy = np.meshgrid(skin.x, skin.grid_y)
-    assert (skin.distortion_grid[np.hypot(gx - 0.07, gy - 0.008) < 0.002] > skin.threshold).all()
+def test_a_bed_strained_everywhere_is_saturated_not_a_depth():
+    v = lattice()
+    w = sheared_above(v, 0.0, 1e-2)  # the whole bed, floor to surface
+    eps = grain_strain(v, w).distortion
+    skin = skin_zone(w, eps, BOUNDS, threshold=THRESHOLD)
+    assert skin.saturated and not skin.valid
+    assert skin.strained_fraction > 0.9 and skin.touches_floor
+    assert "above the threshold" in skin.reason and "floor" in skin.reason
 
 
-def test_threshold_is_respected(small_bed):
-    v, bounds = small_bed
-    eps = layered_distortion(v, bounds, bump, strained=2.9e-4)  # just below the paper's 3e-4
-    skin = skin_zone(v, eps, bounds)
-    assert not skin.mask.any() and (skin.depth == 0).all() and np.isnan(skin.mean_depth)
-    skin = skin_zone(v, eps, bounds, threshold=2.8e-4)
-    assert skin.mask.any()
+def test_a_zone_reaching_the_floor_is_saturated_even_when_most_grains_are_still():
+    # a narrow strained column from the surface to the floor: few grains, but bounded by the bin
+    v = lattice()
+    c = v.mean(axis=1)
+    w = v.copy()
+    col = np.abs(c[:, 0] - 0.5 * BOUNDS[1]) < 4 * A
+    w[col, :, 1] -= 1e-2 * c[col, 1][:, None]  # vertical compression of the column only
+    skin = skin_zone(w, grain_strain(v, w).distortion, BOUNDS, threshold=THRESHOLD)
+    assert skin.strained_fraction < 0.5
+    assert skin.saturated and skin.touches_floor and not skin.valid
 
 
-def test_ill_conditioned_grains_are_skipped(small_bed):
-    v, bounds = small_bed
-    eps = layered_distortion(v, bounds, bump)
-    holes = eps.copy()
-    holes[::7] = np.nan  # some grains without a strain fit
-    skin = skin_zone(v, holes, bounds)
-    assert np.isfinite(skin.distortion_grid[~np.isnan(skin.distortion_grid)]).all()
-    assert skin.mask.sum() == pytest.approx(skin_zone(v, eps, bounds).mask.sum(), rel=0.15)
+def _record(v_pre, v_post):
+    n = 3
+    track = Track(time=np.linspace(0.0, 1e-2, n), position=np.tile([0.06, 0.2], (n, 1)), velocity=np.zeros((n, 2)),
+                  spin=np.zeros(n), in_contact=np.zeros(n, bool), contact_force=np.zeros((n, 2)), radius=8e-3)
+    return ImpactRecord(vertices_pre=v_pre, vertices_post=v_post, track=track, bin_bounds=BOUNDS, angle_deg=30.0,
+                        speed=2.0)
 
 
-def test_moving_average():
-    # A centred moving average of a linear ramp is the ramp itself away from the ends,
-    # and of a unit spike of width 1 over 5 samples is 1/5.
-    ramp = np.arange(20.0)
-    np.testing.assert_allclose(moving_average(ramp, 5)[2:-2], ramp[2:-2])
-    spike = np.zeros(11)
-    spike[5] = 1.0
-    np.testing.assert_allclose(moving_average(spike, 5)[3:8], 0.2)
-    assert moving_average(spike, 5).sum() == pytest.approx(1.0)
+def test_metrics_give_no_depth_for_a_saturated_zone_and_say_which_threshold():
+    v = lattice()
+    full = measure(_record(v, sheared_above(v, 0.0, 1e-2)), only=("strain",))
+    check_metrics(full)
+    s = full["skin"]
+    assert s["valid"] is False and s["saturated"] is True and s["reason"]
+    assert s["mean_depth_m"] is None and s["max_depth_m"] is None
+    assert s["raw_mean_depth_m"] == pytest.approx(NY * A, abs=A)  # what the old report printed as a depth
+    assert s["threshold"] == THRESHOLD and s["threshold_source"].startswith("paper")
+    layer = measure(_record(v, sheared_above(v, (NY - 5) * A, 1e-2)), only=("strain",), threshold=1e-3,
+                    threshold_source="yield.json (test)")
+    assert layer["skin"]["valid"] is True and layer["skin"]["mean_depth_m"] == pytest.approx(5 * A, abs=2 * A)
+    assert layer["skin"]["threshold"] == 1e-3 and layer["skin"]["threshold_source"] == "yield.json (test)"
+    with pytest.raises(ValueError, match="threshold = -1"):
+        measure(_record(v, v), only=("strain",), threshold=-1.0)
 
 
-def test_smoothing_window_in_metres(small_bed):
-    v, bounds = small_bed
-    eps = layered_distortion(v, bounds, bump)
-    skin = skin_zone(v, eps, bounds, window=0.009)
-    n = round(0.009 / skin.pitch)
-    np.testing.assert_allclose(skin.depth_smoothed, moving_average(skin.depth, n))
-    assert skin.window == 0.009
+def test_figures_of_a_saturated_zone_draw_no_lower_line(tmp_path):
+    from dfem.analysis import analyze
+
+    v = lattice()
+    m = analyze(_record(v, sheared_above(v, 0.0, 1e-2)), tmp_path, only=("strain",), dpi=40)
+    assert {"strain_contour.png", "skin_depth.png"} <= set(m["figures"])
+    from dfem.analysis import figures
+
+    skin = skin_zone(sheared_above(v, 0.0, 1e-2), grain_strain(v, sheared_above(v, 0.0, 1e-2)).distortion, BOUNDS)
+    fig = figures.strain_contour(skin)
+    labels = [line.get_label() for line in fig.axes[0].lines]
+    assert "skin zone lower boundary" not in labels and "free surface" in labels
+    assert any("no skin depth" in t.get_text() for t in fig.axes[0].texts)
