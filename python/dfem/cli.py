@@ -1,4 +1,4 @@
-"""The ``dfem`` command: demo, scene, settle, impact, sweep, analyze, export, info.
+"""The ``dfem`` command: demo, scene, settle, impact, yield, sweep, analyze, export, info.
 
 Every long run shows a progress line (``--quiet`` for scripts). Every failure
 goes through :func:`main`: one line on stderr naming the file, field or value
@@ -129,17 +129,56 @@ def _distinct(output, other, what: str) -> None:
         raise UsageError(f"-o {output}: is {what} ({other}); choose another output path")
 
 
+def _threshold(args) -> tuple[float | None, str | None]:
+    """(threshold, source) from ``--threshold-from yield.json``, or (None, None): the paper's."""
+    from .plate import read_threshold
+
+    path = getattr(args, "threshold_from", None)
+    return read_threshold(path) if path else (None, None)
+
+
+def skin_summary(skin: dict | None) -> str:
+    """One phrase on the skin zone of a metrics dict's ``skin`` section: its mean depth, or why there is none."""
+    if not skin:
+        return "skin zone not analysed"
+    thr = f"threshold {skin['threshold']:.2g}, {'paper' if str(skin.get('threshold_source', '')).startswith('paper') else 'dfem yield'}"
+    if skin.get("valid", True):
+        return f"mean skin depth {_mm(skin.get('mean_depth_m'))} ({thr})"
+    if skin.get("saturated"):
+        return f"skin zone fills the bed ({thr}; {100 * (skin.get('strained_fraction') or 0):.1f} % of grains above it): no depth"
+    return f"no skin zone ({thr}): no depth"
+
+
 def cmd_analyze(args) -> int:
     from .analysis import analyze
     from .records import impact_record
 
     _distinct(args.output, args.run, "the run file")
     only = [s.strip() for s in args.only.split(",")] if args.only else None
-    metrics = analyze(impact_record(args.run), args.output, only=only)
+    threshold, source = _threshold(args)
+    metrics = analyze(impact_record(args.run), args.output, only=only, threshold=threshold, threshold_source=source)
     if not args.quiet:
         cls = (metrics.get("class") or {}).get("label")
-        print(f"analysis written to {args.output}: class {cls}, {len(metrics['figures'])} figures, metrics.json")
+        skin = f", {skin_summary(metrics['skin'])}" if metrics.get("skin") else ""
+        print(f"analysis written to {args.output}: class {cls}{skin}, {len(metrics['figures'])} figures, metrics.json")
     return 0
+
+
+def cmd_yield(args) -> int:
+    from .plate import DEFAULT_RATE, yield_test
+
+    _distinct(args.output, args.bed, "the input bed file")
+    r = yield_test(args.bed, args.output, rate=args.rate or DEFAULT_RATE, distance=args.distance, width=args.width,
+                   mass_scaling=args.mass_scaling, threads=args.threads, quiet=args.quiet)
+    if not args.quiet:
+        y = r["yield"]
+        if r["threshold"] is not None:
+            print(f"yield at {_mm(y['travel_m'])} of travel, {y['force_n']:.3g} N/m (column weight "
+                  f"{r['column_weight_n']:.3g} N/m): threshold {r['threshold']:.3g} (paper {r['paper_threshold']:g})")
+        else:
+            print(f"no yield threshold: {y['reason']}")
+        print(f"written: {args.output}/yield.json (use it: dfem analyze RUN -o DIR --threshold-from {args.output}/yield.json)")
+    return 0 if r["threshold"] is not None else EXIT_RUN
 
 
 def cmd_export(args) -> int:
@@ -207,7 +246,8 @@ def cmd_demo(args) -> int:
         scene.numerics.threads = args.threads
     run_path = out / "impact.h5"
     summary = impact(bed, run_path, scene, quiet=args.quiet)
-    metrics = analyze(impact_record(run_path), out / "analysis")
+    threshold, source = _threshold(args)
+    metrics = analyze(impact_record(run_path), out / "analysis", threshold=threshold, threshold_source=source)
     with open_run(run_path) as run:
         movie = export_movie(run, out / "impact.mp4", field="speed")
         snapshot_figure(run, -1, field="von_mises" if run.frame(-1).stress is not None else "speed").savefig(out / "snapshot.png", dpi=120)
@@ -220,6 +260,8 @@ def cmd_demo(args) -> int:
         "class": (metrics.get("class") or {}).get("label"),
         "transient_crater_depth_m": (metrics.get("crater") or {}).get("transient_depth_m"),
         "mean_skin_depth_m": (metrics.get("skin") or {}).get("mean_depth_m"),
+        "skin_valid": (metrics.get("skin") or {}).get("valid"),
+        "skin": skin_summary(metrics.get("skin")),
         "files": sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file()),
         "movie": str(movie),
         "wall_time_s": time.monotonic() - wall0,
@@ -228,7 +270,7 @@ def cmd_demo(args) -> int:
     if not args.quiet:
         print(
             f"demo done in {result['wall_time_s']:.0f} s -> {out}/ : class {result['class']}, "
-            f"crater depth {_mm(result['transient_crater_depth_m'])}, mean skin depth {_mm(result['mean_skin_depth_m'])}; "
+            f"crater depth {_mm(result['transient_crater_depth_m'])}, {result['skin']}; "
             f"movie {Path(movie).name}, snapshot.png, energy.png, analysis/, summary.json"
         )
     return 0
@@ -295,6 +337,8 @@ def parser() -> argparse.ArgumentParser:
     d.add_argument("--resettle", action="store_true", help="settle the small bed instead of reusing the shipped one")
     d.add_argument("--duration", type=float, help="longest s of impact to simulate (default: the scene's, 0.5 s; it stops once the class is decided)")
     d.add_argument("--threads", type=_threads)
+    d.add_argument("--threshold-from", dest="threshold_from", metavar="YIELD_JSON",
+                   help="skin-zone threshold from a dfem yield output (default: the paper's 3e-4)")
     d.add_argument("--quiet", action="store_true")
     d.set_defaults(func=cmd_demo)
 
@@ -350,8 +394,22 @@ def parser() -> argparse.ArgumentParser:
     an.add_argument("run")
     an.add_argument("-o", "--output", required=True)
     an.add_argument("--only", help="comma-separated sections: packing,strain,crater,class,stress,energy")
+    an.add_argument("--threshold-from", dest="threshold_from", metavar="YIELD_JSON",
+                    help="skin-zone threshold from a dfem yield output (default: the paper's 3e-4, not calibrated on dfem)")
     an.add_argument("--quiet", action="store_true")
     an.set_defaults(func=cmd_analyze)
+
+    y = sub.add_parser("yield", help="plate push into a settled bed: force curve, yield point, the model's strain threshold")
+    y.add_argument("bed", help="bed file from dfem settle")
+    y.add_argument("-o", "--output", required=True, help="folder: yield.json, force_curve.csv, push_frames.h5, figure")
+    y.add_argument("--rate", type=float, help="m/s, plate speed (default: the highest measured safe, dfem.plate.DEFAULT_RATE)")
+    y.add_argument("--distance", type=float, default=0.01, help="m of plate travel (default 0.01, the paper's)")
+    y.add_argument("--width", type=float, default=0.05, help="m, plate width (default 0.05, the paper's)")
+    y.add_argument("--mass-scaling", type=float, default=1.0, dest="mass_scaling",
+                   help="grain density multiplier, gravity divided by it (>= 1; buys nothing over a faster push: see docs)")
+    y.add_argument("--threads", type=_threads)
+    y.add_argument("--quiet", action="store_true")
+    y.set_defaults(func=cmd_yield)
 
     ex = sub.add_parser("export", help="ParaView files and/or a movie of a run")
     ex.add_argument("run")
