@@ -27,6 +27,7 @@ from dfem.analysis.strain import grain_strain
 from dfem.cli import packaged_small_bed
 
 THR = defaults.SKIN_STRAIN_THRESHOLD
+THRESHOLDS = (3e-4, 1e-3, 3e-3, 1e-2)
 
 
 def summary(eps):
@@ -94,7 +95,18 @@ def impact(path):
                             "disp_median_um": float(1e6 * np.median(disp[sel])),
                             "speed_median_mm_s": float(1e3 * np.median(speed[sel]))}
             rows.append(row)
-        return {"depth_m": float(depth.max()), "frames": rows}
+        # the final frame's skin zone at several thresholds: the paper's and dfem's measured ones
+        from dfem.analysis.skin import skin_zone
+
+        v_last = r.frame(-1).positions[tri]
+        eps = grain_strain(v0, v_last).distortion
+        zones = {}
+        for thr in THRESHOLDS:
+            z = skin_zone(v_last, eps, (0.0, float(m.bin_width), 0.0), threshold=thr)
+            zones[f"{thr:g}"] = {"valid": z.valid, "saturated": z.saturated, "strained_fraction": z.strained_fraction,
+                                 "mean_depth_mm": 1e3 * z.mean_depth, "max_depth_mm": 1e3 * z.max_depth,
+                                 "reason": z.reason}
+        return {"depth_m": float(depth.max()), "frames": rows, "final_skin": zones}
 
 
 def main():

@@ -116,3 +116,15 @@ def test_figures_of_a_saturated_zone_draw_no_lower_line(tmp_path):
     labels = [line.get_label() for line in fig.axes[0].lines]
     assert "skin zone lower boundary" not in labels and "free surface" in labels
     assert any("no skin depth" in t.get_text() for t in fig.axes[0].texts)
+
+
+def test_the_printed_summary_gives_a_depth_only_for_a_valid_zone():
+    from dfem.cli import skin_summary
+
+    v = lattice()
+    full = measure(_record(v, sheared_above(v, 0.0, 1e-2)), only=("strain",))["skin"]
+    text = skin_summary(full)
+    assert text.startswith("skin zone fills the bed (threshold 0.0003, paper") and text.endswith("no depth")
+    assert "mm" not in text
+    layer = measure(_record(v, sheared_above(v, (NY - 5) * A, 1e-2)), only=("strain",))["skin"]
+    assert skin_summary(layer) == f"mean skin depth {1e3 * layer['mean_depth_m']:.2f} mm (threshold 0.0003, paper)"

@@ -66,12 +66,17 @@ def force_network(contacts, centroids):
     return ForceNetwork(np.concatenate(segs), np.concatenate(forces))
 
 
-def disk_kinetic_energy(velocity, spin, mass, radius):
-    """Kinetic energy of a uniform disk, (n,) J (per metre of thickness if mass is).
+def disk_kinetic_energy(velocity, spin, mass, radius=None, inertia=None):
+    """Kinetic energy of a disk, (n,) J (per metre of thickness if mass is).
 
-    E = 1/2 m |v|^2 + 1/2 (m r^2 / 2) omega^2.
-    velocity : (n, 2) m/s. spin : (n,) rad/s. mass : kg. radius : m.
+    E = 1/2 m |v|^2 + 1/2 I omega^2, with I the given polar moment (kg m^2, e.g. from the
+    mesh: :func:`dfem.projectile.mesh_mass_properties`) or that of a uniform circle, m r^2 / 2.
+    velocity : (n, 2) m/s. spin : (n,) rad/s. mass : kg (the mesh's, not pi r^2 rho). radius : m.
     """
     v = np.asarray(velocity, dtype=float)
     w = np.asarray(spin, dtype=float)
-    return 0.5 * mass * (v**2).sum(axis=-1) + 0.25 * mass * radius**2 * w**2
+    if inertia is None:
+        if radius is None:
+            raise ValueError("give the disk's inertia (kg m^2) or its radius (m)")
+        inertia = 0.5 * mass * radius**2
+    return 0.5 * mass * (v**2).sum(axis=-1) + 0.5 * inertia * w**2
