@@ -10,9 +10,13 @@ grains are stored. The yield point is read from the force curve by the
 end of its elastic rise (:func:`dfem.analysis.yielding.yield_point`: the first
 peak that carries the weight of the grain column under the plate, and where the
 force falls 10 % below the rise's tangent); the model's yield strain is the
-median von Mises distortion of the grains under the plate over that rise
+median von Mises distortion of the grains under the plate between the frame
+before the push and the yield frame, as the paper does it
 (:func:`dfem.analysis.yielding.yield_strain`), interpolated linearly in travel
-between the two frames that bracket the yield.
+between the two frames that bracket the yield. (The strain over the elastic rise
+alone is reported too, as ``strain_over_rise``; it depends on where a noisy
+rise starts: 2.4e-2, 7.6e-3 and 1.2e-2 at 5, 10 and 20 mm/s, against 3.5e-2,
+2.8e-2 and 2.9e-2 for the strain from the start.)
 
 Rate. The paper pushes at 0.25 mm/s: 40 s, 55 million steps of 0.73 us here.
 What must stay small is the inertial number I = (v / w) d / sqrt(P / rho)
@@ -20,9 +24,12 @@ What must stay small is the inertial number I = (v / w) d / sqrt(P / rho)
 P): I < 1e-3 is quasi-static in the usual sense. Mass scaling (density times s,
 gravity over s so that the weight is unchanged) lengthens the step by sqrt(s)
 but raises I by sqrt(s) at the same rate: for a given I it costs the same
-number of steps as a slower push, so dfem raises the rate instead. The default
-rate is the highest one whose threshold is within 10 % of that of the slowest
-push measured (benchmarks/bench_yield_rate.py; README "The yield test").
+number of steps as a slower push, so dfem raises the rate instead. Measured on
+the small bed (benchmarks/bench_yield_rate.py, docs/yield-and-skin.md), the
+threshold moved by 24 % between 5 and 10 mm/s and by more above: no rate above
+the slowest measured, 5 mm/s, is shown safe, and that is the default. A push
+that is not slow enough shows it: after each failure the grains under the
+plate fall away from it and it travels about 2 v^2 / g with no force at all.
 
 Outputs in ``out_dir``: ``yield.json`` (the threshold, the rule, the yield
 point, the run), ``force_curve.csv`` (travel m, force N, time s),
@@ -49,9 +56,10 @@ from .scene import from_toml
 from .simulation import make_simulation
 
 SCHEMA = "dfem.yield/1"
-#: Highest push rate whose threshold stays within 10 % of the slowest push measured
-#: on the shipped small bed (see the module doc and README); m/s.
-DEFAULT_RATE = 0.05
+#: The slowest push rate measured on the shipped small bed, m/s: no faster rate kept the
+#: threshold within 10 % of it (benchmarks/results/yield_rate.json; docs/yield-and-skin.md),
+#: so there is no measured "safe" faster rate yet. 20x the paper's 0.25 mm/s.
+DEFAULT_RATE = 0.005
 PLATE_THICKNESS = 0.01  # m, the plate box's height (rigid: any thickness well above an overlap)
 DEFAULT_GAP = 2.0e-4  # m, plate bottom above the highest grain under it at the start
 DEFAULT_SAMPLE = 5.0e-6  # m of travel between force samples
@@ -227,16 +235,16 @@ def _result(d, f, frames, ft, x_c, width, bed, weight, plate, run):
                      f"{defaults.YIELD_RISE_HIGH:g} of the first peak that reaches the weight of the grain column "
                      "under the plate; yield where the force falls {defaults.YIELD_DEPARTURE:.0%} below the tangent "
                      "(dfem.analysis.yielding.yield_point)",
-            "strain": "median von Mises distortion (Almansi, centroid displacements) over the elastic rise, from the "
-                      "last frame before the rise starts to the yield, over grains with centroid under the plate and "
+            "strain": "median von Mises distortion (Almansi, centroid displacements) between the frame before the "
+                      "push and the yield (the paper's procedure), over grains with centroid under the plate and "
                       "within half its width below the surface; interpolated linearly in travel between the frames "
-                      "that bracket the yield (strain_from_push_start: the same from the frame before the push)",
+                      "that bracket the yield (strain_over_rise: the same from the start of the elastic rise)",
         },
         "yield": {"found": yp.found, "reason": yp.reason, "travel_m": _f(yp.displacement), "force_n": _f(yp.force),
                   "rise_start_m": _f(yp.rise_start), "elastic_slope_n_per_m": _f(yp.elastic_slope),
                   "peak_travel_m": _f(yp.peak_displacement), "peak_force_n": _f(yp.peak_force)},
         "strain": None,
-        "strain_from_push_start": None,
+        "strain_over_rise": None,
         "plate": plate,
         "column_weight_n": weight,
         "max_force_n": float(f.max()),
@@ -245,8 +253,8 @@ def _result(d, f, frames, ft, x_c, width, bed, weight, plate, run):
     }
     if yp.found and yp.displacement <= ft[-1]:
         k0 = int(np.clip(np.searchsorted(ft, yp.rise_start, side="right") - 1, 0, len(ft) - 2))
-        out["strain"] = _strain_at(frames, ft, k0, yp.displacement, x_c, width)
-        out["strain_from_push_start"] = _strain_at(frames, ft, 0, yp.displacement, x_c, width)
+        out["strain"] = _strain_at(frames, ft, 0, yp.displacement, x_c, width)
+        out["strain_over_rise"] = _strain_at(frames, ft, k0, yp.displacement, x_c, width)
         out["threshold"] = out["strain"]["median"]
         out["threshold_source"] = f"plate push on {Path(bed).name} at {plate['rate_m_s']:g} m/s (dfem yield)"
     elif yp.found:

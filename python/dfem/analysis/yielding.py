@@ -30,17 +30,18 @@ at d_k, d_y = d_k (within the smoothing). A curve that only rises, or that
 never comes back below its tangent, has no yield point (``found`` False and why).
 
 The model's yield strain is then the von Mises distortion (Almansi strain from
-grain-centroid displacements, :mod:`dfem.analysis.strain`) accumulated over
-the elastic rise, from the frame where the rise starts to the yield frame,
-summarised over the grains *under the plate*: centroids within the plate's
-width and no deeper than half its width below the original surface (the zone
-a footing loads most; Boussinesq's vertical stress under a strip falls to about
-half by a depth of one width). The summary is the median over those grains
-(robust to the few grains the plate's corners shear); quartiles are reported
-with it. The strain from the frame before the push (the paper's wording,
-"the grain displacement data at that frame") is reported too; on dfem's beds
-it is dominated by the toe, the loose top grains the plate pushes aside before
-it bears on the bed, which is flow, not the elastic limit.
+grain-centroid displacements, :mod:`dfem.analysis.strain`) between the frame
+before the push and the yield frame ("post-processing the grain displacement
+data at that frame"), summarised over the grains *under the plate*: centroids
+within the plate's width and no deeper than half its width below the original
+surface (the zone a footing loads most; Boussinesq's vertical stress under a
+strip falls to about half by a depth of one width). The summary is the median
+over those grains (robust to the few grains the plate's corners shear);
+quartiles are reported with it. It includes the toe, the loose top grains the
+plate pushes aside before it bears on the bed: that is how the surface yields
+under a plate, and the steadier of the two measures over push rates on the
+small bed (docs/yield-and-skin.md); the strain over the elastic rise alone is
+reported beside it by :mod:`dfem.plate`.
 """
 
 from __future__ import annotations
