@@ -20,29 +20,34 @@ depth = 0.012
 [gravity]
 schedule = "constant"
 [settle]
-max_time = 0.02
-frame_interval = 0.005
+max_time = 0.3
+frame_interval = 0.1
 [numerics]
 threads = 1
+[projectile]
+aim_x = 0.03
 """
 
 
 @pytest.fixture(scope="module")
 def tiny_bed(tmp_path_factory):
+    """A tiny bed (about 80 grains) settled until at rest or 0.3 s: the plate must meet a bed,
+    not grains still falling from the pouring lattice."""
     path = tmp_path_factory.mktemp("bed") / "tiny_bed.h5"
     settle(from_toml(TINY), path, quiet=True)
     return path
 
 
-def test_a_plate_pressed_slowly_into_the_bed_reaches_the_column_weight_and_the_floor_carries_it(tiny_bed):
+def test_a_plate_pressed_slowly_into_the_bed_reaches_the_column_weight_and_the_bed_balances_it(tiny_bed):
     # Pushed at 5 mm/s (the plate's Froude number v^2 / (g d) ~ 1e-3: grains do not fly off it),
     # the plate must come to carry the weight of the grain column under it within a grain size
-    # of travel. Held there and left to come to rest, the grains are in static equilibrium, so
-    # the vertical reactions of every obstacle (floor, walls, plate: each measured on its own
-    # contacts) must balance the grains' weight exactly:
-    #     R_floor + R_left + R_right + R_plate = -W_grains   (R: force of the grains on it, y up)
-    # With the plate pressing (R_plate > 0) the floor carries W_grains + R_plate, not W_grains:
-    # a reading of the wrong obstacle, a sign slip or a force left over from a step would break it.
+    # of travel. Then, over a further 0.1 mm of push, the grains obey the impulse-momentum
+    # balance exactly (central differences conserve it step by step, up to the local dashpot):
+    #     -sum_obstacles integral R_y dt - W T = P_y(end) - P_y(start)
+    # (R: the force of the grains on each obstacle, y up: floor, walls and plate, each read on
+    # its own contacts; W = sum m g). Slow means P_y barely changes, so the floor and walls
+    # carry W plus what the plate presses with: a reading of the wrong obstacle, a sign slip or
+    # a plate force that never reached the grains breaks it by far more than the tolerance.
     push = PlatePush(tiny_bed, width=0.02, gap=1e-4, rate=5e-3, threads=1)
     sim = push.sim
     chunk = max(1, round(1e-6 / push.rate / sim.dt))  # 1 um of travel
@@ -53,20 +58,27 @@ def test_a_plate_pressed_slowly_into_the_bed_reaches_the_column_weight_and_the_f
         assert push.travel() < push.gap + grain, (
             f"the plate went {push.travel() * 1e3:.2f} mm without carrying the column weight "
             f"{push.column_weight:.3g} N (last {force:.3g} N)")
-    push.hold()
-    sim.run_until(sim.time + 0.01)
     masses = sim.node_masses
-    assert rms_speed(sim, masses) < 1e-3  # at rest: the balance below is a static one
-    n = 200
-    reactions = np.zeros(len(sim.obstacle_names))
-    for _ in range(n):
+    g = push.scene.gravity.g
+    weight = float(masses.sum() * g)
+    assert weight == pytest.approx(push.grain_weight, rel=1e-6)  # lumped masses: rho x area (settled) x thickness
+    p0 = float((masses * sim.velocities[:, 1]).sum())
+    impulse = np.zeros(len(sim.obstacle_names))
+    steps = round(1e-4 / push.rate / sim.dt)
+    speed = 0.0
+    for k in range(steps):
         sim.step(1)
-        reactions += sim.reactions[:, 1] / n
-    r_plate = reactions[push.index]
+        impulse += sim.reactions[:, 1] * sim.dt
+        if k % 500 == 0:
+            speed = max(speed, rms_speed(sim, masses))
+    p1 = float((masses * sim.velocities[:, 1]).sum())
+    span = steps * sim.dt
     assert sim.obstacle_names[push.index] == "plate"
-    assert r_plate > 0.1 * push.column_weight  # still pressing on the bed
-    w = push.grain_weight
-    assert abs(reactions.sum() + w) <= 0.02 * (w + r_plate), (reactions, w)
+    plate_mean = impulse[push.index] / span
+    assert plate_mean > 0.1 * push.column_weight  # the plate presses on the bed through the window
+    assert speed < 1e-2  # slow: rms grain speed (m/s)
+    balance = -impulse.sum() - weight * span - (p1 - p0)
+    assert abs(balance) <= 0.02 * (weight + plate_mean) * span, (impulse / span, weight, (p1 - p0) / span)
 
 
 def test_dfem_yield_writes_its_outputs_and_the_threshold_can_be_read_back(tiny_bed, tmp_path, capsys):
