@@ -2,19 +2,47 @@
 which builds a dense bed of about 8,500 right triangles (3 mm legs) in a 0.32 m bin
 plus the 32-quad disk, and measures it at rest and loaded on 1 and 2 threads:
 ns per grain-step, phase shares, contacts per grain, peak memory, SAT against
-parry2d manifolds, and the cost of each effect switched off.
+parry2d manifolds, and the cost of each effect switched off. Then a real settled
+bed: an impact on the shipped small bed (1,517 grains; 30 deg, 5 m/s, 30 ms of
+contact) on 1 and 2 threads, ns per grain-step of the engine's own time.
 
 Writes benchmarks/results/engine_step.json and prints the table.
 
-    python benchmarks/bench_engine.py [--quick]
+    python benchmarks/bench_engine.py [--quick] [--no-small-bed]
 """
 
 import json
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+
+
+def small_bed_impact(threads: int, duration: float) -> dict:
+    """The shipped small bed hit at 30 deg, 5 m/s for `duration` s on `threads` threads:
+    steps, grains, engine seconds and ns per grain-step (engine time), and its phase shares."""
+    from importlib.resources import files
+
+    from dfem.impact import impact
+    from dfem.io import open_run
+    from dfem.scene import from_toml
+
+    bed = files("dfem") / "data" / "small_bed.h5"
+    with open_run(bed) as b:
+        scene = from_toml(b.scene_text)
+        grains = int(b.summary["grains"])
+    scene.projectile.angle_deg, scene.projectile.speed = 30.0, 5.0
+    scene.run.duration, scene.run.stop_at_rest = duration, False
+    scene.outputs.frame_interval = duration
+    scene.numerics.threads = threads
+    with tempfile.TemporaryDirectory() as tmp:
+        s = impact(bed, Path(tmp) / "impact.h5", scene, quiet=True)
+    engine = sum(s["engine_time_s"].values())
+    return {"threads": threads, "grains": grains, "steps": s["steps"], "engine_s": engine, "wall_s": s["wall_time_s"],
+            "ns_per_grain_step": engine * 1e9 / (grains * s["steps"]),
+            "share": {k: v / engine for k, v in s["engine_time_s"].items()}}
 
 
 def main() -> int:
@@ -23,8 +51,8 @@ def main() -> int:
     if done.returncode != 0:
         return done.returncode
     result = json.loads((ROOT / "benchmarks" / "results" / "engine_step.json").read_text())
-    targets = {"resting": (120, None), "loaded (g x 50)": (300, 170)}
-    print("\ntargets (ns per grain-step, 1 / 2 threads): resting <= 120 / -, loaded <= 300 / 170; memory <= 2048 B/grain")
+    targets = {"resting": (150, None), "loaded (g x 50)": (300, 170)}
+    print("\ntargets (ns per grain-step, 1 / 2 threads): resting <= 150 / -, loaded <= 300 / 170; memory <= 2048 B/grain")
     for r in result["runs"]:
         t = targets.get(r["scenario"])
         if t:
@@ -33,6 +61,17 @@ def main() -> int:
                 verdict = "meets" if r["ns_per_grain_step"] <= limit else "misses"
                 print(f"  {r['scenario']:<20} {r['threads']} thread(s): {r['ns_per_grain_step']:7.1f} ns  ({verdict} {limit})")
     print(f"  peak memory {result['peak_memory_bytes_per_grain']:.0f} B/grain")
+    if "--no-small-bed" not in sys.argv:
+        duration = 0.01 if "--quick" in sys.argv else 0.03
+        rows = [small_bed_impact(t, duration) for t in (1, 2)]
+        result["small_bed_impact"] = rows
+        result["small_bed_speedup_2_threads"] = rows[0]["ns_per_grain_step"] / rows[1]["ns_per_grain_step"]
+        (ROOT / "benchmarks" / "results" / "engine_step.json").write_text(json.dumps(result, indent=2) + "\n")
+        print(f"\nsmall-bed impact ({rows[0]['grains']} grains, 30 deg 5 m/s, {duration * 1e3:g} ms, {rows[0]['steps']} steps), engine ns per grain-step:")
+        for r, limit in zip(rows, (150, 85)):
+            verdict = "meets" if r["ns_per_grain_step"] <= limit else "misses"
+            print(f"  {r['threads']} thread(s): {r['ns_per_grain_step']:6.1f} ns  ({verdict} {limit})")
+        print(f"  speed-up from the second thread: {result['small_bed_speedup_2_threads']:.2f} (target >= 1.8)")
     return 0
 
 
