@@ -269,7 +269,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         next_frame = o.frame_interval
         sample()
         write_checkpoint(write_frame())
-    progress = Progress(f"impact {p.angle_deg:g} deg {p.speed:g} m/s", run.duration, quiet)
+    progress = Progress(f"impact {p.angle_deg:g} deg {p.speed:g} m/s", run.duration, quiet, upper_bound=True)
     reason = None
     with file_kept_on_stop(writer, sim, write_checkpoint, write_frame, flush_track), Interruptible() as stop:
         while reason is None:

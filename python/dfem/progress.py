@@ -10,12 +10,16 @@ class Progress:
     """Prints ``label  t = … / … s  step …  dt …  ETA …`` at most every `interval` seconds.
 
     Silent when ``quiet``. Call :meth:`update` from the engine's progress callback
-    and :meth:`done` at the end.
+    and :meth:`done` at the end. With ``upper_bound``, `t_end` (s) is only the most a
+    run may last (it may stop earlier, at rest or once its class is decided): the ETA
+    is then shown as a bound, ``ETA <= …``.
     """
 
-    def __init__(self, label: str, t_end: float, quiet: bool = False, interval: float = 0.5, stream=None):
+    def __init__(self, label: str, t_end: float, quiet: bool = False, interval: float = 0.5, stream=None,
+                 upper_bound: bool = False):
         self.label = label
         self.t_end = t_end
+        self.upper_bound = upper_bound
         self.quiet = quiet
         self.interval = interval
         self.stream = stream or sys.stderr
@@ -40,8 +44,9 @@ class Progress:
         filled = int(width * min(max(frac, 0.0), 1.0))
         bar = "#" * filled + "-" * (width - filled)
         eta_s = f"{eta:6.0f} s" if eta == eta else "     ? s"
+        bound = "<= " if self.upper_bound else ""
         self.stream.write(
-            f"\r{self.label} [{bar}] t = {t:.4f}/{self.t_end:.4f} s  step {step}  dt {dt:.2e} s  ETA {eta_s} {note}   "
+            f"\r{self.label} [{bar}] t = {t:.4f}/{bound}{self.t_end:.4f} s  step {step}  dt {dt:.2e} s  ETA {bound}{eta_s} {note}   "
         )
         self.stream.flush()
 

@@ -150,7 +150,7 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
     schedule_end = rows[-1][0]
     min_time = s.min_time if s.min_time is not None else schedule_end
     masses = sim.node_masses
-    progress = Progress(f"settle {scene.name} ({len(model.triangles)} grains)", s.max_time, quiet)
+    progress = Progress(f"settle {scene.name} ({len(model.triangles)} grains)", s.max_time, quiet, upper_bound=True)
 
     def write_checkpoint(frame: int) -> None:
         writer.append_energies(sim.energy_history(clear=True))
