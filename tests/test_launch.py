@@ -301,6 +301,12 @@ def test_first_touch_finds_the_grain_in_the_way_and_the_polygon_s_own_touch():
     from dfem.bed import first_touch
     from dfem.projectile import ballistic_state
 
+    from dfem.projectile import outline
+
+    # The shipped disk's outline is that 16-gon: a vertex at the bottom, all on the radius.
+    disk = outline(preset("small"))
+    r = 0.5 * preset("small").projectile.diameter
+    assert len(disk) == 16 and np.allclose(np.hypot(*disk.T), r) and np.allclose(disk[np.argmin(disk[:, 1])], [0.0, -r])
     touch, vt, tau = _path()
     # On a flat floor a 16-gon with a vertex at the bottom touches where the circle would.
     assert abs(first_touch(_floor(), touch, vt, G, tau, _outline())) * 1.0 < 1e-8

@@ -15,22 +15,8 @@ from dfem.projectile import mesh_mass_properties
 from dfem.records import impact_record
 from dfem.scene import from_dict, from_toml
 from dfem.settle import settle
+from tiny import TINY
 
-TINY = """
-preset = "small"
-[bed]
-width = 0.04
-depth = 0.012
-[gravity]
-schedule = "constant"
-[settle]
-max_time = 0.02
-frame_interval = 0.005
-[numerics]
-threads = 1
-[projectile]
-aim_x = 0.03
-"""
 
 
 def test_the_aiming_surface_is_the_analysis_free_surface():

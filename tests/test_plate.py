@@ -11,22 +11,9 @@ from dfem import cli
 from dfem.plate import SCHEMA, PlatePush, read_threshold
 from dfem.scene import from_toml
 from dfem.settle import rms_speed, settle
+from tiny import tiny_text
 
-TINY = """
-preset = "small"
-[bed]
-width = 0.04
-depth = 0.012
-[gravity]
-schedule = "constant"
-[settle]
-max_time = 0.3
-frame_interval = 0.1
-[numerics]
-threads = 1
-[projectile]
-aim_x = 0.03
-"""
+TINY = tiny_text(max_time=0.3, frame_interval=0.1)
 
 
 @pytest.fixture(scope="module")

@@ -8,22 +8,8 @@ from dfem.impact import impact
 from dfem.io import open_run
 from dfem.scene import FIDELITY, SceneError, from_dict, from_toml, preset, to_toml
 from dfem.settle import settle
+from tiny import TINY
 
-TINY = """
-preset = "small"
-[bed]
-width = 0.04
-depth = 0.012
-[gravity]
-schedule = "constant"
-[settle]
-max_time = 0.02
-frame_interval = 0.005
-[numerics]
-threads = 1
-[projectile]
-aim_x = 0.03
-"""
 
 
 def _knobs(scene):

@@ -20,24 +20,10 @@ from dfem.io import open_run
 from dfem.scene import from_dict, from_toml, to_toml
 from dfem.settle import settle
 from dfem.sweep import COLUMNS, SweepError, parse_values, plan, read_results, replicate_offset, sweep
+from tiny import TINY
 
 distributed = pytest.importorskip("distributed")
 
-TINY = """
-preset = "small"
-[bed]
-width = 0.04
-depth = 0.012
-[gravity]
-schedule = "constant"
-[settle]
-max_time = 0.02
-frame_interval = 0.005
-[numerics]
-threads = 1
-[projectile]
-aim_x = 0.03
-"""
 # 2 mm above the surface at 70 degrees and 2-3 m/s: first contact after about 1 ms.
 SHOT = {"projectile": {"start_height": 0.002}, "run": {"duration": 0.004}, "outputs": {"frame_interval": 0.002}}
 

@@ -20,22 +20,9 @@ from dfem.projectile import launch
 from dfem.scene import from_dict, from_toml, preset
 from dfem.settle import rms_speed, settle
 from dfem.simulation import make_simulation
+from tiny import tiny_text
 
-TINY = """
-preset = "small"
-[bed]
-width = 0.04
-depth = 0.012
-[gravity]
-schedule = "constant"
-[settle]
-max_time = 0.02
-frame_interval = 0.005
-[numerics]
-threads = 2
-[projectile]
-aim_x = 0.03
-"""
+TINY = tiny_text(threads=2)
 
 SHOT = {"projectile": {"angle_deg": 70.0, "speed": 3.0, "aim_x": 0.03}, "run": {"duration": 0.012},
         "outputs": {"frame_interval": 0.003}, "effects": {"contact_output": True}}

@@ -50,7 +50,7 @@ from .analysis import defaults as class_defaults
 from .analysis.classify import classify_impact
 from .analysis.geometry import free_surface_profile
 from .analysis.track import Track
-from .projectile import Launch, ballistic_state, impact_gravity, launch, mesh
+from .projectile import Launch, ballistic_state, impact_gravity, launch, mesh, outline
 from .scene import Scene, from_toml, to_toml
 from .simulation import bin_obstacles, file_kept_on_stop, make_simulation, next_frame_time, record_frame, resumed_scene, started
 
@@ -177,11 +177,9 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
             # Where the disk's own polygon (its mesh, inside the circle) first meets a grain along
             # the path: a grain standing up before the aim point is met earlier, a hollow later.
             # Each move translates the path; repeated until the planned touch is the first one.
-            nodes, _ = mesh(scene)
-            ring = nodes[np.hypot(nodes[:, 0], nodes[:, 1]) > r * (1.0 - 1e-9)]
-            outline = ring[np.argsort(np.arctan2(ring[:, 1], ring[:, 0]))]
+            disk = outline(scene)
             for _ in range(20):
-                u = first_touch(vertices, plan.touch, plan.touch_velocity, plan.gravity, plan.flight_time, outline)
+                u = first_touch(vertices, plan.touch, plan.touch_velocity, plan.gravity, plan.flight_time, disk)
                 if abs(u) * scene.projectile.speed < 1e-7:
                     break
                 (touch_x, touch_y), _ = ballistic_state(plan.touch, plan.touch_velocity, plan.gravity, u)

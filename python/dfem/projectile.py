@@ -54,6 +54,15 @@ def mesh(scene: Scene, centre: tuple[float, float] = (0.0, 0.0)) -> tuple[np.nda
     return _core.disk_mesh(centre, 0.5 * p.diameter, p.refinement)
 
 
+def outline(scene: Scene) -> np.ndarray:
+    """The disk mesh's boundary polygon relative to its centre, counter-clockwise, (k, 2) m:
+    its outer ring of nodes (on the radius; 16 at refinement 0), what it touches with."""
+    nodes, _ = mesh(scene)
+    r = 0.5 * scene.projectile.diameter
+    ring = nodes[np.hypot(nodes[:, 0], nodes[:, 1]) > r * (1.0 - 1e-9)]
+    return ring[np.argsort(np.arctan2(ring[:, 1], ring[:, 0]))]
+
+
 @dataclass(frozen=True)
 class Launch:
     """Where the projectile starts and how it is set going (SI units, y up)."""

@@ -237,6 +237,19 @@ def depth_versus_speed(series, ax=None, title=None):
     return fig
 
 
+def _map_axes(ax, radius, gravity, title, legend_size):
+    """Labels of a behaviour map: speed and angle, the Froude number v / sqrt(g r) on top
+    (radius m, gravity m/s^2), the legend and the title."""
+    ax.set_xlabel("impact speed (m/s)")
+    ax.set_ylabel("impact angle (deg from horizontal)")
+    scale = float(froude_number(1.0, radius, gravity))
+    top = ax.secondary_xaxis("top", functions=(lambda v: v * scale, lambda f: f / scale))
+    top.set_xlabel(r"Froude number $v/\sqrt{g r}$")
+    ax.legend(fontsize=legend_size, loc="best")
+    if title:
+        ax.set_title(title)
+
+
 def behaviour_map(angles, speeds, labels, radius=defaults.PROJECTILE_RADIUS, gravity=defaults.GRAVITY, ax=None,
                   title=None):
     """Impact classes on the (speed, angle) plane, with the Froude number on a second axis (paper Fig. 3).
@@ -254,14 +267,7 @@ def behaviour_map(angles, speeds, labels, radius=defaults.PROJECTILE_RADIUS, gra
         if sel.any():
             ax.scatter(speeds[sel], angles[sel], marker=style["marker"], c=style["color"], label=style["label"],
                        s=36, edgecolors="none" if style["marker"] not in "x+" else None)
-    ax.set_xlabel("impact speed (m/s)")
-    ax.set_ylabel("impact angle (deg from horizontal)")
-    scale = float(froude_number(1.0, radius, gravity))
-    top = ax.secondary_xaxis("top", functions=(lambda v: v * scale, lambda f: f / scale))
-    top.set_xlabel(r"Froude number $v/\sqrt{g r}$")
-    ax.legend(fontsize="small", loc="best")
-    if title:
-        ax.set_title(title)
+    _map_axes(ax, radius, gravity, title, "small")
     return fig
 
 
@@ -328,14 +334,7 @@ def behaviour_map_uncertain(behaviour, radius=defaults.PROJECTILE_RADIUS, gravit
         ok = np.isfinite(lo) & np.isfinite(hi)
         if ok.any():
             ax.fill_betweenx(ang[ok], lo[ok], hi[ok], color="grey", alpha=0.3, lw=0, label="boundary spread (bootstrap 16-84 %)")
-    ax.set_xlabel("impact speed (m/s)")
-    ax.set_ylabel("impact angle (deg from horizontal)")
-    scale = float(froude_number(1.0, radius, gravity))
-    top = ax.secondary_xaxis("top", functions=(lambda v: v * scale, lambda f: f / scale))
-    top.set_xlabel(r"Froude number $v/\sqrt{g r}$")
-    ax.legend(fontsize="x-small", loc="best")
-    if title:
-        ax.set_title(title)
+    _map_axes(ax, radius, gravity, title, "x-small")
     return fig
 
 
