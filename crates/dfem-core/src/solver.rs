@@ -20,7 +20,7 @@ use crate::config::Config;
 use crate::contact::broad_phase::{BroadPhase, BuildInput};
 use crate::contact::law::{PairLaw, damping_ratio_for_restitution};
 use crate::contact::pipeline::{BodyInfo, ChunkOut, NarrowContext, ObstacleNow, ShapeInfo};
-use crate::contact::{Aabb, ContactPoint, NodeWeights, OBSTACLE_BIT, Pair, Polygon};
+use crate::contact::{ContactPoint, NodeWeights, OBSTACLE_BIT, Pair, Polygon};
 use crate::element::quad4::Quad4;
 use crate::element::tri3::Tri3;
 use crate::element::{ElementOptions, bulk_viscosity_dt_factor};
@@ -125,8 +125,6 @@ pub struct Simulation {
     shape_info: Vec<ShapeInfo>,
     body_info: Vec<BodyInfo>,
     shapes: Vec<Polygon>,
-    /// Each shape's bounding box again, packed: the narrow phase's first test reads only these.
-    shape_boxes: Vec<Aabb>,
     obstacle_now: Vec<ObstacleNow>,
     broad: BroadPhase,
     out: Vec<ChunkOut>,
@@ -274,7 +272,6 @@ impl Simulation {
             shape_info,
             body_info,
             shapes: vec![Polygon::default(); n_shapes],
-            shape_boxes: vec![Aabb::EMPTY; n_shapes],
             obstacle_now: vec![],
             broad: BroadPhase::new(skin),
             out: vec![],
@@ -870,8 +867,8 @@ impl Simulation {
         let m = &self.model;
         let x = &self.x;
         self.pool.install(|| {
-            self.shapes.par_chunks_mut(ELEM_CHUNK).zip(self.shape_boxes.par_chunks_mut(ELEM_CHUNK)).enumerate().for_each(|(ci, (ss, bs))| {
-                for (k, (s, b)) in ss.iter_mut().zip(bs.iter_mut()).enumerate() {
+            self.shapes.par_chunks_mut(ELEM_CHUNK).enumerate().for_each(|(ci, ss)| {
+                for (k, s) in ss.iter_mut().enumerate() {
                     let c = &m.colliders[ci * ELEM_CHUNK + k];
                     let cn = &c.nodes;
                     if c.segment {
@@ -885,7 +882,6 @@ impl Simulation {
                         *s = Polygon::new(&v[..len]);
                     }
                     s.nodes = *cn;
-                    *b = s.aabb;
                 }
             });
             // Centres of mass, velocities and spins, for the dashpot.
@@ -947,7 +943,6 @@ impl Simulation {
         self.n_out = n_chunks;
         let ctx = NarrowContext {
             shapes: &self.shapes,
-            boxes: &self.shape_boxes,
             info: &self.shape_info,
             bodies: &self.body_info,
             inv_node_mass: &self.inv_mass,

@@ -11,7 +11,7 @@ use crate::contact::narrow_phase::{
     separated_along_cached,
 };
 use crate::contact::parry_manifold::polygon_polygon_parry;
-use crate::contact::{Aabb, ContactPoint, EdgeWeights, History, MAX_POINTS, Manifold, NodeWeights, OBSTACLE_BIT, Pair, Polygon};
+use crate::contact::{ContactPoint, EdgeWeights, History, MAX_POINTS, Manifold, NodeWeights, OBSTACLE_BIT, Pair, Polygon};
 use crate::error::{Failure, FailureKind};
 use crate::math::{Vec2, cross};
 
@@ -74,8 +74,6 @@ pub(crate) struct BodyInfo {
 pub(crate) struct NarrowContext<'a> {
     /// Current contact shapes.
     pub(crate) shapes: &'a [Polygon],
-    /// Their bounding boxes, packed (the same as `shapes[i].aabb`).
-    pub(crate) boxes: &'a [Aabb],
     /// Their sizes, materials, elements, bodies.
     pub(crate) info: &'a [ShapeInfo],
     /// Bodies now.
@@ -166,12 +164,8 @@ impl NarrowContext<'_> {
         } else {
             let b = p.b as usize;
             // Fast exits: boxes apart, or the cached separating axis still separates.
-            if !self.boxes[a].overlaps(&self.boxes[b]) {
-                p.n_hist = 0;
-                return;
-            }
             let sbb = &self.shapes[b];
-            if separated_along_cached(sa, sbb, p.axis) {
+            if !sa.aabb.overlaps(&sbb.aabb) || separated_along_cached(sa, sbb, p.axis) {
                 p.n_hist = 0;
                 return;
             }
