@@ -284,6 +284,16 @@ class Simulation:
         """Prescribes the x and/or y velocity (m/s, default (0, 0)) of a node (not of a rigid body)."""
     def set_body_velocity(self, body: int, velocity: _Vec2, omega: float = 0.0) -> None:
         """Gives `body` a rigid motion: centroid velocity (m/s) and spin `omega` (rad/s, counter-clockwise)."""
+    def set_body_rigid(self, body_rigid: ArrayLike) -> None:
+        """Makes each body rigid or deformable as `body_rigid` (b,) says, from the next step on,
+        keeping its motion (a body made rigid takes the best-fitting rigid motion and loses its
+        strain; contact history is kept; the stable step is re-estimated)."""
+    def set_contact_resolution(self, steps: float) -> None:
+        """Sets the contact resolution (steps per contact duration, 0 = off) from now on;
+        the step is re-estimated."""
+    @property
+    def body_rigid(self) -> NDArray[np.bool_]:
+        """Whether each body is rigid now (b,)."""
     def set_positions(self, positions: ArrayLike) -> None:
         """Overwrites node positions (n, 2) m of deformable bodies (rigid bodies keep theirs)."""
     def set_velocities(self, velocities: ArrayLike) -> None:

@@ -38,6 +38,8 @@ const ELEM_CHUNK: usize = 256;
 /// Nodes (or bodies) per parallel task.
 const NODE_CHUNK: usize = 1024;
 const PAIR_CHUNK: usize = 256;
+/// Rigid bodies per parallel task of the rigid-body update.
+const RIGID_CHUNK: usize = 256;
 
 const FREE: u8 = 0;
 const RIGID: u8 = 1;
@@ -100,6 +102,14 @@ struct ElemSum {
 }
 
 #[derive(Clone, Copy, Debug, Default)]
+struct RigidSum {
+    kinetic: f64,
+    gravity: [f64; 2],
+    external: [f64; 2],
+    failure: Option<Failure>,
+}
+
+#[derive(Clone, Copy, Debug, Default)]
 struct NodeSum {
     kinetic: f64,
     gravity: [f64; 2],
@@ -138,8 +148,14 @@ pub struct Simulation {
     rigid_bodies: Vec<u32>,
     /// Index into `rigid` of each body (`u32::MAX` if deformable).
     rigid_index: Vec<u32>,
-    rigid_offsets: Vec<Vec<Vec2>>,
+    /// Reference offset of each node from its body's centroid, m (places rigid bodies' nodes).
+    node_offset: Vec<Vec2>,
+    /// Each body's polar moment as the model built it, kg m².
+    inertia0: Vec<f64>,
     rigid: Vec<RigidState>,
+    /// Cosine and sine of each rigid body's angle after this step's update.
+    rigid_rot: Vec<[f64; 2]>,
+    rigid_sums: Vec<RigidSum>,
     slot_force: Vec<Vec2>,
     slot_visc: Vec<Vec2>,
     quad_hg_visc: Vec<Vec2>,
@@ -219,12 +235,10 @@ impl Simulation {
         let ne = model.n_elements();
         let mut node_kind = vec![FREE; nn];
         let mut rigid_bodies = vec![];
-        let mut rigid_offsets = vec![];
         let mut rigid = vec![];
         for (b, body) in model.bodies.iter().enumerate() {
             if body.rigid {
                 rigid_bodies.push(b as u32);
-                rigid_offsets.push(body.nodes.iter().map(|&n| model.x0[n as usize] - body.centroid0).collect());
                 rigid.push(RigidState { centre: body.centroid0, ..Default::default() });
                 for &n in &body.nodes {
                     node_kind[n as usize] = RIGID;
@@ -284,7 +298,10 @@ impl Simulation {
             step: 0,
             rigid_bodies,
             rigid_index,
-            rigid_offsets,
+            node_offset: (0..nn).map(|n| model.x0[n] - model.bodies[model.node_body[n] as usize].centroid0).collect(),
+            rigid_rot: vec![],
+            rigid_sums: vec![],
+            inertia0: model.bodies.iter().map(|b| b.inertia).collect(),
             rigid,
             slot_force: vec![Vec2::zeros(); model.n_slots()],
             slot_visc: vec![Vec2::zeros(); model.n_slots()],
@@ -321,8 +338,15 @@ impl Simulation {
             model,
             config,
         };
+        sim.size_rigid_buffers();
         sim.prepare()?;
         Ok(sim)
+    }
+
+    /// Sizes the rigid-body update's buffers to the rigid bodies (set-up only).
+    fn size_rigid_buffers(&mut self) {
+        self.rigid_rot.resize(self.rigid.len(), [1.0, 0.0]);
+        self.rigid_sums.resize(self.rigid.len().div_ceil(RIGID_CHUNK), RigidSum::default());
     }
 
     // ----- set-up -----------------------------------------------------------
@@ -456,6 +480,161 @@ impl Simulation {
         }
         self.broad.builds = 0;
         Ok(())
+    }
+
+    /// Makes `bodies` rigid (`rigid = true`) or deformable from the next step on,
+    /// keeping their motion. A body made rigid takes the rigid motion that best fits
+    /// its nodes: centre of mass and momentum exact, the rotation that best maps its
+    /// reference shape onto the current one (`atan2(sum m o x r, sum m o . r)`), the
+    /// spin that keeps its angular momentum, `sum m r x v / sum m |o|^2`; its nodes are moved onto that motion and its
+    /// elastic strain is dropped. A rigid body made deformable starts unstrained (the
+    /// element laws are invariant under rotation) with its nodes' rigid velocities.
+    /// Contact history is kept. The stable step is re-estimated.
+    ///
+    /// A body made rigid moves with the polar moment of its lumped masses, `sum m |o|^2`
+    /// (for a one-triangle grain 4 times its polygon's exact moment): the rigid body is
+    /// the rigid limit of the deformable one, and momentum, angular momentum and kinetic
+    /// energy are continuous across the switch. (A body declared rigid in the model keeps
+    /// its polygon's exact moment; a body made deformable gets the model's moment back
+    /// for the dashpot's sizing.)
+    pub fn set_rigid(&mut self, bodies: &[usize], rigid: bool) -> Result<(), InputError> {
+        let nb = self.model.bodies.len();
+        for &b in bodies {
+            if b >= nb {
+                return Err(InputError::new(format!("rigid body index {b}: must be in [0, {nb})")));
+            }
+            if rigid {
+                if let Some(&n) = self.model.bodies[b].nodes.iter().find(|&&n| self.node_kind[n as usize] == CONSTRAINED) {
+                    return Err(InputError::new(format!(
+                        "body {b}: node {n} has a prescribed velocity; a body with constrained nodes cannot be made rigid"
+                    )));
+                }
+            }
+        }
+        let mut states: Vec<Option<RigidState>> = vec![None; nb];
+        for (k, &b) in self.rigid_bodies.iter().enumerate() {
+            states[b as usize] = Some(self.rigid[k]);
+        }
+        let before = states.clone();
+        let changed: Vec<usize> = bodies.iter().copied().filter(|&b| self.model.bodies[b].rigid != rigid).collect();
+        if changed.is_empty() {
+            return Ok(());
+        }
+        let saved = (self.x.clone(), self.v.clone(), self.v_next.clone(), self.stable0, self.stable, self.dt);
+        for &b in &changed {
+            states[b] = if rigid { Some(self.fitted_rigid_motion(b)) } else { None };
+        }
+        self.apply_rigid(&changed, rigid, &states);
+        self.stable0 = 0.0;
+        self.prepared = false;
+        if let Err(e) = self.prepare() {
+            // Refused (a fixed dt above the new critical step): undone.
+            self.apply_rigid(&changed, !rigid, &before);
+            (self.x, self.v, self.v_next, self.stable0, self.stable, self.dt) = saved;
+            self.update_shapes();
+            self.prepared = true;
+            return Err(e);
+        }
+        Ok(())
+    }
+
+    /// Sets the rigid flag of `bodies` to `rigid`, rigid ones taking `states` (by body).
+    fn apply_rigid(&mut self, bodies: &[usize], rigid: bool, states: &[Option<RigidState>]) {
+        let nt = self.model.tris.len();
+        for &b in bodies {
+            let body = &self.model.bodies[b];
+            if let (true, Some(st)) = (rigid, states[b]) {
+                let r = rotation(st.angle.cos(), st.angle.sin());
+                for &n in &body.nodes {
+                    let n = n as usize;
+                    let off = r * (self.model.x0[n] - body.centroid0);
+                    self.x[n] = st.centre + off;
+                    self.v[n] = st.velocity + st.spin * Vec2::new(-off.y, off.x);
+                    self.v_next[n] = self.v[n];
+                }
+                // No stale element forces on a rigid body's nodes.
+                for &e in &body.elements {
+                    let e = e as usize;
+                    let (lo, len) = if e < nt { (3 * e, 3) } else { (3 * nt + 4 * (e - nt), 4) };
+                    self.slot_force[lo..lo + len].fill(Vec2::zeros());
+                    self.slot_visc[lo..lo + len].fill(Vec2::zeros());
+                    if e >= nt {
+                        self.quad_hg_visc[4 * (e - nt)..4 * (e - nt) + 4].fill(Vec2::zeros());
+                    }
+                }
+            }
+            for &n in &body.nodes {
+                self.node_kind[n as usize] = if rigid { RIGID } else { FREE };
+            }
+            for &e in &body.elements {
+                self.elem_deformable[e as usize] = !rigid;
+            }
+            // Rigid: the polar moment of its lumped masses, the one it has as a deformable body.
+            // Deformable again: the model's own (as a body built deformable has).
+            let inertia = if rigid {
+                body.nodes.iter().map(|&n| self.model.mass[n as usize] * (self.model.x0[n as usize] - body.centroid0).norm_squared()).sum()
+            } else {
+                self.inertia0[b]
+            };
+            self.body_info[b].rigid = rigid;
+            self.body_info[b].inv_inertia = 1.0 / inertia;
+            self.model.bodies[b].rigid = rigid;
+            self.model.bodies[b].inertia = inertia;
+        }
+        self.rigid_bodies.clear();
+        self.rigid.clear();
+        self.rigid_index.fill(u32::MAX);
+        for (b, body) in self.model.bodies.iter().enumerate() {
+            if body.rigid {
+                self.rigid_index[b] = self.rigid_bodies.len() as u32;
+                self.rigid_bodies.push(b as u32);
+                self.rigid.push(states[b].unwrap_or(RigidState { centre: body.centroid0, ..Default::default() }));
+            }
+        }
+        self.size_rigid_buffers();
+        self.update_shapes();
+        self.broad.builds = 0;
+    }
+
+    /// Sets the contact resolution (steps per contact duration, 0 = off; see
+    /// [`crate::time_step`]) from now on, and re-estimates the step.
+    pub fn set_contact_resolution(&mut self, steps: f64) -> Result<(), InputError> {
+        if !(steps.is_finite() && steps >= 0.0) {
+            return Err(InputError::new(format!("contact_resolution = {steps}: must be finite and >= 0")));
+        }
+        let old = self.config.contact_resolution;
+        self.config.contact_resolution = steps;
+        self.prepared = false;
+        if let Err(e) = self.prepare() {
+            self.config.contact_resolution = old;
+            self.prepare()?;
+            return Err(e);
+        }
+        Ok(())
+    }
+
+    /// The rigid motion that best fits the nodes of `body` now (see [`Self::set_rigid`]).
+    fn fitted_rigid_motion(&self, body: usize) -> RigidState {
+        let m = &self.model;
+        let b = &m.bodies[body];
+        let (velocity, _) = self.body_motion(body);
+        let centre = self.body_centroid(body);
+        let (mut s, mut c, mut l, mut j) = (0.0, 0.0, 0.0, 0.0);
+        for &n in &b.nodes {
+            let n = n as usize;
+            let (o, r) = (m.x0[n] - b.centroid0, self.x[n] - centre);
+            s += m.mass[n] * cross(o, r);
+            c += m.mass[n] * o.dot(&r);
+            l += m.mass[n] * cross(r, self.v[n] - velocity);
+            j += m.mass[n] * o.norm_squared();
+        }
+        // The spin keeps the angular momentum about the centre on the reference shape.
+        RigidState { centre, velocity, angle: s.atan2(c), spin: l / j }
+    }
+
+    /// Whether each body is rigid now.
+    pub fn rigid_flags(&self) -> Vec<bool> {
+        self.model.bodies.iter().map(|b| b.rigid).collect()
     }
 
     /// Sets one node velocity without any check: only for failure-injection tests.
@@ -1142,6 +1321,53 @@ impl Simulation {
         let (x, v, f) = (&self.x, &self.v, &self.node_force);
         let (kind, cons, node_c) = (&self.node_kind, &self.constraints, &self.node_constraint);
         let body_accel = &self.body_accel;
+        // Rigid bodies first (their nodes are placed in the node pass below).
+        if !self.rigid.is_empty() {
+            let (bodies, rigid, rot, rsums) = (&self.rigid_bodies, &mut self.rigid, &mut self.rigid_rot, &mut self.rigid_sums);
+            self.pool.install(|| {
+                rigid.par_chunks_mut(RIGID_CHUNK).zip(rot.par_chunks_mut(RIGID_CHUNK)).zip(rsums.par_iter_mut()).enumerate().for_each(
+                    |(ci, ((states, rots), s))| {
+                        *s = RigidSum::default();
+                        for (j, (st, cs)) in states.iter_mut().zip(rots.iter_mut()).enumerate() {
+                            let b = bodies[ci * RIGID_CHUNK + j] as usize;
+                            let body = &m.bodies[b];
+                            let load = if has_loads { body_accel[b] } else { Vec2::zeros() };
+                            let mut force = body.mass * (g + load);
+                            let mut torque = 0.0;
+                            for &n in &body.nodes {
+                                force += f[n as usize];
+                                torque += cross(x[n as usize] - st.centre, f[n as usize]);
+                            }
+                            let vel = st.velocity + dt * force / body.mass;
+                            let spin = st.spin + dt * torque / body.inertia;
+                            let centre = st.centre + dt * vel;
+                            let angle = st.angle + dt * spin;
+                            if !(centre.x.is_finite() && centre.y.is_finite() && spin.is_finite()) && s.failure.is_none() {
+                                s.failure = Some(Failure {
+                                    kind: FailureKind::NonFinite,
+                                    element: None,
+                                    node: Some(body.nodes[0] as usize),
+                                    quantity: "rigid body motion",
+                                    value: f64::NAN,
+                                    limit: f64::NAN,
+                                });
+                            }
+                            if ledger {
+                                s.kinetic += 0.5 * body.mass * st.velocity.dot(&vel) + 0.5 * body.inertia * st.spin * spin;
+                                s.gravity[0] += dt * body.mass * g.dot(&st.velocity);
+                                s.gravity[1] += dt * body.mass * g.dot(&vel);
+                                s.external[0] += dt * body.mass * load.dot(&st.velocity);
+                                s.external[1] += dt * body.mass * load.dot(&vel);
+                            }
+                            let (sin, cos) = angle.sin_cos();
+                            *cs = [cos, sin];
+                            *st = RigidState { centre, velocity: vel, angle, spin };
+                        }
+                    },
+                );
+            });
+        }
+        let (rigid, rot, rigid_index, offset) = (&self.rigid, &self.rigid_rot, &self.rigid_index, &self.node_offset);
         let (x_next, v_next, sums) = (&mut self.x_next, &mut self.v_next, &mut self.node_sums);
         self.pool.install(|| {
             x_next.par_chunks_mut(NODE_CHUNK).zip(v_next.par_chunks_mut(NODE_CHUNK)).zip(sums.par_iter_mut()).enumerate().for_each(
@@ -1154,6 +1380,12 @@ impl Simulation {
                     let mut v2max = 0.0f64;
                     for (k, (((((xi, vi), fi), &mass), &inv_mass), &kd)) in nodes.enumerate() {
                         if kd == RIGID {
+                            let r = rigid_index[m.node_body[lo + k] as usize] as usize;
+                            let ([c, sn], st, o) = (rot[r], &rigid[r], offset[lo + k]);
+                            let off = Vec2::new(c * o.x - sn * o.y, sn * o.x + c * o.y);
+                            xs[k] = st.centre + off;
+                            vs[k] = st.velocity + st.spin * Vec2::new(-off.y, off.x);
+                            v2max = v2max.max(vs[k].norm_squared());
                             continue;
                         }
                         let load = if has_loads { body_accel[m.node_body[lo + k] as usize] } else { Vec2::zeros() };
@@ -1222,47 +1454,15 @@ impl Simulation {
             work[1].external += s.external[1];
             v2max = v2max.max(s.v2max);
         }
-        // Rigid bodies.
-        for (k, &b) in self.rigid_bodies.iter().enumerate() {
-            let body = &m.bodies[b as usize];
-            let load = if has_loads { self.body_accel[b as usize] } else { Vec2::zeros() };
-            let st = self.rigid[k];
-            let mut force = body.mass * (g + load);
-            let mut torque = 0.0;
-            for &n in &body.nodes {
-                force += self.node_force[n as usize];
-                torque += cross(self.x[n as usize] - st.centre, self.node_force[n as usize]);
+        for s in &self.rigid_sums {
+            if let Some(fl) = s.failure {
+                return Err(fl);
             }
-            let vel = st.velocity + dt * force / body.mass;
-            let spin = st.spin + dt * torque / body.inertia;
-            let centre = st.centre + dt * vel;
-            let angle = st.angle + dt * spin;
-            let r = rotation(angle.cos(), angle.sin());
-            for (j, &n) in body.nodes.iter().enumerate() {
-                let off = r * self.rigid_offsets[k][j];
-                let n = n as usize;
-                self.x_next[n] = centre + off;
-                self.v_next[n] = vel + spin * Vec2::new(-off.y, off.x);
-                v2max = v2max.max(self.v_next[n].norm_squared());
-            }
-            if !(centre.x.is_finite() && centre.y.is_finite() && spin.is_finite()) {
-                return Err(Failure {
-                    kind: FailureKind::NonFinite,
-                    element: None,
-                    node: Some(body.nodes[0] as usize),
-                    quantity: "rigid body motion",
-                    value: f64::NAN,
-                    limit: f64::NAN,
-                });
-            }
-            if ledger {
-                kinetic += 0.5 * body.mass * st.velocity.dot(&vel) + 0.5 * body.inertia * st.spin * spin;
-                for (w, u) in work.iter_mut().zip([st.velocity, vel]) {
-                    w.gravity_work += dt * body.mass * g.dot(&u);
-                    w.external += dt * body.mass * load.dot(&u);
-                }
-            }
-            self.rigid[k] = RigidState { centre, velocity: vel, angle, spin };
+            kinetic += s.kinetic;
+            work[0].gravity_work += s.gravity[0];
+            work[1].gravity_work += s.gravity[1];
+            work[0].external += s.external[0];
+            work[1].external += s.external[1];
         }
         // Work of prescribed velocities: the reaction that enforces them times the velocity.
         if ledger {
@@ -1551,6 +1751,7 @@ impl Simulation {
             step: self.step,
             dt: self.dt,
             stable0: self.stable0,
+            rigid_bodies: &self.rigid_bodies,
             rigid: &self.rigid,
             acc: self.acc,
             last: self.last,
@@ -1558,6 +1759,30 @@ impl Simulation {
             max_depth_fraction_run: self.stats.max_depth_fraction_run,
             contact_dynamic: if self.contact_dynamic.is_finite() { self.contact_dynamic } else { f64::MAX },
         }
+    }
+
+    /// Makes bodies `0..nb_saved` rigid exactly when listed in `rigid` (ascending), as a
+    /// checkpoint saved them; their motion comes from the checkpoint next.
+    pub(crate) fn restore_rigid_set(&mut self, nb_saved: usize, rigid: &[usize]) -> Result<(), InputError> {
+        let mut want = vec![false; nb_saved];
+        rigid.iter().for_each(|&b| want[b] = true);
+        let (on, off): (Vec<usize>, Vec<usize>) =
+            (0..nb_saved).filter(|&b| self.model.bodies[b].rigid != want[b]).partition(|&b| want[b]);
+        if on.is_empty() && off.is_empty() {
+            return Ok(());
+        }
+        if let Some(b) = on.iter().find(|&&b| self.model.bodies[b].nodes.iter().any(|&n| self.node_kind[n as usize] == CONSTRAINED)) {
+            return Err(InputError::new(format!("state: body {b} was rigid, but has constrained nodes in this model")));
+        }
+        let states = vec![None; self.model.bodies.len()];
+        let mut keep: Vec<Option<RigidState>> = states;
+        for (k, &b) in self.rigid_bodies.iter().enumerate() {
+            keep[b as usize] = Some(self.rigid[k]);
+        }
+        self.apply_rigid(&off, false, &keep);
+        self.apply_rigid(&on, true, &keep);
+        self.prepared = false;
+        self.prepare()
     }
 
     pub(crate) fn restore_parts(&mut self, r: RestoredState) {
@@ -1615,6 +1840,7 @@ pub(crate) struct StateParts<'a> {
     pub step: u64,
     pub dt: f64,
     pub stable0: f64,
+    pub rigid_bodies: &'a [u32],
     pub rigid: &'a [RigidState],
     pub acc: Accumulators,
     pub last: Energies,

@@ -5,7 +5,8 @@
 //! that extends the saved one (more bodies appended, e.g. a projectile added to
 //! a settled bed) carries the saved part over.
 //!
-//! Version 5 adds the contact limit measured before the next step update (so a
+//! Version 6 adds which bodies are rigid (a run may switch bodies between rigid
+//! and deformable; restoring applies the saved set). Version 5 adds the contact limit measured before the next step update (so a
 //! resumed run updates its step exactly as the uninterrupted one). Version 4
 //! ends with a CRC-32 (the zlib / ISO-HDLC polynomial) of every byte
 //! before it. Loading checks each count against the model and the bytes left
@@ -22,7 +23,7 @@ use crate::model::Model;
 use crate::solver::{RestoredState, RigidState, Simulation};
 
 const MAGIC: &[u8; 8] = b"DFEMSTAT";
-const VERSION: u32 = 5;
+const VERSION: u32 = 6;
 /// The first version with a checksum.
 const VERSION_CHECKED: u32 = 4;
 /// The oldest version read (without a checksum).
@@ -197,6 +198,11 @@ impl Simulation {
         for p in s.v_prev {
             w.vec2(*p);
         }
+        w.u64(m.bodies.len() as u64);
+        w.u64(s.rigid_bodies.len() as u64);
+        for &b in s.rigid_bodies {
+            w.u32(b);
+        }
         w.u64(s.rigid.len() as u64);
         for r in s.rigid {
             w.vec2(r.centre);
@@ -282,11 +288,46 @@ impl Simulation {
         for _ in 0..nn {
             v_prev.push(r.finite2("node velocity")?);
         }
+        // Version 6: the saved bodies' rigid set, applied to this model (bodies beyond
+        // the saved ones, in an extension, keep their own).
+        let saved_rigid: Option<(usize, Vec<usize>)> = if version >= 6 {
+            let nb_saved = r.u64()?;
+            let nb = m.bodies.len() as u64;
+            if nb_saved > nb || (same && nb_saved != nb) {
+                return Err(InputError::new(format!("state holds {nb_saved} bodies, the model has {nb}")));
+            }
+            let k = r.u64()?;
+            if k > nb_saved {
+                return Err(InputError::new(format!("state: {k} rigid bodies of {nb_saved} (the state is damaged)")));
+            }
+            r.fits(k as usize, 4, "rigid body indices")?;
+            let mut ids = Vec::with_capacity(k as usize);
+            for _ in 0..k {
+                let b = r.u32()? as u64;
+                if b >= nb_saved || ids.last().is_some_and(|&l: &usize| l as u64 >= b) {
+                    return Err(InputError::new(format!("state: rigid body index {b} out of order or beyond {nb_saved} bodies (the state is damaged)")));
+                }
+                ids.push(b as usize);
+            }
+            Some((nb_saved as usize, ids))
+        } else {
+            None
+        };
+        let n_rigid_model = match &saved_rigid {
+            // The saved set, then this model's rigid bodies beyond the saved ones.
+            Some((nb_saved, ids)) => ids.len() + m.bodies[*nb_saved..].iter().filter(|b| b.rigid).count(),
+            None => n_rigid_model,
+        };
         let nr = r.u64()?;
         if nr > n_rigid_model as u64 {
             return Err(InputError::new(format!("state holds {nr} rigid bodies, the model has {n_rigid_model}")));
         }
         let nr = nr as usize;
+        if let Some((_, ids)) = &saved_rigid {
+            if nr != ids.len() {
+                return Err(InputError::new(format!("state: {nr} rigid motions for {} rigid bodies (the state is damaged)", ids.len())));
+            }
+        }
         r.fits(nr, RIGID_BYTES, "rigid bodies")?;
         let mut rigid = Vec::with_capacity(nr);
         for _ in 0..nr {
@@ -344,6 +385,9 @@ impl Simulation {
         }
         if r.at != bytes.len() {
             return Err(InputError::new(format!("state has {} trailing bytes", bytes.len() - r.at)));
+        }
+        if let Some((nb_saved, ids)) = saved_rigid {
+            self.restore_rigid_set(nb_saved, &ids)?;
         }
         self.restore_parts(RestoredState {
             x,

@@ -87,12 +87,19 @@ fn huge_counts_are_refused_before_anything_is_allocated() {
     let n = sim.positions().len();
     // Header: magic 8, version 4, three counts, two fingerprints, time, step, dt, stable, depth.
     let nodes_end = 8 + 4 + 3 * 8 + 2 * 8 + 5 * 8 + 48 * n;
-    let rigid_count_at = nodes_end;
-    let pairs_count_at = nodes_end + 8 + 22 * 8; // no rigid bodies: the 9 + 13 ledger values follow
+    // Then the rigid set: the body count and the number of rigid bodies (none here).
+    let (bodies_at, rigid_set_at) = (nodes_end, nodes_end + 8);
+    let rigid_count_at = nodes_end + 16;
+    let pairs_count_at = rigid_count_at + 8 + 22 * 8; // no rigid bodies: the 9 + 13 ledger values follow
     for count in [u64::MAX, 1 << 60, 70_093_866_270_720 / 9, 1 << 32] {
-        for at in [rigid_count_at, pairs_count_at] {
+        for at in [bodies_at, rigid_set_at, rigid_count_at, pairs_count_at] {
             let err = scene().load_state(&with_count(&bytes, at, count), false).unwrap_err();
-            let want = if at == pairs_count_at { "contact pairs cannot fit" } else { "rigid bodies" };
+            let want = match at {
+                a if a == pairs_count_at => "contact pairs cannot fit",
+                a if a == bodies_at => "bodies, the model has",
+                a if a == rigid_set_at => "rigid bodies of",
+                _ => "rigid bodies",
+            };
             assert!(err.message.contains(want), "count {count} at byte {at}: {}", err.message);
         }
     }
@@ -116,8 +123,11 @@ fn non_finite_positions_are_refused_even_with_a_valid_checksum() {
 #[test]
 fn an_unchecked_version_3_state_is_still_read_and_never_crashes() {
     let (bytes, original) = saved();
-    // Version 5 ends with the measured contact limit (8 bytes) and the CRC-32 (4).
-    let mut v3 = bytes[..bytes.len() - 12].to_vec();
+    // Version 6 holds the rigid set after the nodes (16 bytes without rigid bodies);
+    // version 5 ends with the measured contact limit (8 bytes); 4 with the CRC-32 (4).
+    let n = scene().positions().len();
+    let nodes_end = 8 + 4 + 3 * 8 + 2 * 8 + 5 * 8 + 48 * n;
+    let mut v3 = [&bytes[..nodes_end], &bytes[nodes_end + 16..bytes.len() - 12]].concat();
     v3[8..12].copy_from_slice(&3u32.to_le_bytes());
     let mut sim = scene();
     sim.load_state(&v3, false).unwrap();

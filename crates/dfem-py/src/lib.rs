@@ -502,6 +502,29 @@ impl Simulation {
         self.inner.set_body_velocity(body, Vec2::new(velocity.0, velocity.1), omega).map_err(input_err)
     }
 
+    /// Makes each body rigid or deformable as `body_rigid` (b,) says, from the next step
+    /// on, keeping its motion (a body made rigid takes the best-fitting rigid motion and
+    /// loses its strain; contact history is kept; the stable step is re-estimated).
+    fn set_body_rigid(&mut self, py: Python<'_>, body_rigid: &Bound<'_, PyAny>) -> PyResult<()> {
+        let nb = self.inner.model().bodies.len();
+        let want = flag_vector(py, Some(body_rigid), "body_rigid", nb, false)?;
+        let (on, off): (Vec<usize>, Vec<usize>) = (0..nb).partition(|&b| want[b]);
+        self.inner.set_rigid(&off, false).map_err(input_err)?;
+        self.inner.set_rigid(&on, true).map_err(input_err)
+    }
+
+    /// Sets the contact resolution (steps per contact duration, 0 = off) from now on;
+    /// the step is re-estimated.
+    fn set_contact_resolution(&mut self, steps: f64) -> PyResult<()> {
+        self.inner.set_contact_resolution(steps).map_err(input_err)
+    }
+
+    /// Whether each body is rigid now (b,).
+    #[getter]
+    fn body_rigid<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        PyArray1::from_vec(py, self.inner.rigid_flags())
+    }
+
     /// Overwrites node positions (n, 2) m of deformable bodies.
     fn set_positions(&mut self, py: Python<'_>, positions: &Bound<'_, PyAny>) -> PyResult<()> {
         let x = real_rows(py, positions, "positions", 2)?;
