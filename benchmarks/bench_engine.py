@@ -20,9 +20,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def small_bed_impact(threads: int, duration: float) -> dict:
-    """The shipped small bed hit at 30 deg, 5 m/s for `duration` s on `threads` threads:
-    steps, grains, engine seconds and ns per grain-step (engine time), and its phase shares."""
+def small_bed_impact(threads: int, duration: float, grains_rigid: bool = False) -> dict:
+    """The shipped small bed hit at 30 deg, 5 m/s for `duration` s on `threads` threads
+    (its grains rigid if `grains_rigid`): steps, grains, engine seconds and ns per
+    grain-step (engine time), and its phase shares."""
     from importlib.resources import files
 
     from dfem.impact import impact
@@ -37,10 +38,11 @@ def small_bed_impact(threads: int, duration: float) -> dict:
     scene.run.duration, scene.run.stop_at_rest = duration, False
     scene.outputs.frame_interval = duration
     scene.numerics.threads = threads
+    scene.run.grains_rigid = grains_rigid
     with tempfile.TemporaryDirectory() as tmp:
         s = impact(bed, Path(tmp) / "impact.h5", scene, quiet=True)
     engine = sum(s["engine_time_s"].values())
-    return {"threads": threads, "grains": grains, "steps": s["steps"], "engine_s": engine, "wall_s": s["wall_time_s"],
+    return {"threads": threads, "grains_rigid": grains_rigid, "grains": grains, "steps": s["steps"], "dt_s": s.get("dt_s"), "engine_s": engine, "wall_s": s["wall_time_s"],
             "ns_per_grain_step": engine * 1e9 / (grains * s["steps"]),
             "share": {k: v / engine for k, v in s["engine_time_s"].items()}}
 
@@ -64,7 +66,9 @@ def main() -> int:
     if "--no-small-bed" not in sys.argv:
         duration = 0.01 if "--quick" in sys.argv else 0.03
         rows = [small_bed_impact(t, duration) for t in (1, 2)]
+        rigid = [small_bed_impact(t, duration, grains_rigid=True) for t in (1, 2)]
         result["small_bed_impact"] = rows
+        result["small_bed_impact_rigid_grains"] = rigid
         result["small_bed_speedup_2_threads"] = rows[0]["ns_per_grain_step"] / rows[1]["ns_per_grain_step"]
         (ROOT / "benchmarks" / "results" / "engine_step.json").write_text(json.dumps(result, indent=2) + "\n")
         print(f"\nsmall-bed impact ({rows[0]['grains']} grains, 30 deg 5 m/s, {duration * 1e3:g} ms, {rows[0]['steps']} steps), engine ns per grain-step:")
@@ -72,6 +76,8 @@ def main() -> int:
             verdict = "meets" if r["ns_per_grain_step"] <= limit else "misses"
             print(f"  {r['threads']} thread(s): {r['ns_per_grain_step']:6.1f} ns  ({verdict} {limit})")
         print(f"  speed-up from the second thread: {result['small_bed_speedup_2_threads']:.2f} (target >= 1.8)")
+        print("  the same impact with rigid grains (run.grains_rigid): "
+              + ", ".join(f"{r['threads']} thread(s) {r['ns_per_grain_step']:.1f} ns ({r['steps']} steps)" for r in rigid))
     return 0
 
 

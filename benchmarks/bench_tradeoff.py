@@ -3,7 +3,7 @@
 On the shipped settled `small` bed, one 30 deg, 5 m/s impact of 40 ms is run
 with the defaults and with each knob moved (time step factor, contact
 stiffness, contact resolution, mesh refinement of the disk, bulk viscosity,
-rigid vs deformable projectile, element law, narrow phase). For each: wall
+rigid vs deformable projectile and grains, element law, narrow phase). For each: wall
 time, steps, largest energy balance error, deepest overlap, and the deviation
 of the projectile's final velocity and deepest penetration from a reference
 run with the most accurate settings (half the time step, four times the
@@ -44,6 +44,8 @@ VARIANTS = [
     ("disk refinement 1 (128 quads)", {"projectile": {"refinement": 1}}),
     ("bulk viscosity off", {"effects": {"bulk_viscosity": False}}),
     ("rigid projectile", {"projectile": {"rigid": True}}),
+    ("rigid grains", {"run": {"grains_rigid": True}}),
+    ("rigid grains and projectile", {"run": {"grains_rigid": True}, "projectile": {"rigid": True}}),
     ("corotational elements", {"numerics": {"element_law": "corotational"}}),
     ("parry2d narrow phase", {"numerics": {"narrow_phase": "parry"}}),
     ("node-to-face narrow phase", {"numerics": {"narrow_phase": "node_to_face"}}),

@@ -42,7 +42,7 @@ def _scene_with(args, base):
     for key, section, name in [
         ("angle", "projectile", "angle_deg"), ("speed", "projectile", "speed"), ("aim_x", "projectile", "aim_x"),
         ("launch", "projectile", "launch"), ("launch_at", "projectile", "launch_at"), ("duration", "run", "duration"),
-        ("threads", "numerics", "threads"),
+        ("threads", "numerics", "threads"), ("rigid_grains", "run", "grains_rigid"),
     ]:
         value = getattr(args, key, None)
         if value is not None:
@@ -69,6 +69,13 @@ def _settle_scene(args):
         over.setdefault("settle", {})["frame_interval"] = args.frame_interval
     if args.no_stress:
         over.setdefault("effects", {})["stress_output"] = False
+    if args.rigid_phases is not None:
+        phases = [p for p in args.rigid_phases.split(",") if p]
+        over.setdefault("settle", {})["rigid_phases"] = phases
+    if args.rigid_resolution is not None:
+        over.setdefault("settle", {})["rigid_contact_resolution"] = args.rigid_resolution
+    if args.rigid_grains:
+        over.setdefault("bed", {})["grains_rigid"] = True
     if args.threads is not None:
         over.setdefault("numerics", {})["threads"] = args.threads
     return from_dict(over, base=load(args.scene))
@@ -119,6 +126,23 @@ def cmd_sweep(args) -> int:
         print(f"{report.total} runs: {report.skipped} already complete, {report.ran} run now ({report.ok} ok, "
               f"{report.failed} failed) in {report.wall_time_s:.0f} s; results: {report.results}")
     return EXIT_RUN if report.failed else 0
+
+
+def cmd_study(args) -> int:
+    from .study import StudyPlan, study
+    from .sweep import parse_values
+
+    seeds = [int(x) for x in parse_values(args.seeds, "seeds")]
+    plan = StudyPlan(scene=args.scene, seeds=seeds, map_angles=args.map_angles, map_speeds=args.map_speeds,
+                     replicates=args.replicates, series_angles=args.series_angles, series_speeds=args.series_speeds,
+                     yield_options=None if args.no_yield else {})
+    m = study(args.output, plan, scheduler=args.scheduler, n_workers=args.workers, quiet=args.quiet)
+    st = m["stages"]
+    if not args.quiet:
+        print(f"study written to {args.output}: {len(st['beds']['beds'])} beds, map {st['map']['ok']}/{st['map']['runs']} ok, "
+              f"series {st['series']['ok']}/{st['series']['runs']} ok, {len(st['analysis']['figures'])} figures in figures/; "
+              f"skin threshold {st['yield']['threshold']:.3g} ({st['yield']['source']})")
+    return EXIT_RUN if st["map"]["failed"] + st["series"]["failed"] else 0
 
 
 def _distinct(output, other, what: str) -> None:
@@ -353,6 +377,13 @@ def parser() -> argparse.ArgumentParser:
     st.add_argument("--mass-scaling", type=float, help="grain density multiplier while settling (faster, less faithful)")
     st.add_argument("--frame-interval", type=float, help="s between frames")
     st.add_argument("--no-stress", action="store_true", help="do not write stress and strain with the frames")
+    st.add_argument("--rigid-phases", dest="rigid_phases", metavar="PHASES",
+                    help="settle these phases with rigid grains, comma-separated of fall,shake; the bed ends deformable "
+                         "and rests again (faster; see docs/settling.md)")
+    st.add_argument("--rigid-resolution", dest="rigid_resolution", type=float, metavar="STEPS",
+                    help="steps per contact duration while the grains are rigid (default: numerics.contact_resolution)")
+    st.add_argument("--rigid-grains", dest="rigid_grains", action="store_true",
+                    help="rigid grains throughout: settling, and impacts on this bed")
     st.add_argument("--threads", type=_threads)
     st.add_argument("--resume", action="store_true", help="continue an interrupted settling from its last checkpoint")
     st.add_argument("--quiet", action="store_true")
@@ -369,6 +400,8 @@ def parser() -> argparse.ArgumentParser:
                     help="angle and speed at first contact (default) or at launch on the straight path (the study's)")
     im.add_argument("--duration", type=float, help="s, the longest the impact runs (it stops once its class is decided)")
     im.add_argument("--scene", help="scene file or preset whose projectile/run/numerics to use")
+    im.add_argument("--rigid-grains", dest="rigid_grains", action=argparse.BooleanOptionalAction, default=None,
+                    help="the bed's grains rigid (or deformable: --no-rigid-grains) during the impact (default: as the bed)")
     im.add_argument("--threads", type=_threads)
     im.add_argument("--resume", action="store_true", help="continue an interrupted impact from its last checkpoint")
     im.add_argument("--quiet", action="store_true")
@@ -389,6 +422,23 @@ def parser() -> argparse.ArgumentParser:
     sw.add_argument("-o", "--output", required=True, help="sweep directory: runs/, results.csv, results.jsonl, sweep.json")
     sw.add_argument("--quiet", action="store_true")
     sw.set_defaults(func=cmd_sweep)
+
+    sd = sub.add_parser("study", help="the whole reference study: beds, yield test, maps, sub-surface series, figures "
+                                      "(resumable: rerun the same command)")
+    sd.add_argument("scene", help="scene TOML file or preset name of the beds and impacts (paper, small)")
+    sd.add_argument("-o", "--output", required=True, help="study directory: beds/, yield/, map/, series/, analysis/, figures/, study.json")
+    sd.add_argument("--seeds", default="1,2", help="one bed per seed, labelled AA, BB, ... (default 1,2)")
+    sd.add_argument("--map-angles", dest="map_angles", default="20:70:5", help="degrees (default the paper's 20:70:5)")
+    sd.add_argument("--map-speeds", dest="map_speeds", default="1:7:0.5", help="m/s (default the paper's 1:7:0.5)")
+    sd.add_argument("--replicates", type=_positive_int, default=1, help="map runs per cell (default 1)")
+    sd.add_argument("--series-angles", dest="series_angles", default="30,60", help="sub-surface series, degrees (default 30,60)")
+    sd.add_argument("--series-speeds", dest="series_speeds", default="2:10:1", help="sub-surface series, m/s (default 2:10:1)")
+    sd.add_argument("--no-yield", dest="no_yield", action="store_true",
+                    help="skip the plate push and use the paper's threshold 3e-4 (the study says so)")
+    sd.add_argument("--scheduler", help="address of a running Dask scheduler for the sweeps (default: a local cluster)")
+    sd.add_argument("--workers", type=_positive_int, help="worker processes of the local cluster (default: the cores)")
+    sd.add_argument("--quiet", action="store_true")
+    sd.set_defaults(func=cmd_study)
 
     an = sub.add_parser("analyze", help="figures and metrics.json of an impact")
     an.add_argument("run")

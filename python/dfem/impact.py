@@ -52,7 +52,8 @@ from .analysis.geometry import free_surface_profile
 from .analysis.track import Track
 from .projectile import Launch, ballistic_state, impact_gravity, launch, mesh, outline
 from .scene import Scene, from_toml, to_toml
-from .simulation import bin_obstacles, file_kept_on_stop, make_simulation, next_frame_time, record_frame, resumed_scene, started
+from .simulation import (bin_obstacles, file_kept_on_stop, make_simulation, next_frame_time, record_frame, resumed_scene,
+                         set_grains_rigid, started)
 
 REST_FACTOR = class_defaults.CLASS_REST_FROUDE  # of sqrt(g r): the analysis' "at rest"
 LEFT_BIN = "projectile left the bin"  #: the stop reason of a run that ended with the disk out of the bin
@@ -204,7 +205,8 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         writer.set_track_attrs(**track_attrs)
         first_contact, rest_since = math.nan, math.nan
         free_run, free_x0 = 0, math.nan
-    sim = started(writer, lambda: make_simulation(model, scene))
+    grains_rigid = scene.bed.grains_rigid if scene.run.grains_rigid is None else scene.run.grains_rigid
+    sim = started(writer, lambda: make_simulation(model, scene, grains_rigid=grains_rigid))
     p = scene.projectile
     pb = int(model.projectile_body)
     r = 0.5 * p.diameter
@@ -219,6 +221,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         sim.load_state(state)
     else:
         sim.load_state(state, allow_extension=True)
+        set_grains_rigid(sim, model, grains_rigid)  # the bed's state holds its own rigid set
         if p.launch == "velocity":
             sim.set_body_velocity(pb, plan.velocity)
         else:

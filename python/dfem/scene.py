@@ -100,6 +100,9 @@ class Bed:
     lattice_spacing: float | None = None  #: m, cell of the pouring lattice (default 2.2 x grain radius)
     seed: int = 1  #: seed of the random placement and orientation
     wall_margin: float = 0.005  #: m, height of the walls above the settled surface during impacts
+    #: rigid grains throughout (settling, impacts and the plate push on this bed): each the rigid
+    #: limit of its CST grain (the same lumped masses and their polar moment); no element forces
+    grains_rigid: bool = False
 
     def grain_count(self) -> int:
         """Number of grains: expected packing x bin area / grain area."""
@@ -156,6 +159,13 @@ class Settle:
     mass_scaling: float = 1.0
     frame_interval: float = 0.05  #: s
     ledger_interval: int = 1000  #: steps between energy ledger records
+    #: phases run with rigid grains, of "fall" and "shake" (a shake schedule only): no element
+    #: forces and the contact's step; the grains turn deformable (unstrained, motion kept) when
+    #: the first phase not listed begins, and the bed then rests again to final_rest_speed
+    rigid_phases: list[str] = field(default_factory=list)
+    #: steps per contact duration while the grains are rigid (None: numerics.contact_resolution);
+    #: numerics.contact_resolution is restored when they turn deformable
+    rigid_contact_resolution: float | None = None
 
 
 @dataclass
@@ -219,6 +229,9 @@ class Run:
     stop_when_left: bool = True  #: stop once the projectile has left the bin
     #: stop once a contact-free flight is a ricochet (travelled a diameter, or its bottom a radius above the surface)
     stop_at_ricochet: bool = True
+    #: the bed's grains rigid during the impact (each the rigid limit of its CST grain: no strain
+    #: or stress of its own); None: as the bed was settled (its bed.grains_rigid)
+    grains_rigid: bool | None = None
 
 
 @dataclass
@@ -385,6 +398,12 @@ _RULES: dict[str, tuple[str, Any]] = {
     "settle.mass_scaling": ("must be in [1, 1e4]", lambda v: _positive(v) and 1 <= v <= 1e4),
     "settle.frame_interval": ("must be finite and > 0 (s)", _positive),
     "settle.ledger_interval": ("must be an integer >= 1", lambda v: isinstance(v, int) and v >= 1),
+    "settle.rigid_phases": ("must be a list of distinct phases among 'fall' and 'shake'",
+                            lambda v: isinstance(v, list) and len(set(v)) == len(v) and all(p in ("fall", "shake") for p in v)),
+    "settle.rigid_contact_resolution": ("must be None or finite and > 0 (steps per contact duration)",
+                                        lambda v: v is None or _positive(v)),
+    "bed.grains_rigid": ("must be true or false", lambda v: isinstance(v, bool)),
+    "run.grains_rigid": ("must be unset (as the bed) or true or false", lambda v: v is None or isinstance(v, bool)),
     "projectile.diameter": ("must be finite and > 0 (m)", _positive),
     "projectile.refinement": ("must be an integer in [0, 4]", lambda v: isinstance(v, int) and 0 <= v <= 4),
     "projectile.start_height": ("must be finite and >= 0 (m)", _nonneg),
@@ -493,6 +512,10 @@ def check(scene: Scene) -> list[str]:
     if s.max_time < SETTLE_CHECK_INTERVAL:  # its end is tested once per interval: it would overshoot
         problems.append(f"settle.max_time = {s.max_time!r}: must be at least {SETTLE_CHECK_INTERVAL:g} s "
                         "(settling tests for its end once per millisecond)")
+    if s.rigid_phases and scene.gravity.schedule != "shake":
+        problems.append(f"settle.rigid_phases = {s.rigid_phases!r}: the fall and shake phases exist with "
+                        f"gravity.schedule = 'shake' only (it is {scene.gravity.schedule!r}); use bed.grains_rigid "
+                        "for rigid grains throughout")
     if s.min_time is not None and s.min_time > s.max_time:
         problems.append(f"settle.min_time = {s.min_time!r}: must not exceed settle.max_time = {s.max_time!r}")
     o, r = scene.outputs, scene.run

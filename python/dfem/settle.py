@@ -28,7 +28,7 @@ from .model import ModelInfo
 from .progress import Interruptible, Progress
 from .scene import SETTLE_CHECK_INTERVAL, Scene, from_toml, to_toml
 from .simulation import (bin_obstacles, file_kept_on_stop, gravity_rows, make_simulation, material_rows, next_frame_time,
-                         record_frame, resumed_scene, started)
+                         record_frame, resumed_scene, set_grains_rigid, started)
 
 CHECK_INTERVAL = SETTLE_CHECK_INTERVAL  # s, how often the rest test looks at the bed
 
@@ -74,6 +74,18 @@ class _Phase:
     shake_start: float = math.nan
     fall_end: float = math.nan
     unload_start: float = math.nan
+    deformable_from: float = math.nan  #: when rigid grains turned deformable
+
+
+def grains_rigid_in(scene: Scene, phase: str) -> bool:
+    """Whether the grains are rigid during settling phase `phase` of `scene`."""
+    return scene.bed.grains_rigid or phase in scene.settle.rigid_phases
+
+
+def contact_resolution(scene: Scene, rigid: bool) -> float:
+    """Steps per contact duration with rigid (`rigid`) or deformable grains."""
+    r = scene.settle.rigid_contact_resolution
+    return r if rigid and r is not None else scene.numerics.contact_resolution
 
 
 UNLOAD_RAMP = 0.02  # s, gravity ramp of the unloading phase
@@ -127,7 +139,7 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         writer = RunWriter.append(path, "bed")
         writer.truncate_after_step(int(cp["step"]))
         phase = _Phase(str(cp["phase"]), float(cp["rest_since"]), float(cp["shake_start"]), float(cp["fall_end"]),
-                       float(cp.get("unload_start", math.nan)))
+                       float(cp.get("unload_start", math.nan)), float(cp.get("deformable_from", math.nan)))
     else:
         model = bed_model(scene)
         writer = RunWriter(
@@ -136,8 +148,10 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         )
         phase = _Phase(_gravity_plan(scene)[0])
     s = scene.settle
-    sim = started(writer, lambda: make_simulation(model, scene, mass_scaling=s.mass_scaling,
-                                                  ledger_interval=s.ledger_interval))
+    grains_rigid = grains_rigid_in(scene, phase.name)
+    sim = started(writer, lambda: make_simulation(model, scene, mass_scaling=s.mass_scaling, ledger_interval=s.ledger_interval,
+                                                  grains_rigid=grains_rigid,
+                                                  config={"contact_resolution": contact_resolution(scene, grains_rigid)}))
     kind, rows = _gravity_plan(scene)
     fall_min = math.sqrt(2.0 * lattice_top(scene) / max(scene.gravity.g, 1e-9))
     if phase.name == "shake" or (phase.name == "final" and kind == "fall"):
@@ -156,7 +170,16 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         writer.append_energies(sim.energy_history(clear=True))
         writer.write_checkpoint(sim.save_state(), sim.time, sim.step_count, frame, phase=phase.name, rest_since=phase.rest_since,
                                 shake_start=phase.shake_start, fall_end=phase.fall_end, unload_start=phase.unload_start,
-                                check_steps=check_steps, next_frame=next_frame)
+                                deformable_from=phase.deformable_from, check_steps=check_steps, next_frame=next_frame)
+
+    def set_rigidity() -> None:
+        # Rigid grains turn deformable (unstrained, motion and contacts kept) when a phase
+        # without them begins; the bed must then come to rest again.
+        nonlocal grains_rigid
+        if grains_rigid and not grains_rigid_in(scene, phase.name):
+            set_grains_rigid(sim, model, False)
+            sim.set_contact_resolution(contact_resolution(scene, False))
+            grains_rigid, phase.deformable_from, phase.rest_since = False, sim.time, math.nan
 
     def write_frame() -> int:
         return record_frame(writer, sim, scene)
@@ -187,12 +210,14 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
             rested = at_rest and t - phase.rest_since >= s.hold_time
             if phase.name == "fall" and ((rested and t >= fall_min) or t >= fall_min + 1.0):
                 phase = _Phase("shake", math.nan, t, t)
+                set_rigidity()
                 rows = [(r + t, a) for r, a in _shake_rows(scene)]
                 sim.set_gravity(*gravity_rows(rows))
                 schedule_end = rows[-1][0]
                 min_time = s.min_time if s.min_time is not None else schedule_end
             elif phase.name == "shake" and t >= schedule_end:
                 phase.name = "final"
+                set_rigidity()
             elif phase.name == "final" and rested and t >= min_time and s.mass_scaling > 1.0:
                 phase.name, phase.unload_start, phase.rest_since = "unload", t, math.nan
                 rows = _unload_rows(scene, t)
@@ -222,7 +247,10 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         "dt_s": sim.dt,
         "stable_step": dict(sim.stable_step),
         "mass_scaling": s.mass_scaling,
-        "phases": {"fall_end_s": phase.fall_end, "shake_start_s": phase.shake_start, "unload_start_s": phase.unload_start},
+        "phases": {"fall_end_s": phase.fall_end, "shake_start_s": phase.shake_start, "unload_start_s": phase.unload_start,
+                   "deformable_from_s": phase.deformable_from},
+        "grains_rigid": bool(scene.bed.grains_rigid),
+        "rigid_phases": list(scene.settle.rigid_phases),
         "bulk_packing": bulk_packing(vertices, scene.bed.width, scene.bed.grain.size),
         "surface": {"x_m": x.tolist(), "y_m": y.tolist(), "mean_m": float(np.nanmean(y)), "min_m": float(np.nanmin(y)), "max_m": float(np.nanmax(y))},
         # Escaped grains (centroid beyond a wall or below the floor); resting wall contact

@@ -69,10 +69,11 @@ def bin_obstacles(scene: Scene, wall_height: float) -> tuple[list[str], np.ndarr
 
 
 def make_simulation(model: ModelInfo, scene: Scene, *, mass_scaling: float = 1.0, ledger_interval: int | None = None,
-                    config: dict | None = None) -> _core.Simulation:
+                    config: dict | None = None, grains_rigid: bool | None = None) -> _core.Simulation:
     """An engine simulation of `model` with the scene's materials, contact pairs,
     bin, effects and numerics (gravity left at the engine default; set it after);
-    `config` overrides engine options (``dfem._core.CONFIG_KEYS``, e.g. a fixed ``dt``)."""
+    `config` overrides engine options (``dfem._core.CONFIG_KEYS``, e.g. a fixed ``dt``);
+    rigid grains if `grains_rigid` (default: ``scene.bed.grains_rigid``)."""
     m = scene.materials
     pairs = np.array(
         [
@@ -99,6 +100,8 @@ def make_simulation(model: ModelInfo, scene: Scene, *, mass_scaling: float = 1.0
             sim.add_half_plane(name, tuple(model.obstacle_point[k]), tuple(model.obstacle_normal[k]))
         else:
             sim.add_polygon(name, model.obstacle_vertices[k])
+    if scene.bed.grains_rigid if grains_rigid is None else grains_rigid:
+        set_grains_rigid(sim, model, True)
     if not (math.isfinite(sim.dt) and sim.dt > 0.0):  # a run could never advance (and would divide by it)
         st = dict(sim.stable_step)
         raise ValueError(
@@ -106,6 +109,14 @@ def make_simulation(model: ModelInfo, scene: Scene, *, mass_scaling: float = 1.0
             f"{st.get('element_index', '?')}, contact limit {st.get('contact', float('nan')):g} s): the materials are "
             f"out of reach ({materials})")
     return sim
+
+
+def set_grains_rigid(sim: _core.Simulation, model: ModelInfo, rigid: bool) -> None:
+    """Makes the grains of `model` rigid or deformable from the next step on, motion kept
+    (see ``Simulation.set_body_rigid``); the projectile keeps its own."""
+    mask = np.array(sim.body_rigid, dtype=bool)
+    mask[model.body_role == 0] = rigid
+    sim.set_body_rigid(mask)
 
 
 def _new_engine(model, scene, mass_scaling, ledger_interval, config, pairs, body_material, rigid) -> _core.Simulation:

@@ -1,0 +1,120 @@
+"""Rigid grains on demand: settling phases with rigid grains that end deformable, rigid-grain
+beds, and rigid-grain impacts (``settle.rigid_phases``, ``bed.grains_rigid``, ``run.grains_rigid``)."""
+
+import numpy as np
+import pytest
+
+from dfem import io
+from dfem.impact import impact
+from dfem.scene import SceneError, from_dict, from_toml
+from dfem.settle import settle
+from tiny import tiny_text
+
+# Fall with rigid grains (landed at 5 cm/s rms), then the shake with deformable ones, cut at 0.16 s.
+RIGID_FALL = {"gravity": {"schedule": "shake"},
+              "settle": {"rigid_phases": ["fall"], "rest_speed": 0.05, "max_time": 0.16, "frame_interval": 0.01}}
+
+
+def edge_lengths(vertices):
+    return np.linalg.norm(vertices - np.roll(vertices, -1, axis=1), axis=2)
+
+
+@pytest.fixture(scope="module")
+def rigid_fall_bed(tmp_path_factory):
+    path = tmp_path_factory.mktemp("rigid") / "bed.h5"
+    summary = settle(from_dict(RIGID_FALL, base=from_toml(tiny_text())), path, quiet=True)
+    return path, summary
+
+
+def test_grains_are_rigid_in_the_listed_phases_and_deformable_after(rigid_fall_bed):
+    path, s = rigid_fall_bed
+    switch = s["phases"]["deformable_from_s"]
+    assert switch == s["phases"]["shake_start_s"] and 0.0 < switch < 0.15, s["phases"]
+    assert s["rigid_phases"] == ["fall"] and s["grains_rigid"] is False
+    with io.open_run(path) as b:
+        tris = b.model.triangles
+        reference = edge_lengths(b.model.nodes0[tris])
+        before = [i for i in range(b.n_frames) if b.times[i] < switch]
+        after = [i for i in range(b.n_frames) if b.times[i] > switch + 0.005]
+        assert len(before) >= 3 and len(after) >= 1
+        for i in before:
+            f = b.frame(i)
+            # A rigid grain keeps its reference shape (round-off) and carries no strain.
+            assert np.abs(edge_lengths(f.positions[tris]) - reference).max() < 1e-15
+            assert np.abs(f.strain).max() == 0.0
+        # Deformable again: loaded grains strain under the bed's weight (well below 1e-3).
+        strain = np.abs(b.frame(after[-1]).strain).max()
+        assert 1e-9 < strain < 1e-3, strain
+
+
+def test_settling_interrupted_after_the_switch_resumes_to_the_same_bed(rigid_fall_bed, tmp_path, monkeypatch):
+    from dfem import progress
+
+    path, _ = rigid_fall_bed
+    original = progress.Progress.update
+    seen = {"n": 0}
+
+    def update(self, step, t, dt, phase=None):
+        seen["n"] += phase == "shake"
+        if seen["n"] == 3:
+            raise KeyboardInterrupt
+        return original(self, step, t, dt, phase)
+
+    monkeypatch.setattr(progress.Progress, "update", update)
+    cut = tmp_path / "cut.h5"
+    scene = from_dict(RIGID_FALL, base=from_toml(tiny_text()))
+    with pytest.raises(KeyboardInterrupt):
+        settle(scene, cut, quiet=False)
+    monkeypatch.undo()
+    with io.open_run(cut) as run:
+        assert run.checkpoint[1]["phase"] == "shake"
+    settle(scene, cut, quiet=True, resume=True)
+    with io.open_run(path) as a, io.open_run(cut) as b:
+        assert a.n_frames == b.n_frames
+        for i in range(a.n_frames):
+            assert np.array_equal(a.positions(i), b.positions(i)), i
+
+
+def test_an_impact_with_rigid_grains_strains_no_grain(rigid_fall_bed, tmp_path):
+    path, _ = rigid_fall_bed
+    with io.open_run(path) as b:
+        scene = from_dict({"projectile": {"angle_deg": 70.0, "speed": 2.0, "aim_x": 0.03}, "run": {"duration": 0.01, "grains_rigid": True},
+                           "outputs": {"frame_interval": 0.005}}, base=from_toml(b.scene_text))
+        tris, nodes0 = b.model.triangles, b.model.nodes0
+    out = tmp_path / "rigid_impact.h5"
+    s = impact(path, out, scene, quiet=True)
+    assert s["steps"] > 0
+    with io.open_run(out) as r:
+        grains = r.model.grain_elements
+        last = r.frame(-1)
+        assert np.abs(last.strain[grains]).max() == 0.0
+        assert np.abs(edge_lengths(last.positions[tris]) - edge_lengths(nodes0[tris])).max() < 1e-15
+        # The disk itself stays deformable.
+        assert np.abs(last.strain[r.model.projectile_elements]).max() > 0.0
+
+
+def test_a_rigid_grain_bed_stays_rigid_in_its_impacts(tmp_path):
+    bed = tmp_path / "rigid_bed.h5"
+    s = settle(from_dict({"bed": {"grains_rigid": True}, "settle": {"max_time": 0.02}}, base=from_toml(tiny_text())), bed, quiet=True)
+    assert s["grains_rigid"] is True and s["stable_step"]["element"] == float("inf")
+    with io.open_run(bed) as b:
+        scene = from_dict({"projectile": {"angle_deg": 70.0, "speed": 2.0, "aim_x": 0.03}, "run": {"duration": 0.004},
+                           "outputs": {"frame_interval": 0.002}}, base=from_toml(b.scene_text))
+    out = tmp_path / "impact.h5"
+    impact(bed, out, scene, quiet=True)
+    with io.open_run(out) as r:
+        assert np.abs(r.frame(-1).strain[r.model.grain_elements]).max() == 0.0
+
+
+@pytest.mark.parametrize("over, message", [
+    ({"settle": {"rigid_phases": ["final"]}}, "settle.rigid_phases = ['final']: must be a list of distinct phases among 'fall' and 'shake'"),
+    ({"settle": {"rigid_phases": ["fall", "fall"]}}, "must be a list of distinct phases"),
+    ({"gravity": {"schedule": "constant"}, "settle": {"rigid_phases": ["fall"]}},
+     "the fall and shake phases exist with gravity.schedule = 'shake' only"),
+    ({"settle": {"rigid_contact_resolution": 0.0}}, "settle.rigid_contact_resolution = 0.0: must be None or finite and > 0"),
+    ({"run": {"grains_rigid": "yes"}}, "run.grains_rigid = 'yes': must be true or false"),
+])
+def test_rigid_options_are_checked(over, message):
+    with pytest.raises(SceneError) as e:
+        from_dict(over, base=from_toml(tiny_text())).validate()
+    assert message in str(e.value)
