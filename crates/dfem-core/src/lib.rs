@@ -48,6 +48,7 @@ pub mod math;
 pub mod model;
 pub mod obstacle;
 pub mod resources;
+pub mod rigid;
 pub mod solver;
 pub mod state;
 pub mod time_step;

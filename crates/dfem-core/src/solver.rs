@@ -30,6 +30,8 @@ use crate::load::{BodyLoad, NodeConstraint, Schedule};
 use crate::math::{Vec2, cross, rotation};
 use crate::model::Model;
 use crate::obstacle::{Obstacle, ObstacleShape};
+pub use crate::rigid::RigidState;
+use crate::rigid::RigidBodies;
 use crate::time_step::{StableStep, contact_estimate, resolution_estimate, rigid_point_mass};
 
 /// Elements per parallel task: a 1,500-grain bed makes six, so both threads of a
@@ -38,25 +40,10 @@ const ELEM_CHUNK: usize = 256;
 /// Nodes (or bodies) per parallel task.
 const NODE_CHUNK: usize = 1024;
 const PAIR_CHUNK: usize = 256;
-/// Rigid bodies per parallel task of the rigid-body update.
-const RIGID_CHUNK: usize = 256;
 
 const FREE: u8 = 0;
 const RIGID: u8 = 1;
 const CONSTRAINED: u8 = 2;
-
-/// Motion of a rigid body: centre of mass, its velocity, angle and spin (at half steps).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct RigidState {
-    /// Centre of mass, m.
-    pub centre: Vec2,
-    /// Velocity of the centre, m/s.
-    pub velocity: Vec2,
-    /// Rotation from the reference configuration, rad.
-    pub angle: f64,
-    /// Angular velocity, rad/s.
-    pub spin: f64,
-}
 
 /// Wall time spent per phase, s (for the benchmarks).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -102,14 +89,6 @@ struct ElemSum {
 }
 
 #[derive(Clone, Copy, Debug, Default)]
-struct RigidSum {
-    kinetic: f64,
-    gravity: [f64; 2],
-    external: [f64; 2],
-    failure: Option<Failure>,
-}
-
-#[derive(Clone, Copy, Debug, Default)]
 struct NodeSum {
     kinetic: f64,
     gravity: [f64; 2],
@@ -145,17 +124,11 @@ pub struct Simulation {
     v_next: Vec<Vec2>,
     time: f64,
     step: u64,
-    rigid_bodies: Vec<u32>,
-    /// Index into `rigid` of each body (`u32::MAX` if deformable).
-    rigid_index: Vec<u32>,
     /// Reference offset of each node from its body's centroid, m (places rigid bodies' nodes).
     node_offset: Vec<Vec2>,
     /// Each body's polar moment as the model built it, kg m².
     inertia0: Vec<f64>,
-    rigid: Vec<RigidState>,
-    /// Cosine and sine of each rigid body's angle after this step's update.
-    rigid_rot: Vec<[f64; 2]>,
-    rigid_sums: Vec<RigidSum>,
+    rigid: RigidBodies,
     slot_force: Vec<Vec2>,
     slot_visc: Vec<Vec2>,
     quad_hg_visc: Vec<Vec2>,
@@ -234,22 +207,13 @@ impl Simulation {
         let nn = model.x0.len();
         let ne = model.n_elements();
         let mut node_kind = vec![FREE; nn];
-        let mut rigid_bodies = vec![];
-        let mut rigid = vec![];
-        for (b, body) in model.bodies.iter().enumerate() {
-            if body.rigid {
-                rigid_bodies.push(b as u32);
-                rigid.push(RigidState { centre: body.centroid0, ..Default::default() });
-                for &n in &body.nodes {
-                    node_kind[n as usize] = RIGID;
-                }
+        for body in model.bodies.iter().filter(|b| b.rigid) {
+            for &n in &body.nodes {
+                node_kind[n as usize] = RIGID;
             }
         }
+        let rigid = RigidBodies::new(&model);
         let elem_deformable = (0..ne).map(|e| !model.bodies[model.elem_body[e] as usize].rigid).collect();
-        let mut rigid_index = vec![u32::MAX; model.bodies.len()];
-        for (k, &b) in rigid_bodies.iter().enumerate() {
-            rigid_index[b as usize] = k as u32;
-        }
         let shape_body: Vec<u32> = model.colliders.iter().map(|c| c.body).collect();
         let shape_info: Vec<ShapeInfo> = model
             .colliders
@@ -296,11 +260,7 @@ impl Simulation {
             x,
             time: 0.0,
             step: 0,
-            rigid_bodies,
-            rigid_index,
             node_offset: (0..nn).map(|n| model.x0[n] - model.bodies[model.node_body[n] as usize].centroid0).collect(),
-            rigid_rot: vec![],
-            rigid_sums: vec![],
             inertia0: model.bodies.iter().map(|b| b.inertia).collect(),
             rigid,
             slot_force: vec![Vec2::zeros(); model.n_slots()],
@@ -338,16 +298,11 @@ impl Simulation {
             model,
             config,
         };
-        sim.size_rigid_buffers();
         sim.prepare()?;
         Ok(sim)
     }
 
-    /// Sizes the rigid-body update's buffers to the rigid bodies (set-up only).
-    fn size_rigid_buffers(&mut self) {
-        self.rigid_rot.resize(self.rigid.len(), [1.0, 0.0]);
-        self.rigid_sums.resize(self.rigid.len().div_ceil(RIGID_CHUNK), RigidSum::default());
-    }
+
 
     // ----- set-up -----------------------------------------------------------
 
@@ -440,9 +395,9 @@ impl Simulation {
             self.v[n as usize] = v + omega * Vec2::new(-r.y, r.x);
             self.v_next[n as usize] = self.v[n as usize];
         }
-        if let Some(k) = self.rigid_bodies.iter().position(|&r| r as usize == body) {
-            self.rigid[k].velocity = v;
-            self.rigid[k].spin = omega;
+        if let Some(&k) = self.rigid.index.get(body).filter(|&&k| k != u32::MAX) {
+            self.rigid.states[k as usize].velocity = v;
+            self.rigid.states[k as usize].spin = omega;
         }
         Ok(())
     }
@@ -503,18 +458,14 @@ impl Simulation {
             if b >= nb {
                 return Err(InputError::new(format!("rigid body index {b}: must be in [0, {nb})")));
             }
-            if rigid {
-                if let Some(&n) = self.model.bodies[b].nodes.iter().find(|&&n| self.node_kind[n as usize] == CONSTRAINED) {
-                    return Err(InputError::new(format!(
-                        "body {b}: node {n} has a prescribed velocity; a body with constrained nodes cannot be made rigid"
-                    )));
-                }
+            let constrained = self.model.bodies[b].nodes.iter().find(|&&n| self.node_kind[n as usize] == CONSTRAINED);
+            if let (true, Some(&n)) = (rigid, constrained) {
+                return Err(InputError::new(format!(
+                    "body {b}: node {n} has a prescribed velocity; a body with constrained nodes cannot be made rigid"
+                )));
             }
         }
-        let mut states: Vec<Option<RigidState>> = vec![None; nb];
-        for (k, &b) in self.rigid_bodies.iter().enumerate() {
-            states[b as usize] = Some(self.rigid[k]);
-        }
+        let mut states = self.rigid.by_body(nb);
         let before = states.clone();
         let changed: Vec<usize> = bodies.iter().copied().filter(|&b| self.model.bodies[b].rigid != rigid).collect();
         if changed.is_empty() {
@@ -581,17 +532,7 @@ impl Simulation {
             self.model.bodies[b].rigid = rigid;
             self.model.bodies[b].inertia = inertia;
         }
-        self.rigid_bodies.clear();
-        self.rigid.clear();
-        self.rigid_index.fill(u32::MAX);
-        for (b, body) in self.model.bodies.iter().enumerate() {
-            if body.rigid {
-                self.rigid_index[b] = self.rigid_bodies.len() as u32;
-                self.rigid_bodies.push(b as u32);
-                self.rigid.push(states[b].unwrap_or(RigidState { centre: body.centroid0, ..Default::default() }));
-            }
-        }
-        self.size_rigid_buffers();
+        self.rigid.rebuild(&self.model, states);
         self.update_shapes();
         self.broad.builds = 0;
     }
@@ -1064,7 +1005,7 @@ impl Simulation {
                 }
             });
             // Centres of mass, velocities and spins, for the dashpot.
-            let (rigid_index, rigid, v) = (&self.rigid_index, &self.rigid, &self.v);
+            let (rigid_index, rigid, v) = (&self.rigid.index, &self.rigid.states, &self.v);
             self.body_info.par_chunks_mut(NODE_CHUNK).enumerate().for_each(|(ci, bs)| {
                 for (k, bi) in bs.iter_mut().enumerate() {
                     let b = ci * NODE_CHUNK + k;
@@ -1323,51 +1264,10 @@ impl Simulation {
         let body_accel = &self.body_accel;
         // Rigid bodies first (their nodes are placed in the node pass below).
         if !self.rigid.is_empty() {
-            let (bodies, rigid, rot, rsums) = (&self.rigid_bodies, &mut self.rigid, &mut self.rigid_rot, &mut self.rigid_sums);
-            self.pool.install(|| {
-                rigid.par_chunks_mut(RIGID_CHUNK).zip(rot.par_chunks_mut(RIGID_CHUNK)).zip(rsums.par_iter_mut()).enumerate().for_each(
-                    |(ci, ((states, rots), s))| {
-                        *s = RigidSum::default();
-                        for (j, (st, cs)) in states.iter_mut().zip(rots.iter_mut()).enumerate() {
-                            let b = bodies[ci * RIGID_CHUNK + j] as usize;
-                            let body = &m.bodies[b];
-                            let load = if has_loads { body_accel[b] } else { Vec2::zeros() };
-                            let mut force = body.mass * (g + load);
-                            let mut torque = 0.0;
-                            for &n in &body.nodes {
-                                force += f[n as usize];
-                                torque += cross(x[n as usize] - st.centre, f[n as usize]);
-                            }
-                            let vel = st.velocity + dt * force / body.mass;
-                            let spin = st.spin + dt * torque / body.inertia;
-                            let centre = st.centre + dt * vel;
-                            let angle = st.angle + dt * spin;
-                            if !(centre.x.is_finite() && centre.y.is_finite() && spin.is_finite()) && s.failure.is_none() {
-                                s.failure = Some(Failure {
-                                    kind: FailureKind::NonFinite,
-                                    element: None,
-                                    node: Some(body.nodes[0] as usize),
-                                    quantity: "rigid body motion",
-                                    value: f64::NAN,
-                                    limit: f64::NAN,
-                                });
-                            }
-                            if ledger {
-                                s.kinetic += 0.5 * body.mass * st.velocity.dot(&vel) + 0.5 * body.inertia * st.spin * spin;
-                                s.gravity[0] += dt * body.mass * g.dot(&st.velocity);
-                                s.gravity[1] += dt * body.mass * g.dot(&vel);
-                                s.external[0] += dt * body.mass * load.dot(&st.velocity);
-                                s.external[1] += dt * body.mass * load.dot(&vel);
-                            }
-                            let (sin, cos) = angle.sin_cos();
-                            *cs = [cos, sin];
-                            *st = RigidState { centre, velocity: vel, angle, spin };
-                        }
-                    },
-                );
-            });
+            let (rigid, accel) = (&mut self.rigid, if has_loads { Some(&body_accel[..]) } else { None });
+            self.pool.install(|| rigid.update(m, x, f, g, accel, dt, ledger));
         }
-        let (rigid, rot, rigid_index, offset) = (&self.rigid, &self.rigid_rot, &self.rigid_index, &self.node_offset);
+        let (rigid, offset) = (&self.rigid, &self.node_offset);
         let (x_next, v_next, sums) = (&mut self.x_next, &mut self.v_next, &mut self.node_sums);
         self.pool.install(|| {
             x_next.par_chunks_mut(NODE_CHUNK).zip(v_next.par_chunks_mut(NODE_CHUNK)).zip(sums.par_iter_mut()).enumerate().for_each(
@@ -1380,11 +1280,8 @@ impl Simulation {
                     let mut v2max = 0.0f64;
                     for (k, (((((xi, vi), fi), &mass), &inv_mass), &kd)) in nodes.enumerate() {
                         if kd == RIGID {
-                            let r = rigid_index[m.node_body[lo + k] as usize] as usize;
-                            let ([c, sn], st, o) = (rot[r], &rigid[r], offset[lo + k]);
-                            let off = Vec2::new(c * o.x - sn * o.y, sn * o.x + c * o.y);
-                            xs[k] = st.centre + off;
-                            vs[k] = st.velocity + st.spin * Vec2::new(-off.y, off.x);
+                            let r = rigid.index[m.node_body[lo + k] as usize] as usize;
+                            (xs[k], vs[k]) = rigid.node_motion(r, offset[lo + k]);
                             v2max = v2max.max(vs[k].norm_squared());
                             continue;
                         }
@@ -1454,15 +1351,13 @@ impl Simulation {
             work[1].external += s.external[1];
             v2max = v2max.max(s.v2max);
         }
-        for s in &self.rigid_sums {
-            if let Some(fl) = s.failure {
-                return Err(fl);
+        if !self.rigid.is_empty() {
+            let r = self.rigid.work()?;
+            kinetic += r.kinetic;
+            for k in 0..2 {
+                work[k].gravity_work += r.gravity[k];
+                work[k].external += r.external[k];
             }
-            kinetic += s.kinetic;
-            work[0].gravity_work += s.gravity[0];
-            work[1].gravity_work += s.gravity[1];
-            work[0].external += s.external[0];
-            work[1].external += s.external[1];
         }
         // Work of prescribed velocities: the reaction that enforces them times the velocity.
         if ledger {
@@ -1710,7 +1605,7 @@ impl Simulation {
 
     /// Rigid body states, in body order of the rigid bodies.
     pub fn rigid_states(&self) -> &[RigidState] {
-        &self.rigid
+        &self.rigid.states
     }
 
     /// Cauchy stress and Euler–Almansi strain per element, global frame,
@@ -1751,8 +1646,8 @@ impl Simulation {
             step: self.step,
             dt: self.dt,
             stable0: self.stable0,
-            rigid_bodies: &self.rigid_bodies,
-            rigid: &self.rigid,
+            rigid_bodies: &self.rigid.bodies,
+            rigid: &self.rigid.states,
             acc: self.acc,
             last: self.last,
             pairs: &self.broad.pairs,
@@ -1774,11 +1669,7 @@ impl Simulation {
         if let Some(b) = on.iter().find(|&&b| self.model.bodies[b].nodes.iter().any(|&n| self.node_kind[n as usize] == CONSTRAINED)) {
             return Err(InputError::new(format!("state: body {b} was rigid, but has constrained nodes in this model")));
         }
-        let states = vec![None; self.model.bodies.len()];
-        let mut keep: Vec<Option<RigidState>> = states;
-        for (k, &b) in self.rigid_bodies.iter().enumerate() {
-            keep[b as usize] = Some(self.rigid[k]);
-        }
+        let keep = self.rigid.by_body(self.model.bodies.len());
         self.apply_rigid(&off, false, &keep);
         self.apply_rigid(&on, true, &keep);
         self.prepared = false;
@@ -1796,7 +1687,7 @@ impl Simulation {
         self.dt = self.config.dt_fixed.unwrap_or(r.dt);
         self.stable0 = r.stable0;
         let k = r.rigid.len();
-        self.rigid[..k].copy_from_slice(&r.rigid);
+        self.rigid.states[..k].copy_from_slice(&r.rigid);
         self.acc = r.acc;
         self.last = r.last;
         self.stats.max_depth_fraction_run = r.max_depth_fraction_run;
