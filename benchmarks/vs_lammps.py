@@ -71,12 +71,13 @@ def dfem_rest(steps: int) -> dict:
     sim.set_gravity([0.0], [[0.0, -scene.gravity.g]])
     sim.load_state(state)
     sim.step(10)  # warm-up: first contact search, allocations
-    e0, w0 = sum(sim.stats["times"].values()), time.perf_counter()
+    e0, w0, t0 = sum(sim.stats["times"].values()), time.perf_counter(), sim.time
     ke0 = float(sim.energies.get("kinetic", math.nan))
     sim.step(steps)
     wall, engine = time.perf_counter() - w0, sum(sim.stats["times"].values()) - e0
-    return {"code": "dfem", "scenario": "at rest", "particles": grains, "steps": steps, "dt_s": sim.dt,
-            "simulated_s": steps * sim.dt, "engine_s": engine, "wall_s": wall,
+    # the engine re-derives its step from the contacts as they change: dt is the run's mean
+    return {"code": "dfem", "scenario": "at rest", "particles": grains, "steps": steps, "dt_s": (sim.time - t0) / steps,
+            "dt_end_s": sim.dt, "simulated_s": sim.time - t0, "engine_s": engine, "wall_s": wall,
             "kinetic_energy_J": [ke0, float(sim.energies.get("kinetic", math.nan))],
             "how": "_core.Simulation from the bed's model and last state, constant gravity, no projectile"}
 
@@ -94,7 +95,8 @@ def dfem_impact(duration: float) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         s = impact(bed_path(), Path(tmp) / "impact.h5", scene, quiet=True)
     engine = sum(s["engine_time_s"].values())
-    return {"code": "dfem", "scenario": "impact 30 deg 5 m/s", "particles": grains, "steps": s["steps"], "dt_s": s["dt_s"],
+    return {"code": "dfem", "scenario": "impact 30 deg 5 m/s", "particles": grains, "steps": s["steps"],
+            "dt_s": s["simulated_time_s"] / s["steps"], "dt_end_s": s["dt_s"],
             "simulated_s": s["simulated_time_s"], "engine_s": engine, "wall_s": s["wall_time_s"],
             "first_contact_s": s["first_contact_s"], "contact_s": s["simulated_time_s"] - (s["first_contact_s"] or 0.0),
             "projectile_end_velocity_m_s": s["final_velocity_m_s"], "class": s["class"],
