@@ -81,6 +81,24 @@ def crater(x: np.ndarray, before: np.ndarray, after: np.ndarray, aim_x: float, g
             "downrange_mound_x_m": float(x[down][int(np.argmax(rise[down]))]) if down.any() else None}
 
 
+def surface_with_projectile(x: np.ndarray, after: np.ndarray, centre, radius: float, column: float = COLUMN) -> np.ndarray:
+    """The grains' surface `after` on columns x with the projectile (a disk at `centre`) counted as part of it."""
+    width = float(x[-1] + 0.5 * column)
+    _, top = lb.surface_profile([centre[0]], [centre[1]], [radius], width, column)
+    return np.maximum(after, top[: len(after)])
+
+
+def craters(out: dict) -> dict:
+    """The crater of the grains' surface and of the surface with the projectile in it, from the JSON's fields."""
+    s = out["surface"]
+    x, before, after = (np.asarray(s[k]) for k in ("x_m", "before_m", "after_m"))
+    aim, d = out["projectile"]["aim_x_m"], out["bed"]["grain_diameter_m"]
+    filled = surface_with_projectile(x, after, out["relax_after_impact"]["projectile_position_m"],
+                                     0.5 * out["projectile"]["diameter_m"], s["column_m"])
+    s["after_with_projectile_m"] = filled.tolist()
+    return {"grains_only": crater(x, before, after, aim, d), "with_projectile": crater(x, before, filled, aim, d)}
+
+
 def ke_zero_time(t: np.ndarray, ke: np.ndarray, fraction: float = KE_ZERO) -> float | None:
     """The first time after which the kinetic energy stays below `fraction` of ke[0] (None if it never does)."""
     above = np.flatnonzero(ke >= fraction * ke[0])
@@ -101,7 +119,10 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--quick", action="store_true", help="a 0.12 x 0.06 m bed (about 1,300 grains)")
     ap.add_argument("--tag", default=None, help="suffix of the output files")
+    ap.add_argument("--replot", action="store_true", help="only recompute the craters and the figure from the JSON")
     a = ap.parse_args(argv)
+    if a.replot:
+        return replot("appendix_i_lammps" + (f"_{a.tag}" if a.tag else ""))
     try:
         lb.lammps_class()
     except ImportError as e:
@@ -170,7 +191,6 @@ def main(argv=None) -> int:
     arr = np.array([row[:7] for row in rows])
     t_s, ke_s = arr[:, 0], arr[:, 1]
     t_zero = ke_zero_time(t_s, ke_s)
-    cr = crater(x, before, after, aim, GRAIN_DIAMETER)
     grains = bed.natoms - 1
     ns_settle = st["wall_s"] * 1e9 / (grains * st["steps"])
     ns_impact = wall_imp * 1e9 / ((grains + 1) * imp_steps)
@@ -198,7 +218,7 @@ def main(argv=None) -> int:
                    "final_position_m": [float(arr[-1, 3]), float(arr[-1, 4])],
                    "final_velocity_m_s": [float(arr[-1, 5]), float(arr[-1, 6])],
                    "final_depth_of_bottom_below_mean_surface_m": float(np.mean(before) - (arr[-1, 4] - r)),
-                   "crater": cr},
+                   "crater": None},
         "relax_after_impact": {"time_s": relax["time_s"], "steps": relax["steps"], "wall_s": relax["wall_s"],
                                "rms_speed_m_s": relax["rms_speed_m_s"], "target_rms_m_s": RELAX_SPEED,
                                "projectile_position_m": [float(v) for v in p_end["x"]],
@@ -208,6 +228,7 @@ def main(argv=None) -> int:
                       "note": "translational kinetic energy of the projectile, t from the first contact"},
         "surface": {"column_m": COLUMN, "x_m": x.tolist(), "before_m": before.tolist(), "after_m": after.tolist()},
     }
+    out["impact"]["crater"] = cr = craters(out)
     if not full:
         n_full = lb.grain_count(paper.BED_WIDTH, paper.BED_DEPTH, GRAIN_DIAMETER, a.packing)
         scale = n_full / grains
@@ -230,14 +251,32 @@ def main(argv=None) -> int:
     print(f"impact: {imp_steps} steps, {wall_imp:.0f} s wall ({ns_impact:.0f} ns per particle-step); {reason}")
     print(f"relax after it: {relax['steps']} steps, {relax['wall_s']:.0f} s wall")
     print(f"KE ~0 (below {KE_ZERO:g} of the initial for good) at {t_zero} s after first contact (paper: 0.06-0.07 s)")
-    print(f"final centre ({arr[-1, 3]:.4f}, {arr[-1, 4]:.4f}) m; crater depth {cr['depth_m'] * 1e3:.1f} mm, width "
-          f"{cr['width_m'] * 1e3:.1f} mm, mound {cr['mound_height_m'] * 1e3:.1f} mm at x = {cr['mound_x_m']:.3f} m")
+    print(f"final centre ({arr[-1, 3]:.4f}, {arr[-1, 4]:.4f}) m")
+    report_craters(cr)
     if "full_size_projection" in out:
         fp = out["full_size_projection"]
         print(f"full size ({fp['grains']} grains) projected: settle >= {fp['settle_s'] / 60:.0f} min, impact {fp['impact_s'] / 60:.0f} min, "
               f"relaxing after it {fp['relax_s'] / 60:.0f} min")
     print(f"wrote {RESULTS / stem}.json/.csv/.png")
     bed.close()
+    return 0
+
+
+def report_craters(cr: dict) -> None:
+    for k, c in cr.items():
+        print(f"crater ({k.replace('_', ' ')}): depth {c['depth_m'] * 1e3:.1f} mm, width {c['width_m'] * 1e3:.0f} mm "
+              f"(x {c['rim_left_x_m']:.3f}-{c['rim_right_x_m']:.3f} m); mound {c['mound_height_m'] * 1e3:.1f} mm at x = {c['mound_x_m']:.3f} m")
+
+
+def replot(stem: str) -> int:
+    """Crater fields and the figure again from an existing JSON (no simulation)."""
+    path = RESULTS / f"{stem}.json"
+    out = json.loads(path.read_text())
+    out["impact"]["crater"] = craters(out)
+    path.write_text(json.dumps(out, indent=1) + "\n")
+    figure(out, RESULTS / f"{stem}.png")
+    report_craters(out["impact"]["crater"])
+    print(f"rewrote {path} and its .png")
     return 0
 
 
@@ -272,12 +311,13 @@ def figure(out: dict, path: Path) -> None:
     a2.plot(x * 1e3, np.array(s["after_m"]) * 1e3, color="k", lw=1.2, label="after")
     fx, fy = out["relax_after_impact"]["projectile_position_m"]
     r = 0.5 * out["projectile"]["diameter_m"]
-    a2.add_patch(plt.Circle((fx * 1e3, fy * 1e3), r * 1e3, fill=False, color="C3", lw=1.2, label="projectile (final)"))
-    c = out["impact"]["crater"]
+    phi = np.linspace(0, 2 * np.pi, 100)
+    a2.plot((fx + r * np.cos(phi)) * 1e3, (fy + r * np.sin(phi)) * 1e3, color="C3", lw=1.2, label="projectile (final)")
+    c, cp = out["impact"]["crater"]["grains_only"], out["impact"]["crater"]["with_projectile"]
     a2.set_xlabel("x (mm)")
-    a2.set_ylabel("surface: max grain top per 2 mm column (mm)")
-    a2.set_title(f"crater depth {c['depth_m'] * 1e3:.1f} mm, width {c['width_m'] * 1e3:.0f} mm; mound {c['mound_height_m'] * 1e3:.1f} mm",
-                 fontsize=10)
+    a2.set_ylabel("max grain top per 2 mm column (mm)\n(vertical scale exaggerated)")
+    a2.set_title(f"crater depth {c['depth_m'] * 1e3:.1f} mm (grains; {cp['depth_m'] * 1e3:.1f} mm over the projectile), "
+                 f"width {c['width_m'] * 1e3:.0f} mm; mound {c['mound_height_m'] * 1e3:.1f} mm", fontsize=10)
     lo = min(np.min(s["after_m"]), fy - r) * 1e3 - 5
     a2.set_ylim(lo, max(np.max(s["after_m"]), np.max(s["before_m"])) * 1e3 + 5)
     a2.legend(fontsize=8)
