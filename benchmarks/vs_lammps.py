@@ -17,6 +17,13 @@ the surface at the scene's aim point with 5 m/s at 30 deg, run for the same
 simulated time after its first contact as dfem's impact. Time: the wall time of
 the LAMMPS ``run`` command (serial, one MPI rank).
 
+With sphere masses (LAMMPS' atom_style sphere in 2D) a 2500 kg/m^3 disk weighs 295
+grains, against dfem's 44 (per unit thickness), so that impact ploughs in where
+dfem's ricochets; without --quick the LAMMPS impact is run a second time, on the
+same bed poured again (serial LAMMPS is deterministic), with the disk's density
+lowered to dfem's mass ratio (371 kg/m^3), as the reference study did for its
+LAMMPS check (Appendix I).
+
 ns per particle-step counts the grains (the projectile left out, as in
 bench_engine.py); "per simulated us" divides it by the step in microseconds, the
 cost of advancing one grain by one microsecond.
@@ -99,7 +106,10 @@ def dfem_impact(duration: float) -> dict:
             "dt_s": s["simulated_time_s"] / s["steps"], "dt_end_s": s["dt_s"],
             "simulated_s": s["simulated_time_s"], "engine_s": engine, "wall_s": s["wall_time_s"],
             "first_contact_s": s["first_contact_s"], "contact_s": s["simulated_time_s"] - (s["first_contact_s"] or 0.0),
-            "projectile_end_velocity_m_s": s["final_velocity_m_s"], "class": s["class"],
+            "projectile_end_velocity_m_s": s["final_velocity_m_s"], "projectile_end_m": s["final_position_m"],
+            "projectile_end_depth_of_bottom_m": s["surface_y_m"] - (s["final_position_m"][1] - 0.5 * scene.projectile.diameter),
+            "deepest_bottom_below_surface_m": s["deepest_bottom_below_surface_m"], "class": s["class"],
+            "projectile_to_grain_mass_ratio": dfem_mass_ratio(scene),
             "how": f"dfem.impact.impact, start_height {START_GAP} m, run.duration {duration} s (wall includes the file writing)"}
 
 
@@ -130,15 +140,24 @@ def lammps_rest(bed: lb.LammpsBed, grains: int, steps: int) -> dict:
             "how": "the settled bed, one run command"}
 
 
-def lammps_impact(bed: lb.LammpsBed, scene, grains: int, contact_time: float) -> dict:
+def dfem_mass_ratio(scene) -> float:
+    """dfem's projectile-to-grain mass ratio (per unit thickness: disk area x density over triangle area x density)."""
+    m = scene.materials
+    return (math.pi * scene.projectile.diameter ** 2 / 4 * m.disk.density) / (lb.triangle_area(scene.bed.grain.size) * m.grain.density)
+
+
+def lammps_impact(bed: lb.LammpsBed, scene, grains: int, contact_time: float, density: float | None = None) -> dict:
+    """The disk into the settled LAMMPS bed for `contact_time` s after its first contact; `density`
+    (default the scene's disk density) sets its mass (a sphere's)."""
     p = scene.projectile
+    density = scene.materials.disk.density if density is None else density
     r = 0.5 * p.diameter
     aim = p.aim_x if p.aim_x is not None else 0.5 * scene.bed.width
     th = math.radians(p.angle_deg)
     u = (math.cos(th), -math.sin(th))
     y = bed.touch_height(aim, r)
     bed.add_projectile((aim - START_GAP * u[0], y - START_GAP * u[1]), (p.speed * u[0], p.speed * u[1]),
-                       p.diameter, scene.materials.disk.density)
+                       p.diameter, density)
     t0, flight = bed.time, 0.0
     while not bed.projectile_state()["touching"]:
         flight += bed.run(5)
@@ -150,7 +169,9 @@ def lammps_impact(bed: lb.LammpsBed, scene, grains: int, contact_time: float) ->
     return {"code": "LAMMPS", "scenario": "impact 30 deg 5 m/s", "particles": grains, "steps": steps, "dt_s": bed.dt,
             "simulated_s": steps * bed.dt, "engine_s": wall, "wall_s": wall,
             "first_contact_s": bed.time - steps * bed.dt - t0, "contact_s": steps * bed.dt,
+            "projectile_density": density, "projectile_to_grain_mass_ratio": end["mass"] / lb.sphere_mass(bed.d, bed.grain.density),
             "projectile_end_velocity_m_s": [float(v) for v in end["v"]], "projectile_end_m": [float(v) for v in end["x"]],
+            "projectile_end_depth_of_bottom_m": None,
             "how": "disk placed 0.5 mm back along its path from the touch point; timed from the first contact, one run command"}
 
 
@@ -186,16 +207,42 @@ def main() -> int:
     rows.append(finish(lammps_rest(bed, grains, steps)))
     log("LAMMPS: impact 30 deg 5 m/s")
     rows.append(finish(lammps_impact(bed, scene, grains, rows[1]["contact_s"])))
+    rows[-1]["projectile_end_depth_of_bottom_m"] = float(np.mean(top)) - (rows[-1]["projectile_end_m"][1] - 0.5 * scene.projectile.diameter)
     bed.close()
+    # With sphere masses a 2500 kg/m^3 disk is 295 grains heavy, dfem's (per unit thickness) 44: the same impact
+    # again into the same bed (serial LAMMPS is deterministic: the same pour settles the same) with the disk's
+    # density lowered to dfem's mass ratio, as the reference study did for its LAMMPS check.
+    if not quick:
+        ratio = dfem_mass_ratio(scene)
+        rho = ratio * scene.materials.grain.density * (d / scene.projectile.diameter) ** 3
+        log(f"LAMMPS: the same impact with the projectile at {rho:.0f} kg/m^3 (dfem's mass ratio {ratio:.1f}), re-poured bed")
+        bed, _, _ = lammps_bed(scene, grains, log)
+        row = finish(lammps_impact(bed, scene, grains, rows[1]["contact_s"], density=rho))
+        row["scenario"] = "impact, dfem mass ratio"
+        row["projectile_end_depth_of_bottom_m"] = float(np.mean(top)) - (row["projectile_end_m"][1] - 0.5 * scene.projectile.diameter)
+        rows.append(row)
+        bed.close()
 
-    print(f"\n{'code':<7} {'scenario':<21} {'particles':>9} {'steps':>7} {'dt (s)':>9} {'ns/particle-step':>17} "
+    print(f"\n{'code':<7} {'scenario':<24} {'particles':>9} {'steps':>7} {'dt (s)':>9} {'ns/particle-step':>17} "
           f"{'(wall)':>7} {'ns/particle/sim us':>19}")
     for r in rows:
-        print(f"{r['code']:<7} {r['scenario']:<21} {r['particles']:>9} {r['steps']:>7} {r['dt_s']:>9.3e} "
+        print(f"{r['code']:<7} {r['scenario']:<24} {r['particles']:>9} {r['steps']:>7} {r['dt_s']:>9.3e} "
               f"{r['ns_per_particle_step']:>17.1f} {r['wall_ns_per_particle_step']:>7.1f} {r['ns_per_particle_per_simulated_us']:>19.1f}")
+    for r in rows:
+        if "projectile_end_velocity_m_s" in r:
+            vx, vy = r["projectile_end_velocity_m_s"]
+            print(f"  {r['code']} {r['scenario']}: after {r['contact_s'] * 1e3:.1f} ms of contact the disk moves at "
+                  f"({vx:.2f}, {vy:.2f}) m/s, its bottom {r['projectile_end_depth_of_bottom_m'] * 1e3:.1f} mm below the surface (< 0: above it)"
+                  + (f" ({r['class']})" if "class" in r else "") + (f"; mass ratio {r['projectile_to_grain_mass_ratio']:.0f}" if "projectile_to_grain_mass_ratio" in r else ""))
     ratios = {}
-    for sc in ("at rest", "impact 30 deg 5 m/s"):
-        a, b = (next(r for r in rows if r["code"] == c and r["scenario"] == sc) for c in ("dfem", "LAMMPS"))
+    pairs = [("at rest", "at rest"), ("impact 30 deg 5 m/s", "impact 30 deg 5 m/s"),
+             ("impact 30 deg 5 m/s", "impact, dfem mass ratio")]
+    for da, lb_sc in pairs:
+        sc = lb_sc if da == lb_sc else f"{da} vs LAMMPS {lb_sc}"
+        a = next(r for r in rows if r["code"] == "dfem" and r["scenario"] == da)
+        b = next((r for r in rows if r["code"] == "LAMMPS" and r["scenario"] == lb_sc), None)
+        if b is None:
+            continue
         ratios[sc] = {"per_particle_step": a["ns_per_particle_step"] / b["ns_per_particle_step"],
                       "per_particle_step_wall": a["wall_ns_per_particle_step"] / b["wall_ns_per_particle_step"],
                       "per_simulated_time": a["ns_per_particle_per_simulated_us"] / b["ns_per_particle_per_simulated_us"]}
@@ -212,6 +259,7 @@ def main() -> int:
                        "area_fraction": grains * math.pi * d * d / 4 / (scene.bed.width * float(np.mean(top))),
                        "masses": "spheres (4/3 pi r^3 rho), a monolayer in the plane",
                        "dt_rule": "0.2 of the grain's Rayleigh time"},
+        "dfem_projectile_to_grain_mass_ratio": dfem_mass_ratio(scene),
         "rows": rows,
         "ratio_dfem_over_lammps": ratios,
     }
