@@ -324,3 +324,28 @@ def test_first_touch_finds_the_grain_in_the_way_and_the_polygon_s_own_touch():
     disk = shapely.Polygon(np.array([xc, yc]) + _outline())
     assert disk.distance(shapely.Polygon(bump[0])) < 1e-8
     assert disk.distance(shapely.union_all([shapely.Polygon(t) for t in _floor()])) > 1e-5
+
+
+def test_a_run_can_go_on_until_the_bed_is_at_rest_and_keeps_the_class_it_decided(tiny_bed, tmp_path):
+    # The same ricochet, now with run.bed_rest_speed: the class is decided at the same sample,
+    # the run goes on until the bed is still (or the duration), and the analysis of the longer
+    # file reads the class from the track up to the decision.
+    from dfem.analysis import measure
+    from dfem.records import impact_record
+
+    over = {"projectile": {"angle_deg": 20.0, "speed": 6.0, "aim_x": 0.02, "start_height": 0.003},
+            "run": {"duration": 0.05}, "outputs": {"frame_interval": 0.05}}
+    stopped = impact(tiny_bed, tmp_path / "stop.h5", from_dict(over, base=from_toml(TINY)), quiet=True)
+    over["run"]["bed_rest_speed"] = 2e-3
+    s = impact(tiny_bed, tmp_path / "rest.h5", from_dict(over, base=from_toml(TINY)), quiet=True)
+    assert s["decided_at_s"] == stopped["simulated_time_s"]
+    assert s["class"] == stopped["class"] == "ricochet" and s["class_reason"] == stopped["class_reason"]
+    assert s["class_decided_by"] == stopped["stop_reason"]
+    assert s["stop_reason"].startswith(stopped["stop_reason"] + "; ")
+    assert s["simulated_time_s"] > stopped["simulated_time_s"]
+    if "then the bed at rest" in s["stop_reason"]:
+        assert s["bed_rms_speed_at_end_m_s"] < 2e-3
+    else:
+        assert "before the bed came to rest" in s["stop_reason"] and s["simulated_time_s"] >= 0.05
+    m = measure(impact_record(tmp_path / "rest.h5"), only=["class"])
+    assert m["class"]["label"] == "ricochet" and m["class"]["reason"] == s["class_reason"]

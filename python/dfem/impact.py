@@ -52,6 +52,7 @@ from .analysis.geometry import free_surface_profile
 from .analysis.track import Track
 from .projectile import Launch, ballistic_state, impact_gravity, launch, mesh, outline
 from .scene import Scene, from_toml, to_toml
+from .settle import rms_speed
 from .simulation import (bin_obstacles, file_kept_on_stop, make_simulation, next_frame_time, record_frame, resumed_scene,
                          set_grains_rigid, started)
 
@@ -137,6 +138,8 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         rest_since = float(cp.get("rest_since", math.nan))
         surface_y, top = float(track_attrs["surface_y"]), float(cp["surface_top"])
         free_run, free_x0 = int(cp.get("free_run", 0)), float(cp.get("free_x0", math.nan))
+        decided_at, decided = float(cp.get("decided_at", math.nan)), str(cp.get("decided", ""))
+        bed_rest_since = float(cp.get("bed_rest_since", math.nan))
     else:
         if Path(bed_path).exists() and path.exists() and os.path.samefile(bed_path, path):
             raise RunFileError(f"-o {path}: is the input bed file; choose another output path")
@@ -205,6 +208,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         writer.set_track_attrs(**track_attrs)
         first_contact, rest_since = math.nan, math.nan
         free_run, free_x0 = 0, math.nan
+        decided_at, decided, bed_rest_since = math.nan, "", math.nan
     grains_rigid = scene.bed.grains_rigid if scene.run.grains_rigid is None else scene.run.grains_rigid
     sim = started(writer, lambda: make_simulation(model, scene, grains_rigid=grains_rigid))
     p = scene.projectile
@@ -227,6 +231,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         else:
             sim.add_body_load(pb, plan.acceleration, 0.0, p.launch_duration)
     o, run = scene.outputs, scene.run
+    bed_masses = np.where(np.isin(np.asarray(sim.node_body), np.flatnonzero(model.body_role == 0)), sim.node_masses, 0.0)
     v_rest = REST_FACTOR * math.sqrt(max(g, 1e-12) * r)
     pre_surface = free_surface_profile(vertices, 0.0, scene.bed.width)
     n_flight = class_defaults.CLASS_FLIGHT_SAMPLES
@@ -256,7 +261,8 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         writer.append_energies(sim.energy_history(clear=True))
         writer.write_checkpoint(sim.save_state(), sim.time, sim.step_count, frame, first_contact=first_contact,
                                 rest_since=rest_since, surface_top=top, sample_steps=sample_steps, next_frame=next_frame,
-                                free_run=free_run, free_x0=free_x0)
+                                free_run=free_run, free_x0=free_x0, decided_at=decided_at, decided=decided,
+                                bed_rest_since=bed_rest_since)
 
     def write_frame() -> int:
         return record_frame(writer, sim, scene)
@@ -291,15 +297,26 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
                 free_run, free_x0 = 0, math.nan
             flying = free_run >= n_flight
             clearance = cy - r - float(pre_surface(cx)) if flying else -math.inf
-            if run.stop_at_rest and resting and t - rest_since >= run.rest_time:
+            if decided:
+                pass  # the class is decided: only the bed's rest is awaited (below)
+            elif run.stop_at_rest and resting and t - rest_since >= run.rest_time:
                 reason = f"projectile at rest (speed < {v_rest:.3g} m/s) for {run.rest_time:g} s"
             elif run.stop_when_left and (cx - r > scene.bed.width or cx + r < 0.0 or cy - r > top + 10 * p.diameter):
                 reason = LEFT_BIN
             elif run.stop_at_ricochet and flying and (abs(cx - free_x0) >= ric_travel or clearance >= ric_clear):
                 reason = (f"ricochet: airborne for {abs(cx - free_x0) / r:.3g} r, bottom {clearance / r:.3g} r above the "
                           "pre-impact surface")
-            elif t >= run.duration:
-                reason = f"duration {run.duration:g} s reached"
+            if run.bed_rest_speed is not None and (reason is not None or decided):
+                # Decided: go on until the bed is at rest (its last frame is what the analysis reads).
+                if not decided:
+                    decided_at, decided, reason = t, reason, None
+                bed_speed = rms_speed(sim, bed_masses)
+                bed_rest_since = (bed_rest_since if bed_rest_since == bed_rest_since else t) if bed_speed < run.bed_rest_speed else math.nan
+                if bed_speed < run.bed_rest_speed and t - bed_rest_since >= run.rest_time:
+                    reason = f"{decided}; then the bed at rest (rms grain speed {bed_speed:.2e} m/s < {run.bed_rest_speed:g} m/s)"
+            if reason is None and t >= run.duration:
+                reason = (f"{decided}; duration {run.duration:g} s reached before the bed came to rest" if decided
+                          else f"duration {run.duration:g} s reached")
             if t >= next_frame or reason is not None:
                 next_frame = next_frame_time(t, next_frame, o.frame_interval)
                 write_checkpoint(write_frame())
@@ -308,7 +325,15 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
     with open_run(path) as done:
         tr = done.track
         balance = done.energies.get("balance_relative")
-    summary = _impact_summary(scene, sim, tr, plan, pre_surface, first_contact, reason, time.monotonic() - wall0)
+    # The class is read from the track up to its decision (the bed's rest may come later).
+    if decided:
+        keep = np.asarray(tr["time"]) <= decided_at + 1e-12
+        tr = {k: np.asarray(v)[keep] for k, v in tr.items()}
+    summary = _impact_summary(scene, sim, tr, plan, pre_surface, first_contact, decided or reason, time.monotonic() - wall0)
+    summary["stop_reason"] = reason
+    summary["decided_at_s"] = decided_at if decided else None
+    summary["class_decided_by"] = decided or None
+    summary["bed_rms_speed_at_end_m_s"] = rms_speed(sim, bed_masses)
     summary["energy_balance_relative_max"] = float(np.nanmax(balance)) if balance is not None and len(balance) else None
     summary.update(bed_quality)
     writer.write_summary(summary)

@@ -55,6 +55,8 @@ def impact_record(path: str | Path, label: str | None = None) -> ImpactRecord:
                 stress = f.stress[grains] if f.stress is not None else None
                 fields.append(FieldFrame(time=f.time, vertices=v, stress=stress, contacts=f.contacts))
         p = scene.projectile
+        summary = run.summary or {}
+        decided_at, decided_by = summary.get("decided_at_s"), summary.get("class_decided_by")
         return ImpactRecord(
             vertices_pre=frames[0][1],
             vertices_post=frames[-1][1],
@@ -74,7 +76,8 @@ def impact_record(path: str | Path, label: str | None = None) -> ImpactRecord:
             label=label or Path(path).stem,
             bed_label=str(run.attrs.get("bed_source", "")) or None,
             rest_time=scene.run.rest_time,
-            left_bin=str(run.attrs.get("stop_reason", "")) == LEFT_BIN,
+            left_bin=str(decided_by if decided_by is not None else run.attrs.get("stop_reason", "")) == LEFT_BIN,
+            decided_at=decided_at,
         )
 
 

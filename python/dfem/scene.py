@@ -229,6 +229,10 @@ class Run:
     stop_when_left: bool = True  #: stop once the projectile has left the bin
     #: stop once a contact-free flight is a ricochet (travelled a diameter, or its bottom a radius above the surface)
     stop_at_ricochet: bool = True
+    #: m/s: once the class is decided, the run goes on until the bed's rms grain speed stays below
+    #: this for rest_time (at most duration), so that its last frame is a bed at rest (what the skin
+    #: zone and the packing changes are read from); None: the run stops when the class is decided
+    bed_rest_speed: float | None = None
     #: the bed's grains rigid during the impact (each the rigid limit of its CST grain: no strain
     #: or stress of its own); None: as the bed was settled (its bed.grains_rigid)
     grains_rigid: bool | None = None
@@ -403,6 +407,7 @@ _RULES: dict[str, tuple[str, Any]] = {
     "settle.rigid_contact_resolution": ("must be None or finite and > 0 (steps per contact duration)",
                                         lambda v: v is None or _positive(v)),
     "bed.grains_rigid": ("must be true or false", lambda v: isinstance(v, bool)),
+    "run.bed_rest_speed": ("must be unset or finite and > 0 (m/s)", lambda v: v is None or _positive(v)),
     "run.grains_rigid": ("must be unset (as the bed) or true or false", lambda v: v is None or isinstance(v, bool)),
     "projectile.diameter": ("must be finite and > 0 (m)", _positive),
     "projectile.refinement": ("must be an integer in [0, 4]", lambda v: isinstance(v, int) and 0 <= v <= 4),

@@ -10,6 +10,12 @@ gravity schedule) or at ``settle.max_time``, and says which.
 
 With a constant gravity schedule there is no shake; with a table schedule the
 table runs from t = 0 and the rest test starts after its last row.
+
+Rigid grains on demand (docs/settling.md): the phases in ``settle.rigid_phases``
+("fall", "shake") run with rigid grains (and ``settle.rigid_contact_resolution``
+steps per contact); the grains turn deformable when the first phase not listed
+begins, and the bed must come to rest again. ``bed.grains_rigid`` keeps them
+rigid throughout.
 """
 
 from __future__ import annotations

@@ -156,6 +156,7 @@ class ImpactRecord:
     label, bed_label : names of the run and of its bed (for cross-run figures).
     rest_time : s, how long the disk must be still at the end of the track to be at rest
     (the run's ``run.rest_time``). left_bin : the record ended because the disk left the bin.
+    decided_at : s, when the class was decided if the run then went on to the bed's rest.
     """
 
     vertices_pre: np.ndarray
@@ -176,6 +177,9 @@ class ImpactRecord:
     bed_label: str | None = None
     rest_time: float = defaults.CLASS_REST_TIME
     left_bin: bool = False
+    #: s, when the run decided the class, if it then went on until the bed was at rest
+    #: (``run.bed_rest_speed``): the class is read from the track up to it
+    decided_at: float | None = None
     projectile_mass: float | None = None
     projectile_inertia: float | None = None
 
@@ -268,8 +272,8 @@ def _compute(record, only, threshold=None, threshold_source=None):
     out = {"surface_pre": surface_pre}
 
     if "class" in sections:
-        cls = classify_impact(record.track, surface_pre, gravity=record.gravity, rest_time=record.rest_time,
-                              left_bin=record.left_bin)
+        cls = classify_impact(record.track.until(record.decided_at), surface_pre, gravity=record.gravity,
+                              rest_time=record.rest_time, left_bin=record.left_bin)
         out["class"] = cls
         m["class"] = {
             "label": cls.label, "escaped_crater": cls.escaped, "at_rest": cls.at_rest, "n_hops": cls.n_hops,

@@ -69,6 +69,14 @@ class Track:
             raise ValueError(f"Track.radius must be finite and positive, got {self.radius}")
         object.__setattr__(self, "radius", float(self.radius))
 
+    def until(self, t):
+        """The track up to time `t` (s) inclusive (itself when `t` is None or past its end)."""
+        if t is None or not (t < self.time[-1]):
+            return self
+        k = int(np.searchsorted(self.time, t, side="right"))
+        return Track(self.time[:k], self.position[:k], self.velocity[:k], self.spin[:k], self.in_contact[:k],
+                     self.contact_force[:k], self.radius)
+
     @property
     def speed(self):
         """(n,) float64, m/s, |velocity|."""
