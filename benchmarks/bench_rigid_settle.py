@@ -6,9 +6,9 @@ is settled from the same pour by several protocols, for two seeds:
 - ``deformable``: every phase with deformable CST grains (the reference);
 - ``rigid``: pour, fall and shake with rigid grains (``settle.rigid_phases``),
   deformable for the final rest to 1e-5 m/s;
-- ``rigid_res3``: the same, with 3 steps per contact duration instead of 10 while
-  the grains are rigid (``settle.rigid_contact_resolution``), 10 again for the
-  final rest.
+- ``rigid_res5``, ``rigid_res3``: the same, with 5 or 3 steps per contact duration
+  instead of 10 while the grains are rigid (``settle.rigid_contact_resolution``), 10
+  again for the final rest.
 
 For each bed: wall time, steps, the bulk packing fraction, the free surface (mean
 height and roughness), contact points per grain at rest, and the final rms speed.
@@ -37,6 +37,7 @@ RESULTS = ROOT / "benchmarks" / "results" / "rigid_settle.json"
 MODES = {
     "deformable": {},
     "rigid": {"rigid_phases": ["fall", "shake"]},
+    "rigid_res5": {"rigid_phases": ["fall", "shake"], "rigid_contact_resolution": 5.0},
     "rigid_res3": {"rigid_phases": ["fall", "shake"], "rigid_contact_resolution": 3.0},
 }
 

@@ -135,7 +135,8 @@ def cmd_study(args) -> int:
     seeds = [int(x) for x in parse_values(args.seeds, "seeds")]
     plan = StudyPlan(scene=args.scene, seeds=seeds, map_angles=args.map_angles, map_speeds=args.map_speeds,
                      replicates=args.replicates, series_angles=args.series_angles, series_speeds=args.series_speeds,
-                     yield_options=None if args.no_yield else {})
+                     yield_options=None if args.no_yield else {},
+                     series_bed_rest_speed=args.series_bed_rest if args.series_bed_rest > 0 else None)
     m = study(args.output, plan, scheduler=args.scheduler, n_workers=args.workers, quiet=args.quiet)
     st = m["stages"]
     if not args.quiet:
@@ -433,6 +434,9 @@ def parser() -> argparse.ArgumentParser:
     sd.add_argument("--replicates", type=_positive_int, default=1, help="map runs per cell (default 1)")
     sd.add_argument("--series-angles", dest="series_angles", default="30,60", help="sub-surface series, degrees (default 30,60)")
     sd.add_argument("--series-speeds", dest="series_speeds", default="2:10:1", help="sub-surface series, m/s (default 2:10:1)")
+    sd.add_argument("--series-bed-rest", dest="series_bed_rest", type=float, default=1e-4, metavar="M_S",
+                    help="series runs go on until the bed's rms grain speed is below this (default 1e-4 m/s; 0: stop "
+                         "when the class is decided)")
     sd.add_argument("--no-yield", dest="no_yield", action="store_true",
                     help="skip the plate push and use the paper's threshold 3e-4 (the study says so)")
     sd.add_argument("--scheduler", help="address of a running Dask scheduler for the sweeps (default: a local cluster)")

@@ -11,7 +11,9 @@ resumes what was interrupted):
 3. ``map/``: the behaviour-map sweep over every bed (:func:`dfem.sweep.sweep`; paper:
    20-70 deg by 5, 1-7 m/s by 0.5, 143 impacts per bed), frames without stress;
 4. ``series/``: the sub-surface series on the first bed (paper: 30 and 60 deg, 2-10 m/s),
-   with stress and strain frames;
+   with stress and strain frames, each going on after its class is decided until the bed
+   is at rest (``run.bed_rest_speed``, 1e-4 m/s rms), so that the skin zone is read from
+   a bed at rest;
 5. ``analysis/``: each series run analysed (``analysis/series/<run>/``: packing maps and
    histograms, strain contour with the skin line, stress maps, metrics.json), each map
    run measured (packing, class, crater; ``analysis/map/<run>.json``), and the cross-run
@@ -44,7 +46,9 @@ class StudyPlan:
     projectile, run, outputs and numerics are the impacts'). seeds : one bed per seed.
     Angles (deg) and speeds (m/s) as lists or :func:`dfem.sweep.parse_values` strings.
     yield_options : keyword arguments of :func:`dfem.plate.yield_test` (None: skip the push
-    and use the paper's threshold)."""
+    and use the paper's threshold). series_bed_rest_speed : m/s, the series runs go on after
+    their class is decided until the bed's rms grain speed is below it (``run.bed_rest_speed``),
+    so that the skin zone is read from a bed at rest; None: they stop at the decision."""
 
     scene: object = "paper"
     seeds: list[int] = field(default_factory=lambda: [1, 2])
@@ -54,6 +58,7 @@ class StudyPlan:
     series_angles: object = PAPER_SERIES_ANGLES
     series_speeds: object = PAPER_SERIES_SPEEDS
     yield_options: dict | None = field(default_factory=dict)
+    series_bed_rest_speed: float | None = 1e-4
 
 
 def _load(path: Path) -> dict:
@@ -160,11 +165,12 @@ def study(out_dir, plan: StudyPlan | None = None, *, client=None, scheduler: str
     thr = stage("yield", yield_stage)
 
     # 3-4. The sweeps.
-    def sweeps(name: str, beds: list[Path], angles, speeds, replicates: int, stress: bool) -> dict:
+    def sweeps(name: str, beds: list[Path], angles, speeds, replicates: int, stress: bool, bed_rest=None) -> dict:
         from .sweep import read_results, sweep
 
         scene = base.copy()
         scene.effects.stress_output = stress
+        scene.run.bed_rest_speed = bed_rest
         d = out / name
         rep = sweep(beds, angles, speeds, d, replicates=replicates, scene=scene, client=client, scheduler=scheduler,
                     n_workers=n_workers, quiet=quiet)
@@ -173,7 +179,8 @@ def study(out_dir, plan: StudyPlan | None = None, *, client=None, scheduler: str
                 "failed": sum(r["status"] != "ok" for r in rows), "classes": _count(r.get("class") for r in rows)}
 
     stage("map", lambda: sweeps("map", bed_paths, plan.map_angles, plan.map_speeds, plan.replicates, False))
-    stage("series", lambda: sweeps("series", bed_paths[:1], plan.series_angles, plan.series_speeds, 1, True))
+    stage("series", lambda: sweeps("series", bed_paths[:1], plan.series_angles, plan.series_speeds, 1, True,
+                                   plan.series_bed_rest_speed))
 
     # 5. Analysis and figures.
     def analysis() -> dict:
