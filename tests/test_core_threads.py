@@ -51,10 +51,12 @@ def test_one_and_two_threads_are_bitwise_identical():
 
 
 def steps_for(sim, seconds):
-    """Number of steps of `sim` that take about `seconds` here (sizing only)."""
-    t0 = time.perf_counter()
+    """Number of steps of `sim` that take about `seconds` here (sizing only; timed after 50
+    warm-up steps, whose list builds and thread start-up would make it far too few)."""
     sim.step(50)
-    per_step = (time.perf_counter() - t0) / 50
+    t0 = time.perf_counter()
+    sim.step(100)
+    per_step = (time.perf_counter() - t0) / 100
     return max(200, int(seconds / per_step))
 
 
@@ -81,7 +83,7 @@ def test_step_releases_the_gil():
     quarter = (end - start) / 4
     during = [t for t in stamps if start + quarter < t < end - quarter]
     assert during, "the main thread made no progress while the engine stepped"
-    assert sim.step_count == 50 + n
+    assert sim.step_count == 150 + n
 
 
 def test_second_thread_gets_already_borrowed_not_a_crash():
