@@ -12,8 +12,8 @@ is settled from the same pour by several protocols, for two seeds:
 
 For each bed: wall time, steps, the bulk packing fraction, the free surface (mean
 height and roughness), contact points per grain at rest, and the final rms speed.
-A protocol gives "the same bed" when its differences from the deformable bed of
-the same seed are within the differences between the two seeds' deformable beds.
+A protocol gives "the same bed" when each of its beds lies within the range of the
+deformable beds over the seeds (the scatter between seeds), for every measure.
 
     python benchmarks/bench_rigid_settle.py [--seeds 1 2] [--modes deformable rigid rigid_res3] [--jobs 2]
 
@@ -116,26 +116,29 @@ def table(result: dict) -> None:
         print(f"{mode:<12}{seed:>5}{r['wall_s']:>9.0f}{r['steps']:>10}{r['ns_per_grain_step']:>10.0f}{r['bulk_packing']:>9.4f}"
               f"{1e3 * r['surface_mean_m']:>9.2f}{1e3 * r['surface_roughness_m']:>9.2f}{r['contact_points_per_grain']:>9.3f}"
               f"{r['rms_grain_speed_m_s']:>10.1e}")
-    seeds = sorted({s for _, s in runs})
-    if len(seeds) >= 2 and all(("deformable", s) in runs for s in seeds[:2]):
-        a, b = runs["deformable", seeds[0]], runs["deformable", seeds[1]]
-        scatter = {k: abs(a[k] - b[k]) for k in keys}
-        print("\nbetween seeds (deformable): " + ", ".join(f"{k} {scatter[k]:.3g}" for k in keys))
-        verdicts = {}
-        for mode in MODES:
-            if mode == "deformable":
-                continue
-            diffs = [{k: abs(runs[mode, s][k] - runs["deformable", s][k]) for k in keys} for s in seeds if (mode, s) in runs]
-            if not diffs:
-                continue
-            worst = {k: max(d[k] for d in diffs) for k in keys}
-            same = {k: worst[k] <= scatter[k] for k in keys}
-            verdicts[mode] = {"worst_difference": worst, "within_seed_scatter": same}
-            speed = [runs["deformable", s]["wall_s"] / runs[mode, s]["wall_s"] for s in seeds if (mode, s) in runs]
-            print(f"{mode}: " + ", ".join(f"{k} {worst[k]:.3g} ({'within' if same[k] else 'OUTSIDE'})" for k in keys)
-                  + f"; wall-time gain {min(speed):.2f}-{max(speed):.2f}x")
-        result["seed_scatter"], result["verdicts"] = scatter, verdicts
-        save(result)
+    deformable = [r for (m, _), r in runs.items() if m == "deformable"]
+    if len(deformable) < 2:
+        return
+    # The deformable beds' range over the seeds is the scatter between seeds.
+    lo = {k: min(r[k] for r in deformable) for k in keys}
+    hi = {k: max(r[k] for r in deformable) for k in keys}
+    print(f"\ndeformable beds ({len(deformable)} seeds), range: "
+          + ", ".join(f"{k} {lo[k]:.4g} - {hi[k]:.4g}" for k in keys))
+    verdicts = {}
+    for mode in MODES:
+        beds = [r for (m, _), r in runs.items() if m == mode]
+        if mode == "deformable" or not beds:
+            continue
+        inside = {k: all(lo[k] <= r[k] <= hi[k] for r in beds) for k in keys}
+        steps = sum(r["steps"] for r in beds) / len(beds) / (sum(r["steps"] for r in deformable) / len(deformable))
+        ns = sum(r["ns_per_grain_step"] for r in beds) / len(beds) / (sum(r["ns_per_grain_step"] for r in deformable) / len(deformable))
+        verdicts[mode] = {"within_deformable_range": inside, "steps_ratio": steps, "ns_per_grain_step_ratio": ns,
+                          "values": {k: [r[k] for r in beds] for k in keys}}
+        print(f"{mode}: " + ", ".join(f"{k} {'within' if inside[k] else 'OUTSIDE'}" for k in keys)
+              + f"; steps x{steps:.2f}, ns per grain-step x{ns:.2f} of the deformable beds'")
+    result["deformable_range"], result["verdicts"] = {"min": lo, "max": hi}, verdicts
+    result.pop("seed_scatter", None)
+    save(result)
 
 
 def main() -> int:

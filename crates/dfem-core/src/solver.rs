@@ -302,8 +302,6 @@ impl Simulation {
         Ok(sim)
     }
 
-
-
     // ----- set-up -----------------------------------------------------------
 
     /// Sets gravity as a schedule of acceleration, m/s².
@@ -441,8 +439,8 @@ impl Simulation {
     /// keeping their motion. A body made rigid takes the rigid motion that best fits
     /// its nodes: centre of mass and momentum exact, the rotation that best maps its
     /// reference shape onto the current one (`atan2(sum m o x r, sum m o . r)`), the
-    /// spin that keeps its angular momentum, `sum m r x v / sum m |o|^2`; its nodes are moved onto that motion and its
-    /// elastic strain is dropped. A rigid body made deformable starts unstrained (the
+    /// spin that keeps its angular momentum (`sum m r x v / sum m |o|^2`); its nodes are
+    /// moved onto that motion and its elastic strain is dropped. A rigid body made deformable starts unstrained (the
     /// element laws are invariant under rotation) with its nodes' rigid velocities.
     /// Contact history is kept. The stable step is re-estimated.
     ///
