@@ -118,3 +118,21 @@ def test_rigid_options_are_checked(over, message):
     with pytest.raises(SceneError) as e:
         from_dict(over, base=from_toml(tiny_text())).validate()
     assert message in str(e.value)
+
+
+def test_rigid_grains_in_an_impact_on_the_shipped_bed_start_where_the_bed_rests(tmp_path):
+    # The shipped bed's checkpoint predates the stored rigid set: the grains made rigid for
+    # the impact take their motion from the bed's nodes, not from the pour.
+    from importlib.resources import files
+
+    bed = files("dfem") / "data" / "small_bed.h5"
+    with io.open_run(bed) as b:
+        scene = from_dict({"run": {"duration": 0.001, "grains_rigid": True}, "outputs": {"frame_interval": 0.001},
+                           "projectile": {"start_height": 0.01}}, base=from_toml(b.scene_text))
+        rest = b.positions(-1)
+    out = tmp_path / "rigid_on_shipped.h5"
+    impact(bed, out, scene, quiet=True)
+    with io.open_run(out) as r:
+        moved = np.linalg.norm(r.positions(-1)[: len(rest)] - rest, axis=1)
+    # Before the disk arrives (10 mm up) nothing moves more than the bed's own creep.
+    assert moved.max() < 1e-6, moved.max()

@@ -1686,6 +1686,14 @@ impl Simulation {
         self.stable0 = r.stable0;
         let k = r.rigid.len();
         self.rigid.states[..k].copy_from_slice(&r.rigid);
+        // Rigid bodies that the state holds as nodes only (an older state, saved before it
+        // stored the rigid set): their motion fitted to their restored nodes.
+        for j in k..self.rigid.states.len() {
+            let b = self.rigid.bodies[j] as usize;
+            if self.model.bodies[b].nodes.iter().all(|&node| (node as usize) < n) {
+                self.rigid.states[j] = self.fitted_rigid_motion(b);
+            }
+        }
         self.acc = r.acc;
         self.last = r.last;
         self.stats.max_depth_fraction_run = r.max_depth_fraction_run;
