@@ -137,7 +137,6 @@ def table(result: dict) -> None:
         print(f"{mode}: " + ", ".join(f"{k} {'within' if inside[k] else 'OUTSIDE'}" for k in keys)
               + f"; steps x{steps:.2f}, ns per grain-step x{ns:.2f} of the deformable beds'")
     result["deformable_range"], result["verdicts"] = {"min": lo, "max": hi}, verdicts
-    result.pop("seed_scatter", None)
     save(result)
 
 

@@ -19,6 +19,7 @@ from dfem.impact import contact_velocity, impact
 from dfem.projectile import launch, rise_time
 from dfem.scene import from_dict, from_toml, preset
 from dfem.settle import settle
+from tiny import interrupt_after
 
 G = 9.81
 
@@ -242,8 +243,6 @@ def test_an_impact_interrupted_in_flight_resumes_to_the_same_track_and_stop(tiny
     # Interrupted while the 20 deg / 6 m/s shot is airborne (the checkpoint then holds the flight
     # in progress) and an impulse launch (re-applied on resume): the resumed run stops at the same
     # sample, for the same reason, with the same track and summary class.
-    from dfem import progress
-
     over = {"projectile": {"angle_deg": 20.0, "speed": 6.0, "aim_x": 0.02, "start_height": 0.003, "launch": "impulse"},
             "run": {"duration": 0.05}, "outputs": {"frame_interval": 0.05}}
     sc = from_dict(over, base=from_toml(TINY))
@@ -254,16 +253,7 @@ def test_an_impact_interrupted_in_flight_resumes_to_the_same_track_and_stop(tiny
         i0 = int(np.argmax(contact))
         airborne = [i for i in range(i0 + 5, len(contact)) if not contact[i - 4:i + 1].any()]
     assert airborne, "the shot never flew"
-    calls = {"n": 0}
-    original = progress.Progress.update
-
-    def update(self, *a, **k):
-        calls["n"] += 1
-        if calls["n"] == airborne[0]:
-            raise KeyboardInterrupt
-        return original(self, *a, **k)
-
-    monkeypatch.setattr(progress.Progress, "update", update)
+    interrupt_after(monkeypatch, airborne[0])
     with pytest.raises(KeyboardInterrupt):
         impact(tiny_bed, tmp_path / "cut.h5", sc, quiet=False)
     monkeypatch.undo()

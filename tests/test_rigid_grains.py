@@ -8,7 +8,7 @@ from dfem import io
 from dfem.impact import impact
 from dfem.scene import SceneError, from_dict, from_toml
 from dfem.settle import settle
-from tiny import tiny_text
+from tiny import interrupt_after, tiny_text
 
 # Fall with rigid grains (landed at 5 cm/s rms), then the shake with deformable ones, cut at 0.16 s.
 RIGID_FALL = {"gravity": {"schedule": "shake"},
@@ -48,19 +48,8 @@ def test_grains_are_rigid_in_the_listed_phases_and_deformable_after(rigid_fall_b
 
 
 def test_settling_interrupted_after_the_switch_resumes_to_the_same_bed(rigid_fall_bed, tmp_path, monkeypatch):
-    from dfem import progress
-
     path, _ = rigid_fall_bed
-    original = progress.Progress.update
-    seen = {"n": 0}
-
-    def update(self, step, t, dt, phase=None):
-        seen["n"] += phase == "shake"
-        if seen["n"] == 3:
-            raise KeyboardInterrupt
-        return original(self, step, t, dt, phase)
-
-    monkeypatch.setattr(progress.Progress, "update", update)
+    interrupt_after(monkeypatch, 3, phase="shake")
     cut = tmp_path / "cut.h5"
     scene = from_dict(RIGID_FALL, base=from_toml(tiny_text()))
     with pytest.raises(KeyboardInterrupt):

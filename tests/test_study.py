@@ -54,11 +54,14 @@ def test_every_stage_writes_its_outputs(tiny_study):
 
 def test_a_rerun_recomputes_nothing(tiny_study, client):
     out, plan, first = tiny_study
+    files = sorted(p for d in ("beds", "yield", "map/runs", "series/runs", "analysis") for p in (out / d).rglob("*")
+                   if p.is_file())
+    stamps = {p: p.stat().st_mtime_ns for p in files}
     again = study(out, plan, client=client, quiet=True)
     assert all(b["state"] == "complete before" for b in again["stages"]["beds"]["beds"].values())
-    assert again["stages"]["map"]["runs"] == 4
-    # Wall time adds up over reruns; the rerun itself costs little.
-    assert again["stages"]["beds"]["wall_s"] >= first["stages"]["beds"]["wall_s"]
+    assert again["stages"]["map"]["runs"] == 4 and again["stages"]["map"]["ok"] == first["stages"]["map"]["ok"]
+    # No bed, push, run or per-run analysis was written again.
+    assert {p: p.stat().st_mtime_ns for p in files} == stamps
 
 
 def test_the_command_names_bad_grids(tmp_path, capsys):

@@ -20,7 +20,7 @@ from dfem.projectile import launch
 from dfem.scene import from_dict, from_toml, preset
 from dfem.settle import rms_speed, settle
 from dfem.simulation import make_simulation
-from tiny import tiny_text
+from tiny import interrupt_after, tiny_text
 
 TINY = tiny_text(threads=2)
 
@@ -49,22 +49,6 @@ def _frames(path):
         return {k: f[f"frames/{k}"][()] for k in ("time", "step", "positions", "velocities")}
 
 
-def _interrupt_after(monkeypatch, calls):
-    """Ctrl-C after `calls` progress updates (the engine stops at a sample boundary)."""
-    from dfem import progress
-
-    count = {"n": 0}
-    original = progress.Progress.update
-
-    def update(self, *a, **k):
-        count["n"] += 1
-        if count["n"] == calls:
-            raise KeyboardInterrupt
-        return original(self, *a, **k)
-
-    monkeypatch.setattr(progress.Progress, "update", update)
-
-
 def test_settling_is_reproducible_and_reports_why_it_ended(tiny_bed, tmp_path):
     path, summary = tiny_bed
     assert summary["stop_reason"].startswith("max_time")
@@ -81,7 +65,7 @@ def test_settling_is_reproducible_and_reports_why_it_ended(tiny_bed, tmp_path):
 def test_interrupted_settling_resumes_to_the_same_frames(tiny_bed, tmp_path, monkeypatch):
     path, _ = tiny_bed
     cut = tmp_path / "cut.h5"
-    _interrupt_after(monkeypatch, 9)
+    interrupt_after(monkeypatch, 9)
     with pytest.raises(KeyboardInterrupt):
         settle(from_toml(TINY), cut, quiet=False)
     monkeypatch.undo()
@@ -131,7 +115,7 @@ def test_interrupted_impact_resumes_to_the_same_frames_and_track(tiny_bed, tiny_
     with io.open_run(bed_path) as b:
         scene = from_dict(SHOT, base=from_toml(b.scene_text))
     cut = tmp_path / "cut.h5"
-    _interrupt_after(monkeypatch, 40)
+    interrupt_after(monkeypatch, 40)
     with pytest.raises(KeyboardInterrupt):
         impact(bed_path, cut, scene, quiet=False)
     monkeypatch.undo()
@@ -280,19 +264,8 @@ def test_a_mass_scaled_bed_rests_under_its_true_weight(scaled_bed):
 
 
 def test_settling_interrupted_while_unloading_resumes_to_the_same_bed(scaled_bed, tmp_path, monkeypatch):
-    from dfem import progress
-
     path, _ = scaled_bed
-    original = progress.Progress.update
-    seen = {"n": 0}
-
-    def update(self, step, t, dt, phase=None):
-        seen["n"] += phase == "unload"
-        if seen["n"] == 3:
-            raise KeyboardInterrupt
-        return original(self, step, t, dt, phase)
-
-    monkeypatch.setattr(progress.Progress, "update", update)
+    interrupt_after(monkeypatch, 3, phase="unload")
     cut = tmp_path / "cut.h5"
     with pytest.raises(KeyboardInterrupt):
         settle(from_toml(MASS_SCALED), cut, quiet=False)

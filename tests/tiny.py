@@ -30,3 +30,21 @@ aim_x = 0.03
 #: The default tiny scene: 20 ms of settling (grains still falling at the end), one thread.
 TINY = tiny_text()
 
+
+
+def interrupt_after(monkeypatch, calls: int, phase: str | None = None) -> None:
+    """Ctrl-C at the `calls`-th progress update (of settling phase `phase` only, if given):
+    the engine stops at a sample boundary, as a real Ctrl-C would. ``monkeypatch.undo()``
+    ends it."""
+    from dfem import progress
+
+    count = {"n": 0}
+    original = progress.Progress.update
+
+    def update(self, step, t, dt, now=None):
+        count["n"] += phase is None or now == phase
+        if count["n"] == calls:
+            raise KeyboardInterrupt
+        return original(self, step, t, dt, now)
+
+    monkeypatch.setattr(progress.Progress, "update", update)

@@ -297,15 +297,14 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
                 free_run, free_x0 = 0, math.nan
             flying = free_run >= n_flight
             clearance = cy - r - float(pre_surface(cx)) if flying else -math.inf
-            if decided:
-                pass  # the class is decided: only the bed's rest is awaited (below)
-            elif run.stop_at_rest and resting and t - rest_since >= run.rest_time:
-                reason = f"projectile at rest (speed < {v_rest:.3g} m/s) for {run.rest_time:g} s"
-            elif run.stop_when_left and (cx - r > scene.bed.width or cx + r < 0.0 or cy - r > top + 10 * p.diameter):
-                reason = LEFT_BIN
-            elif run.stop_at_ricochet and flying and (abs(cx - free_x0) >= ric_travel or clearance >= ric_clear):
-                reason = (f"ricochet: airborne for {abs(cx - free_x0) / r:.3g} r, bottom {clearance / r:.3g} r above the "
-                          "pre-impact surface")
+            if not decided:  # once decided, only the bed's rest is awaited (below)
+                if run.stop_at_rest and resting and t - rest_since >= run.rest_time:
+                    reason = f"projectile at rest (speed < {v_rest:.3g} m/s) for {run.rest_time:g} s"
+                elif run.stop_when_left and (cx - r > scene.bed.width or cx + r < 0.0 or cy - r > top + 10 * p.diameter):
+                    reason = LEFT_BIN
+                elif run.stop_at_ricochet and flying and (abs(cx - free_x0) >= ric_travel or clearance >= ric_clear):
+                    reason = (f"ricochet: airborne for {abs(cx - free_x0) / r:.3g} r, bottom {clearance / r:.3g} r "
+                              "above the pre-impact surface")
             if run.bed_rest_speed is not None and (reason is not None or decided):
                 # Decided: go on until the bed is at rest (its last frame is what the analysis reads).
                 if not decided:

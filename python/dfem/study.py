@@ -26,12 +26,14 @@ resumes what was interrupted):
 from __future__ import annotations
 
 import json
-import math
 import os
 import shutil
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from .sweep import file_complete, json_safe
 
 SCHEMA = "dfem.study/1"
 BED_LABELS = ("AA", "BB", "CC", "DD", "EE", "FF")
@@ -67,26 +69,8 @@ def _load(path: Path) -> dict:
 
 def _save(path: Path, data: dict) -> None:
     tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(data, indent=1, default=_json_default))
+    tmp.write_text(json.dumps(json_safe(data), indent=1))
     tmp.replace(path)
-
-
-def _json_default(x):
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if hasattr(x, "tolist"):
-        return x.tolist()
-    return str(x)
-
-
-def _bed_complete(path: Path) -> bool:
-    from .io import open_run
-
-    try:
-        with open_run(path) as b:
-            return str(b.attrs.get("status", "")).startswith("complete")
-    except Exception:  # noqa: BLE001 (absent, damaged or incomplete: not complete)
-        return False
 
 
 def study(out_dir, plan: StudyPlan | None = None, *, client=None, scheduler: str | None = None,
@@ -129,7 +113,7 @@ def study(out_dir, plan: StudyPlan | None = None, *, client=None, scheduler: str
             path = out / "beds" / f"{label}.h5"
             path.parent.mkdir(exist_ok=True)
             scene = from_dict({"bed": {"seed": int(seed)}}, base=base)
-            if _bed_complete(path):
+            if file_complete(path):
                 state = "complete before"
             else:
                 settle(scene, path, quiet=quiet, resume=path.exists())
@@ -176,7 +160,7 @@ def study(out_dir, plan: StudyPlan | None = None, *, client=None, scheduler: str
                     n_workers=n_workers, quiet=quiet)
         rows = read_results(d / "results.csv")
         return {"dir": str(d), "runs": rep.total, "ok": sum(r["status"] == "ok" for r in rows),
-                "failed": sum(r["status"] != "ok" for r in rows), "classes": _count(r.get("class") for r in rows)}
+                "failed": sum(r["status"] != "ok" for r in rows), "classes": dict(Counter(str(r.get("class")) for r in rows))}
 
     stage("map", lambda: sweeps("map", bed_paths, plan.map_angles, plan.map_speeds, plan.replicates, False))
     stage("series", lambda: sweeps("series", bed_paths[:1], plan.series_angles, plan.series_speeds, 1, True,
@@ -208,7 +192,7 @@ def study(out_dir, plan: StudyPlan | None = None, *, client=None, scheduler: str
             mpath = mdir / f"{row['run_id']}.json"
             if not mpath.exists():
                 m = measure(impact_record(out / "map" / "runs" / f"{row['run_id']}.h5"), only=("packing", "class", "crater"))
-                mpath.write_text(json.dumps(m, default=_json_default))
+                mpath.write_text(json.dumps(json_safe(m)))
             m = json.loads(mpath.read_text())
             m["bed_label"] = row["bed"]
             map_metrics.append(m)
@@ -236,9 +220,3 @@ def study(out_dir, plan: StudyPlan | None = None, *, client=None, scheduler: str
     _save(manifest_path, manifest)
     return manifest
 
-
-def _count(values) -> dict:
-    counts: dict = {}
-    for v in values:
-        counts[str(v)] = counts.get(str(v), 0) + 1
-    return counts

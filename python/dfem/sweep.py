@@ -595,14 +595,14 @@ def _sweep(specs, out_dir, distributed, client, scheduler, n_workers, retries, s
                        out_dir / RESULTS_CSV, rows, dashboard, behaviour)
 
 
-def _json_safe(x):
+def json_safe(x):
     """`x` with NaN as None and arrays as lists (for json.dumps)."""
     if isinstance(x, dict):
-        return {str(k): _json_safe(v) for k, v in x.items()}
+        return {str(k): json_safe(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
+        return [json_safe(v) for v in x]
     if hasattr(x, "tolist"):
-        return _json_safe(x.tolist())
+        return json_safe(x.tolist())
     if isinstance(x, float) and not math.isfinite(x):
         return None
     return x
@@ -647,7 +647,7 @@ def write_behaviour_map(out_dir) -> Path:
            "ricochet_classes": list(bm.ricochet_classes), "runs": len(rows),
            "projectile_radius_m": radius, "gravity_m_s2": gravity}
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(_json_safe(doc), indent=1))
+    tmp.write_text(json.dumps(json_safe(doc), indent=1))
     os.replace(tmp, path)
     kw = {} if radius is None else {"radius": radius, "gravity": gravity}
     fig = figures.behaviour_map_uncertain(bm, title=f"{len(rows)} runs ({out_dir.name})", **kw)

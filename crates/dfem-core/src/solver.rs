@@ -124,7 +124,8 @@ pub struct Simulation {
     v_next: Vec<Vec2>,
     time: f64,
     step: u64,
-    /// Reference offset of each node from its body's centroid, m (places rigid bodies' nodes).
+    /// Reference offset of each node from its body's centroid, m (places rigid bodies'
+    /// nodes; empty until a body is rigid).
     node_offset: Vec<Vec2>,
     /// Each body's polar moment as the model built it, kg m².
     inertia0: Vec<f64>,
@@ -175,6 +176,11 @@ pub struct Simulation {
     stats: Stats,
     prepared: bool,
     pool: std::sync::Arc<rayon::ThreadPool>,
+}
+
+/// Reference offset of each node from its body's centroid, m.
+fn node_offsets(model: &Model) -> Vec<Vec2> {
+    (0..model.x0.len()).map(|n| model.x0[n] - model.bodies[model.node_body[n] as usize].centroid0).collect()
 }
 
 /// Modulus of a contact pair: the harmonic mean; a rigid obstacle (infinite) takes the other's.
@@ -260,7 +266,7 @@ impl Simulation {
             x,
             time: 0.0,
             step: 0,
-            node_offset: (0..nn).map(|n| model.x0[n] - model.bodies[model.node_body[n] as usize].centroid0).collect(),
+            node_offset: if rigid.is_empty() { vec![] } else { node_offsets(&model) },
             inertia0: model.bodies.iter().map(|b| b.inertia).collect(),
             rigid,
             slot_force: vec![Vec2::zeros(); model.n_slots()],
@@ -504,9 +510,9 @@ impl Simulation {
                 // No stale element forces on a rigid body's nodes.
                 for &e in &body.elements {
                     let e = e as usize;
-                    let (lo, len) = if e < nt { (3 * e, 3) } else { (3 * nt + 4 * (e - nt), 4) };
-                    self.slot_force[lo..lo + len].fill(Vec2::zeros());
-                    self.slot_visc[lo..lo + len].fill(Vec2::zeros());
+                    let slots = self.model.slot(e, 0)..self.model.slot(e, 0) + self.model.element_len(e);
+                    self.slot_force[slots.clone()].fill(Vec2::zeros());
+                    self.slot_visc[slots].fill(Vec2::zeros());
                     if e >= nt {
                         self.quad_hg_visc[4 * (e - nt)..4 * (e - nt) + 4].fill(Vec2::zeros());
                     }
@@ -529,6 +535,9 @@ impl Simulation {
             self.body_info[b].inv_inertia = 1.0 / inertia;
             self.model.bodies[b].rigid = rigid;
             self.model.bodies[b].inertia = inertia;
+        }
+        if rigid && self.node_offset.is_empty() {
+            self.node_offset = node_offsets(&self.model);
         }
         self.rigid.rebuild(&self.model, states);
         self.update_shapes();
