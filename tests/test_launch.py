@@ -217,14 +217,14 @@ def test_an_impact_scene_that_changes_the_beds_materials_is_refused(tiny_bed, tm
 
 
 def test_a_run_ends_when_its_ricochet_is_decided_and_the_file_says_the_same(tiny_bed, tmp_path):
-    # 20 deg at 6 m/s skips off the tiny bed: the run stops once the flight has gone a diameter
+    # 25 deg at 6 m/s, from 1 mm above the bed, skips off the tiny bed: the run stops once the flight has gone a diameter
     # (the classifier's ricochet rule), well before run.duration, and the summary's class is
     # what the analysis reads from the stored track.
     from dfem.analysis.classify import classify_impact
     from dfem.analysis.geometry import free_surface_profile
     from dfem.records import impact_record
 
-    over = {"projectile": {"angle_deg": 20.0, "speed": 6.0, "aim_x": 0.02, "start_height": 0.003},
+    over = {"projectile": {"angle_deg": 25.0, "speed": 6.0, "aim_x": 0.02, "start_height": 0.001},
             "run": {"duration": 0.05}, "outputs": {"frame_interval": 0.05}}
     s = impact(tiny_bed, tmp_path / "skip.h5", from_dict(over, base=from_toml(TINY)), quiet=True)
     assert s["stop_reason"].startswith("ricochet") and s["class"] == "ricochet"
@@ -234,16 +234,16 @@ def test_a_run_ends_when_its_ricochet_is_decided_and_the_file_says_the_same(tiny
     c = classify_impact(rec.track, free_surface_profile(rec.vertices_pre, x0, x1), gravity=rec.gravity)
     assert c.label == "ricochet" and c.reason == s["class_reason"]
     # With the stop off it flies on (and lands or leaves) until another stop or the duration.
-    over["run"].update(stop_at_ricochet=False, duration=0.012)
+    over["run"].update(stop_at_ricochet=False, duration=s["simulated_time_s"] + 0.002)
     s2 = impact(tiny_bed, tmp_path / "on.h5", from_dict(over, base=from_toml(TINY)), quiet=True)
     assert not s2["stop_reason"].startswith("ricochet") and s2["simulated_time_s"] > s["simulated_time_s"]
 
 
 def test_an_impact_interrupted_in_flight_resumes_to_the_same_track_and_stop(tiny_bed, tmp_path, monkeypatch):
-    # Interrupted while the 20 deg / 6 m/s shot is airborne (the checkpoint then holds the flight
+    # Interrupted while the 25 deg / 6 m/s shot is airborne (the checkpoint then holds the flight
     # in progress) and an impulse launch (re-applied on resume): the resumed run stops at the same
     # sample, for the same reason, with the same track and summary class.
-    over = {"projectile": {"angle_deg": 20.0, "speed": 6.0, "aim_x": 0.02, "start_height": 0.003, "launch": "impulse"},
+    over = {"projectile": {"angle_deg": 25.0, "speed": 6.0, "aim_x": 0.02, "start_height": 0.001, "launch": "impulse"},
             "run": {"duration": 0.05}, "outputs": {"frame_interval": 0.05}}
     sc = from_dict(over, base=from_toml(TINY))
     whole = impact(tiny_bed, tmp_path / "whole.h5", sc, quiet=True)
@@ -323,7 +323,7 @@ def test_a_run_can_go_on_until_the_bed_is_at_rest_and_keeps_the_class_it_decided
     from dfem.analysis import measure
     from dfem.records import impact_record
 
-    over = {"projectile": {"angle_deg": 20.0, "speed": 6.0, "aim_x": 0.02, "start_height": 0.003},
+    over = {"projectile": {"angle_deg": 25.0, "speed": 6.0, "aim_x": 0.02, "start_height": 0.001},
             "run": {"duration": 0.05}, "outputs": {"frame_interval": 0.05}}
     stopped = impact(tiny_bed, tmp_path / "stop.h5", from_dict(over, base=from_toml(TINY)), quiet=True)
     over["run"]["bed_rest_speed"] = 2e-3

@@ -38,7 +38,7 @@ import core_scenes as cs  # noqa: E402
 
 from dfem import _core  # noqa: E402
 from dfem.bed import surface_height, surface_profile  # noqa: E402
-from dfem.impact import impact_model  # noqa: E402
+from dfem.impact import impact_model, impact_penalty_scale  # noqa: E402
 from dfem.io import open_run  # noqa: E402
 from dfem.projectile import launch  # noqa: E402
 from dfem.scene import from_dict, from_toml  # noqa: E402
@@ -133,12 +133,39 @@ def element_areas(x: np.ndarray, triangles: np.ndarray, quads: np.ndarray) -> np
 class Runner:
     """Steps a simulation in chunks and keeps the witnesses."""
 
-    def __init__(self, sim, result: Result, triangles, quads, box=None):
+    def __init__(self, sim, result: Result, triangles, quads, box=None, wall_top: float = math.inf):
         self.sim, self.r = sim, result
         self.tris, self.quads = np.asarray(triangles, dtype=np.int64).reshape(-1, 3), np.asarray(quads, dtype=np.int64).reshape(-1, 4)
         self.box = box  # (x_min, x_max, y_floor) of the bin, m, or None
+        self.wall_top = wall_top  # m: a grain may leave the bin over its walls, never through them
+        self.through_wall = 0  # grains that crossed a wall's line below its top
+        self.over_wall = 0  # grains that left over a wall
+        self.centroids = self._centroids()
         self.failed = False
         self.clock = time.perf_counter()
+
+    def _centroids(self) -> np.ndarray | None:
+        if self.box is None or not len(self.tris):
+            return None
+        return self.sim.positions[self.tris].mean(axis=1)
+
+    def _crossings(self) -> None:
+        """Counts the grains that left the bin's width since the last chunk, and whether
+        their centroid's straight path crossed the wall's line below the wall top."""
+        before, now = self.centroids, self._centroids()
+        if before is None or not np.isfinite(now).all():
+            return
+        x0, x1, _ = self.box
+        for wall, outside in ((x0, lambda x: x < x0), (x1, lambda x: x > x1)):
+            left = outside(now[:, 0]) & ~outside(before[:, 0])
+            for i in np.flatnonzero(left):
+                (xa, ya), (xb, yb) = before[i], now[i]
+                y = ya + (yb - ya) * (wall - xa) / (xb - xa)
+                if y < self.wall_top:
+                    self.through_wall += 1
+                else:
+                    self.over_wall += 1
+        self.centroids = now
 
     def run(self, until: float, chunk_time: float = 1e-4, each: Callable | None = None) -> bool:
         """Runs to time `until` (s); calls `each(sim)` after every chunk; False on a failure."""
@@ -158,6 +185,7 @@ class Runner:
 
     def _read(self) -> None:
         sim = self.sim
+        self._crossings()
         h = sim.energy_history(clear=True)["balance_relative"]
         if len(h):
             self.r.balance = max(self.r.balance, float(np.nanmax(h)) if np.isfinite(h).all() else math.inf)
@@ -173,10 +201,15 @@ class Runner:
         if self.box is None:
             r.inside = None
         elif r.finite and len(self.tris):
-            g = x[np.unique(self.tris)]
             tol = OVERLAP_LIMIT * GRAIN_SIZE
             x0, x1, y0 = self.box
-            r.inside = bool((g[:, 0] >= x0 - tol).all() and (g[:, 0] <= x1 + tol).all() and (g[:, 1] >= y0 - tol).all())
+            g = x[self.tris]  # (grains, 3, 2)
+            within = ((g[..., 0] >= x0 - tol) & (g[..., 0] <= x1 + tol)).all(axis=1)
+            # Inside: no grain through a wall, none below the floor; a grain that flew
+            # over a wall (an open bin) has left, as ejecta do.
+            r.inside = self.through_wall == 0 and bool((g[within][..., 1] >= y0 - tol).all())
+            if not math.isinf(self.wall_top):
+                r.checks.append(f"info: {self.over_wall} grains left over the walls, {self.through_wall} through them")
         else:
             r.inside = False
         r.steps, r.simulated_s = int(sim.step_count), float(sim.time)
@@ -396,7 +429,8 @@ def shot(speed: float, angle: float, *, aim: float = 0.07, start_height: float =
     _, prof = surface_profile(b["vertices"], sc.bed.width)
     plan = launch(sc, surface_y)
     model = impact_model(b["model"], sc, plan.start, float(np.nanmax(prof)) + sc.bed.wall_margin)
-    sim = make_simulation(model, sc, config={"threads": 1, **(config or {})})
+    # the contact stiffness an impact of dfem runs with (raised for fast or soft impacts)
+    sim = make_simulation(model, sc, config={"threads": 1, "penalty_scale": impact_penalty_scale(sc, model), **(config or {})})
     sim.set_gravity([0.0], [[0.0, -g]])
     sim.load_state(b["state"], allow_extension=True)
     pb = int(model.projectile_body)
@@ -420,8 +454,10 @@ def fire(name: str, sh: Shot, duration: float, extra: Callable | None = None, ex
 
     sample(sim)
     m = sh.model
-    run = Runner(sim, r, m.triangles, m.quads, box=(0.0, float(m.bin_width), 0.0))
-    run.run(duration, chunk_time=5e-5, each=sample)
+    wall_top = float(np.nanmax(m.obstacle_vertices[..., 1]))
+    run = Runner(sim, r, m.triangles, m.quads, box=(0.0, float(m.bin_width), 0.0), wall_top=wall_top)
+    # a sample at least every 0.25 mm of the disk's travel: a fast disk's dig lasts a tenth of a millisecond
+    run.run(duration, chunk_time=min(5e-5, 2.5e-4 / max(float(np.linalg.norm(sh.v0)), 1e-9)), each=sample)
     if run.failed:
         return run.finish()
     tr = np.array(track, dtype=float)
@@ -446,6 +482,16 @@ def fire(name: str, sh: Shot, duration: float, extra: Callable | None = None, ex
 
 def _digs(check, tr, sh, depth):
     check(depth > 0, f"it digs in ({depth * 1e3:.2f} mm below the surface)")
+
+
+def _deflected(check, tr, sh, depth):
+    # An oblique impact may dig in or ricochet (the class is the bed's answer, not the
+    # case's); either way the bed can only push: the disk's vertical velocity ends above
+    # its launch value, and its bottom never reaches the floor.
+    vy0, vy1 = float(sh.v0[1]), float(tr[-1, 4])
+    check(vy1 > vy0 + 0.1 * abs(vy0), f"the bed pushed it up (v_y {vy0:.2f} -> {vy1:.2f} m/s)")
+    lowest = float(tr[:, 2].min()) - sh.radius
+    check(lowest > 0.0, f"it stays above the floor (bottom at {lowest * 1e3:.1f} mm; {depth * 1e3:.2f} mm below the surface)")
 
 
 def _shallow(check, tr, sh, depth):
@@ -505,13 +551,19 @@ def _modulus(factor: float, name: str) -> Result:
     ref = shot(5.0, 30.0)
 
     def extra(check, tr, sh_, depth):
-        # Element and grain-grain contact limits scale as 1 / sqrt(E); the stiffest
-        # pair in use decides the contact limit, so the step scales about so too.
-        ratio = sh.sim.dt / ref.sim.dt
+        # The grains' element limit scales as 1 / sqrt(E): stiffer grains set a limit
+        # sqrt(10) times shorter; softer ones a longer one, so the disk's elements set it.
+        # (The step is the smaller of that and the contact's limit, whose penalty a soft
+        # bed raises for the impact.)
+        st, st0 = sh.sim.stable_step, ref.sim.stable_step
+        ratio = st["element"] / st0["element"]
         if factor > 1:
-            check(0.25 < ratio < 0.35, f"the step shrinks {1 / ratio:.2f} times (sqrt(10) = 3.16 in theory)")
+            theory = factor**-0.5
+            check(abs(ratio / theory - 1) < 0.02, f"the element limit scales {ratio:.3f} times ({theory:.3f} in theory)")
         else:
-            check(ratio >= 1.0, f"the step grows {ratio:.2f} times")
+            by_disk = st["element_index"] >= len(sh.model.triangles)
+            check(by_disk and ratio >= 1.0, f"the disk's elements set the element limit ({ratio:.3f} times the default bed's)")
+        check.r.checks.append(f"info: the step is {sh.sim.dt / ref.sim.dt:.2f} times the default bed's")
     return fire(name, sh, 0.008, extra)
 
 
@@ -579,7 +631,8 @@ def shake_table() -> Result:
     times, acc = _core.shake_schedule()
     sim.set_gravity(times + t0, acc)
     top0 = float(sim.positions[:, 1].max())
-    run = Runner(sim, r, m.triangles, m.quads, box=(0.0, float(m.bin_width), 0.0))
+    wall_top = float(np.nanmax(m.obstacle_vertices[..., 1]))
+    run = Runner(sim, r, m.triangles, m.quads, box=(0.0, float(m.bin_width), 0.0), wall_top=wall_top)
     run.run(t0 + float(times[-1]) + 0.05, chunk_time=1e-3)
     if not run.failed:
         check = Check(r)
@@ -603,11 +656,11 @@ CASES: dict[str, tuple[Callable[[], Result], bool]] = {
     "impact_20_90": (impact_case("20 m/s head-on", 20.0, 90.0, 0.004, _straight_down), True),
     "impact_30_90": (impact_case("30 m/s head-on", 30.0, 90.0, 0.003, _straight_down), False),
     "impact_50_90": (impact_case("50 m/s head-on", 50.0, 90.0, 0.002, _straight_down), False),
-    "impact_20_30": (impact_case("20 m/s at 30 deg", 20.0, 30.0, 0.004, _digs, aim=0.04), False),
-    "impact_30_45": (impact_case("30 m/s at 45 deg", 30.0, 45.0, 0.003, _digs, aim=0.04), False),
-    "impact_50_90_penalty_4": (impact_case("50 m/s head-on, penalty_scale 4", 50.0, 90.0, 0.002, _straight_down,
-                                           scene={"numerics": {"penalty_scale": 4.0}}), False),
-    "impact_50_30": (impact_case("50 m/s at 30 deg", 50.0, 30.0, 0.002, _digs, aim=0.04), False),
+    "impact_20_30": (impact_case("20 m/s at 30 deg", 20.0, 30.0, 0.004, _deflected, aim=0.04), False),
+    "impact_30_45": (impact_case("30 m/s at 45 deg", 30.0, 45.0, 0.003, _deflected, aim=0.04), False),
+    "impact_50_90_penalty_4": (impact_case("50 m/s head-on, penalty_scale 4 set by hand", 50.0, 90.0, 0.002, _straight_down,
+                                           scene={"numerics": {"penalty_scale": 4.0, "impact_overlap": 0.0}}), False),
+    "impact_50_30": (impact_case("50 m/s at 30 deg", 50.0, 30.0, 0.002, _deflected, aim=0.04), False),
     "graze_5": (impact_case("graze 5 m/s at 5 deg", 5.0, 5.0, 0.008, _shallow, start_height=0.0005, aim=0.05), False),
     "graze_10": (impact_case("graze 5 m/s at 10 deg", 5.0, 10.0, 0.008, _shallow, start_height=0.001, aim=0.05), False),
     "graze_10_fast": (impact_case("graze 20 m/s at 10 deg", 20.0, 10.0, 0.003, _shallow, start_height=0.001, aim=0.04), False),

@@ -111,6 +111,37 @@ def impact_model(bed_model: ModelInfo, scene: Scene, start: tuple[float, float],
     )
 
 
+def impact_penalty_scale(scene: Scene, model: ModelInfo) -> float:
+    """The contact stiffness an impact runs with, as a multiple of 0.1 E t (see
+    ``numerics.penalty_scale``): the scene's, or more when the launch is fast or the
+    materials soft enough that the disk would sink into the first grain it meets by more
+    than ``numerics.impact_overlap`` of the median grain's inradius.
+
+    The estimate is the undamped point-mass one: the disk at speed v meeting one free
+    grain of mass m (the pair's reduced mass mu) through the linear penalty k overlaps it
+    by v sqrt(mu / k), so the penalty that keeps that overlap at f r is
+    k = mu (v / (f r))^2. The grains behind the first one make the real overlap larger
+    (about 1.4 times, measured on the small bed at 20-50 m/s), which the default
+    f = 0.1 of the inradius leaves well inside the engine's limit (max_penetration_fraction).
+    Stiffer contact costs steps: the stable increment falls as 1/sqrt(penalty)."""
+    n = scene.numerics
+    if n.impact_overlap == 0 or len(model.triangles) == 0:
+        return n.penalty_scale
+    x = model.nodes0[model.triangles]  # (grains, 3, 2) reference shapes
+    e1, e2 = x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]
+    area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    perimeter = np.linalg.norm(x - np.roll(x, -1, axis=1), axis=2).sum(axis=1)
+    inradius, area = float(np.median(2.0 * area / perimeter)), float(np.median(area))
+    g, d = scene.materials.grain, scene.materials.disk
+    t = float(model.thickness)
+    m = g.density * area * t
+    big_m = d.density * math.pi * (0.5 * scene.projectile.diameter) ** 2 * t
+    mu = m * big_m / (m + big_m)
+    k1 = 0.1 * 2.0 * g.youngs_modulus * d.youngs_modulus / (g.youngs_modulus + d.youngs_modulus) * t
+    needed = mu * (scene.projectile.speed / (n.impact_overlap * inradius)) ** 2 / k1
+    return max(n.penalty_scale, needed)
+
+
 def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *, quiet: bool = False, resume: bool = False) -> dict:
     """Fires the projectile of `scene` (default: the bed's own scene) into the
     settled bed of `bed_path` and writes the impact file `path`; returns its summary.
@@ -210,7 +241,8 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         free_run, free_x0 = 0, math.nan
         decided_at, decided, bed_rest_since = math.nan, "", math.nan
     grains_rigid = scene.bed.grains_rigid if scene.run.grains_rigid is None else scene.run.grains_rigid
-    sim = started(writer, lambda: make_simulation(model, scene, grains_rigid=grains_rigid))
+    penalty = impact_penalty_scale(scene, model)
+    sim = started(writer, lambda: make_simulation(model, scene, grains_rigid=grains_rigid, config={"penalty_scale": penalty}))
     p = scene.projectile
     pb = int(model.projectile_body)
     r = 0.5 * p.diameter
@@ -328,7 +360,8 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
     if decided:
         keep = np.asarray(tr["time"]) <= decided_at + 1e-12
         tr = {k: np.asarray(v)[keep] for k, v in tr.items()}
-    summary = _impact_summary(scene, sim, tr, plan, pre_surface, first_contact, decided or reason, time.monotonic() - wall0)
+    summary = _impact_summary(scene, sim, tr, plan, pre_surface, first_contact, decided or reason, time.monotonic() - wall0,
+                              penalty)
     summary["stop_reason"] = reason
     summary["decided_at_s"] = decided_at if decided else None
     summary["class_decided_by"] = decided or None
@@ -370,7 +403,7 @@ def contact_velocity(time, position, velocity, in_contact, touch_y: float, g: fl
 
 
 def _impact_summary(scene: Scene, sim: _core.Simulation, track: dict, plan: Launch, pre_surface, first_contact: float,
-                    reason: str, wall: float) -> dict:
+                    reason: str, wall: float, penalty: float) -> dict:
     r = 0.5 * scene.projectile.diameter
     p = scene.projectile
     pos = np.asarray(track["position"])
@@ -423,6 +456,8 @@ def _impact_summary(scene: Scene, sim: _core.Simulation, track: dict, plan: Laun
         "stable_step": dict(sim.stable_step),
         "energy_balance_relative": history_balance,
         "max_overlap_fraction": float(sim.stats["max_depth_fraction_run"]),
+        # the contact stiffness the impact ran with, as a multiple of 0.1 E t (impact_penalty_scale)
+        "penalty_scale": penalty,
         "engine_time_s": dict(sim.stats["times"]),
         "energies": dict(sim.energies),
     }

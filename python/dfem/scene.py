@@ -248,6 +248,9 @@ class Numerics:
     element_law: str = "svk"  #: "svk" or "corotational"
     threads: int = 0  #: worker threads (0: all cores)
     max_penetration_fraction: float = 0.5  #: of the smaller element's inradius
+    #: overlap (share of the median grain's inradius) an impact's contact stiffness is sized
+    #: for: a faster or softer impact raises the penalty above penalty_scale (0: never)
+    impact_overlap: float = 0.1
     bulk_viscosity_linear: float = 0.06
     hourglass_coefficient: float = 0.05
     hourglass_damping: float = 0.1
@@ -434,6 +437,7 @@ _RULES: dict[str, tuple[str, Any]] = {
     "numerics.element_law": ("must be 'svk' or 'corotational'", lambda v: v in ("svk", "corotational")),
     "numerics.threads": ("must be an integer in [0, 1024]", lambda v: isinstance(v, int) and 0 <= v <= 1024),
     "numerics.max_penetration_fraction": ("must be finite and > 0", _positive),
+    "numerics.impact_overlap": ("must be finite and >= 0 (0: the penalty stays penalty_scale)", _nonneg),
     "numerics.bulk_viscosity_linear": ("must be finite and >= 0", _nonneg),
     "numerics.hourglass_coefficient": ("must be finite and >= 0", _nonneg),
     "numerics.hourglass_damping": ("must be finite and >= 0", _nonneg),

@@ -31,7 +31,7 @@ impl Default for Effects {
 /// (boundary segments always use node to face).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum NarrowPhase {
-    /// Separating axis with the incident edge clipped to the reference face (default: measured the most robust; its energy can jump when the incident edge changes).
+    /// Separating axis with the incident edge clipped to the reference face, its clip ends the reference vertices (default: measured the most robust; its energy can jump when the incident edge changes).
     Sat,
     /// Every vertex inside the other against its nearest face (energy continuous; loses the face's depth where corners meet).
     NodeToFace,

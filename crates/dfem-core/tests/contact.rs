@@ -174,13 +174,39 @@ fn separating_axis_and_parry_manifolds_agree() {
             continue;
         }
         both += 1;
-        // Same minimum-penetration normal (from B to A) and depth.
-        let (ns, np) = (sat.as_slice()[0].normal, parry.as_slice()[0].normal);
-        if ns.dot(&np) > 1.0 - 1e-9 && (ds - dp).abs() < 1e-9 * 3e-3 {
-            agree += 1;
+        // Same minimum-penetration normal (from B to A) and depth. The separating axis's
+        // are its points along the reference normal, or a clip end's depth there (its
+        // own is below the incident edge, `sqrt(stiffness)` times less).
+        let along = sat.as_slice().iter().find(|p| p.stiffness == 1.0);
+        let ds = sat.as_slice().iter().map(|p| p.depth * p.stiffness.sqrt()).fold(0.0, f64::max);
+        if let Some(p) = along {
+            if p.normal.dot(&parry.as_slice()[0].normal) > 1.0 - 1e-9 && (ds - dp).abs() < 1e-9 * 3e-3 {
+                agree += 1;
+            }
+        } else {
+            both -= 1; // two clip ends: no point carries the reference normal
         }
     }
     assert!(both > 200, "too few overlapping cases ({both})");
     // Deep, nearly symmetric overlaps can pick different but equally deep faces.
     assert!(agree as f64 > 0.97 * both as f64, "agreement in {agree} of {both} overlapping cases");
+}
+
+/// Where corners meet, the reference face is the shallow one even when the other face's
+/// depth is within the pipeline's tolerance of it: the apex of a grain 0.03 µm into the
+/// bottom face of its neighbour, whose corner lies 0.66 µm past the apex's vertical side
+/// (the event that stored 30 times a pile's contact energy in one step).
+#[test]
+fn corner_past_corner_takes_the_shallow_face() {
+    let leg = 3e-3;
+    let a = Polygon::new(&right_triangle(Vec2::zeros(), leg, 0.0)); // apex at (0, leg)
+    let corner = Vec2::new(0.66e-6, leg - 0.03e-6); // B's right-angle-side corner
+    let b = Polygon::new(&right_triangle(corner - Vec2::new(leg, 0.0), leg, 0.0));
+    let inradius = leg * leg / (2.0 * leg + leg * 2f64.sqrt());
+    let m = polygon_polygon(&a, &b, 1e-3 * inradius);
+    assert!(!m.is_empty(), "the apex overlaps the face");
+    for p in m.as_slice() {
+        assert!((p.depth - 0.03e-6).abs() < 1e-9, "depth {:e} m, the overlap is 3e-8 m", p.depth);
+        assert!(p.normal.y.abs() > 1.0 - 1e-9, "normal {:?}: the bottom face's", p.normal);
+    }
 }

@@ -25,58 +25,61 @@ fn momentum(sim: &Simulation) -> Vec2 {
     sim.velocities().iter().enumerate().map(|(i, v)| m.mass[i] * v).sum()
 }
 
+/// Two wedges meeting apex to apex at 2 m/s, frictionless and undamped, with `offset` (m)
+/// and `turn` (rad) between them: (kinetic energy at the start, kinetic + strain energy
+/// at the end, J; what of their difference the ledger does not report, J).
+fn apex_collision(offset: f64, turn: f64) -> (f64, f64, f64) {
+    let mut s = SceneBuilder::new();
+    let a = s.grain(wedge(Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), 1e-3), false);
+    let d = Vec2::new(-turn.cos(), turn.sin());
+    let b = s.grain(wedge(Vec2::new(5e-5, offset), d, 1.2e-3), false);
+    s.interaction(0.0, 1.0);
+    let mut cfg = Config::default();
+    cfg.effects = elastic_effects(false);
+    let mut sim = s.build(cfg);
+    sim.set_body_velocity(a, Vec2::new(1.0, 0.0), 0.0).unwrap();
+    sim.set_body_velocity(b, Vec2::new(-1.0, 0.0), 0.0).unwrap();
+    let (p0, e0) = (momentum(&sim), kinetic(&sim));
+    let (mut touched, mut apart) = (false, false);
+    for _ in 0..400 {
+        sim.step(50).unwrap_or_else(|e| panic!("offset {offset:e}, turn {turn}: {e}"));
+        touched |= sim.stats().max_depth_run > 0.0;
+        if touched && sim.stats().contact_points == 0 && sim.stats().pairs == 0 {
+            apart = true;
+            break;
+        }
+    }
+    assert!(touched, "offset {offset:e}, turn {turn}: the grains never met");
+    // Contact forces are equal and opposite: momentum to round-off.
+    let dp = (momentum(&sim) - p0).norm();
+    let scale = 2600.0 * L * 1e-3 * 1.0; // grain a's mass times its speed
+    assert!(dp < 1e-9 * scale, "offset {offset:e}, turn {turn}: momentum changed by {dp:e}");
+    // Bounced back or deflected sideways, they end apart, beyond the list's skin.
+    assert!(apart, "offset {offset:e}, turn {turn}: still together after {} steps", sim.step_count());
+    let e1 = sim.energies().kinetic + sim.energies().strain;
+    (e0, e1, (e1 - e0) - sim.energies().balance_error)
+}
+
+const OFFSETS: [f64; 5] = [0.0, 1e-12, 1e-7, 1e-5, 3e-4];
+const TURNS: [f64; 4] = [0.0, 0.2, 0.785, 1.3];
+
 #[test]
 fn corner_on_corner_collisions_keep_momentum_and_energy() {
     // Apex against apex, exactly aligned and with offsets from round-off size to a
     // tenth of the grain, at several relative turns: the manifold's normal is
     // ambiguous there, and switches from step to step.
-    let mut cases = 0;
-    for &offset in &[0.0, 1e-12, 1e-7, 1e-5, 3e-4] {
-        for &turn in &[0.0f64, 0.2, 0.785, 1.3] {
-            let mut s = SceneBuilder::new();
-            let a = s.grain(wedge(Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), 1e-3), false);
-            let d = Vec2::new(-turn.cos(), turn.sin());
-            let b = s.grain(wedge(Vec2::new(5e-5, offset), d, 1.2e-3), false);
-            s.interaction(0.0, 1.0);
-            let mut cfg = Config::default();
-            cfg.effects = elastic_effects(false);
-            let mut sim = s.build(cfg);
-            sim.set_body_velocity(a, Vec2::new(1.0, 0.0), 0.0).unwrap();
-            sim.set_body_velocity(b, Vec2::new(-1.0, 0.0), 0.0).unwrap();
-            let (p0, e0) = (momentum(&sim), kinetic(&sim));
-            let (mut touched, mut apart) = (false, false);
-            for _ in 0..400 {
-                sim.step(50).unwrap_or_else(|e| panic!("offset {offset:e}, turn {turn}: {e}"));
-                touched |= sim.stats().max_depth_run > 0.0;
-                if touched && sim.stats().contact_points == 0 && sim.stats().pairs == 0 {
-                    apart = true;
-                    break;
-                }
-            }
-            assert!(touched, "offset {offset:e}, turn {turn}: the grains never met");
-            // Contact forces are equal and opposite: momentum to round-off.
-            let dp = (momentum(&sim) - p0).norm();
-            let scale = 2600.0 * L * 1e-3 * 1.0; // grain a's mass times its speed
-            assert!(dp < 1e-9 * scale, "offset {offset:e}, turn {turn}: momentum changed by {dp:e}");
-            // Frictionless and undamped: kinetic plus strain energy is kept, up to what the
-            // manifold does at an apex (aligned within a micron: measured 1.2-2.3 %, the same
-            // at a third of the step; 0.9 % or less otherwise). There the clipped point on the
-            // incident edge is pushed along the reference face's normal, not along the gradient
-            // of its depth, so the force is not quite conservative. Whatever is not kept, the
-            // ledger reports as its balance error.
-            let e1 = sim.energies().kinetic + sim.energies().strain;
-            // Node to face: measured up to 4.1 % for apexes aligned within a micron at a
-            // 0.2 rad turn (the separating-axis point takes over while the tips cross).
-            let tol = if offset < 1e-6 && turn < 0.5 { 0.05 } else { 0.01 };
-            assert!((e1 - e0).abs() < tol * e0, "offset {offset:e}, turn {turn}: energy {e0:e} -> {e1:e} J");
-            let unreported = (e1 - e0) - sim.energies().balance_error;
+    for &offset in &OFFSETS {
+        for &turn in &TURNS {
+            let (e0, e1, unreported) = apex_collision(offset, turn);
+            // Frictionless and undamped: kinetic plus strain energy is kept within 1 %
+            // (measured 0.6 % at most, 0.04 % aligned). Aligned apexes were the hard part:
+            // while clip ends were pushed along the reference face's normal, not along the
+            // gradient of their depth, they lost 1.2-1.4 % at any step (see `narrow_phase`).
+            // Whatever is not kept, the ledger reports as its balance error.
+            assert!((e1 - e0).abs() < 0.01 * e0, "offset {offset:e}, turn {turn}: energy {e0:e} -> {e1:e} J");
             assert!(unreported.abs() < 1e-3 * e0, "offset {offset:e}, turn {turn}: {unreported:e} J not in the balance");
-            // Bounced back or deflected sideways, they end apart, beyond the list's skin.
-            assert!(apart, "offset {offset:e}, turn {turn}: still together after {} steps", sim.step_count());
-            cases += 1;
         }
     }
-    assert_eq!(cases, 20);
 }
 
 #[test]

@@ -80,6 +80,8 @@ pub struct PointState {
     pub damping_force: f64,
     /// Tangential spring elongation carried from the previous step, m.
     pub xi: Vec2,
+    /// Factor on the normal penalty at this point ([`crate::contact::ManifoldPoint::stiffness`]).
+    pub stiffness: f64,
 }
 
 /// The law's result at one point.
@@ -100,7 +102,7 @@ impl PairLaw {
     /// total normal force never pulls: `max(k_n d + f_damping, 0)`.
     #[inline(always)]
     pub fn force(&self, s: &PointState, dt: f64, friction: bool) -> PointForce {
-        let fe = self.kn * s.depth;
+        let fe = self.kn * s.stiffness * s.depth;
         let fnt = (fe + s.damping_force).max(0.0);
         let mut out = PointForce { fn_elastic: fe, fn_total: fnt, ft: Vec2::zeros(), xi: Vec2::zeros() };
         if friction && self.friction > 0.0 {
@@ -173,7 +175,7 @@ mod tests {
     #[test]
     fn friction_saturates_on_the_coulomb_cone() {
         let law = PairLaw { kn: 1e6, kt: 8e5, friction: 0.5, damping_ratio: 0.0 };
-        let s = PointState { depth: 1e-6, normal: Vec2::new(0.0, 1.0), v_rel: Vec2::new(1.0, 0.0), damping_force: 0.0, xi: Vec2::zeros() };
+        let s = PointState { depth: 1e-6, normal: Vec2::new(0.0, 1.0), v_rel: Vec2::new(1.0, 0.0), damping_force: 0.0, xi: Vec2::zeros(), stiffness: 1.0 };
         let f = law.force(&s, 1e-3, true);
         assert!((f.ft.norm() - 0.5 * 1.0).abs() < 1e-12);
         assert!(f.ft.x < 0.0);

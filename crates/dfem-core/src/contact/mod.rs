@@ -166,6 +166,8 @@ pub struct ManifoldPoint {
     pub on_b: EdgeWeights,
     /// The vertex that makes this contact: `owner << 3 | local index`, owner 0 = A, 1 = B.
     pub key: u8,
+    /// Factor on the pair's penalty at this point (1 but for a clip end, see `narrow_phase`).
+    pub stiffness: f64,
 }
 
 /// Up to [`MAX_POINTS`] points between two shapes. Built once per candidate pair

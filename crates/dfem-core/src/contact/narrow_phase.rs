@@ -2,10 +2,19 @@
 //! half-planes). Measurements behind the choices: `docs/contact.md`.
 //!
 //! **Clipping** (the default for polygon pairs, `polygon_polygon_into`): after a
-//! separating-axis test, the reference face is the edge of least penetration,
-//! the incident edge the other's most opposed edge; clipping it to the reference
-//! face's side planes gives at most two points. Robust on every hard case; its
-//! stored energy can jump when the incident edge changes.
+//! separating-axis test, the reference face is the edge of least penetration (the
+//! shallow one where corners meet, see `reference_on_b`), the incident edge the
+//! other's most opposed edge; clipping it to the reference face's side planes gives
+//! at most two points. An incident vertex inside the slab is pushed along the face's
+//! normal at its depth below it. A clip end is the reference vertex at that side
+//! plane, pushed out of the incident edge along the edge's normal at its depth `d`
+//! below it, with the penalty raised by `1 / cos^2` of the angle between edge and
+//! face (up to 37 degrees): its energy `k (d / cos)^2 / 2` is the depth along the face's normal where
+//! the edge crosses the side plane, so nothing jumps when an incident vertex leaves
+//! the slab and the clip end takes over, and its force is the gradient of that
+//! energy at a fixed angle (exact for sliding; the angle's own change is
+//! neglected). Robust on every hard case; its stored energy can jump when the
+//! incident edge changes.
 //!
 //! **Node to face** (`polygon_polygon_nodes_into`; always for boundary
 //! segments): every vertex of one shape inside the other is a contact point,
@@ -123,8 +132,8 @@ pub fn separation(a: &Polygon, b: &Polygon) -> (f64, u8) {
 
 /// Clipped contact manifold of two overlapping convex polygons (empty if separated).
 ///
-/// `tol` (m) is how much deeper A's best face may be than B's and still be
-/// preferred as the reference face.
+/// `tol` (m) bounds how much deeper A's best face may be than B's and still be
+/// preferred as the reference face (see `reference_on_b`).
 pub fn polygon_polygon(a: &Polygon, b: &Polygon, tol: f64) -> Manifold {
     polygon_polygon_cached(a, b, tol, &mut NO_AXIS.clone())
 }
@@ -158,7 +167,19 @@ fn inside_depth(q: &Polygon, p: Vec2) -> (f64, usize) {
 fn push_node_face(out: &mut Manifold, vertex_on_a: bool, vertex: u8, face: EdgeWeights, n: Vec2, d: f64) {
     let at_vertex = EdgeWeights { i: vertex, j: vertex, t: 0.0 };
     let (normal, on_a, on_b) = if vertex_on_a { (n, at_vertex, face) } else { (-n, face, at_vertex) };
-    out.push(ManifoldPoint { normal, depth: d, on_a, on_b, key: ((!vertex_on_a as u8) << 3) | vertex });
+    out.push(ManifoldPoint { normal, depth: d, on_a, on_b, key: ((!vertex_on_a as u8) << 3) | vertex, stiffness: 1.0 });
+}
+
+/// Whether B's best face is the reference: when it is shallower than A's by more than
+/// `tol` (m) and by more than a tenth of its own depth. The hysteresis keeps the
+/// reference from flipping between two faces of nearly equal depth (flush faces); it is
+/// relative so that where corners meet, and one face's depth is far below the other's
+/// (a corner just past the other's corner), the shallow face always wins: an absolute
+/// tolerance larger than the overlap itself took the deep face and stored up to 30
+/// times the contact's energy in one step.
+#[inline(always)]
+fn reference_on_b(sa: f64, sb: f64, tol: f64) -> bool {
+    sb > sa + tol.min(-0.1 * sb)
 }
 
 /// The separating-axis test of two polygons with the cached axis: `None` if an axis
@@ -225,7 +246,7 @@ pub fn polygon_polygon_slab_into(a: &Polygon, b: &Polygon, tol: f64, axis: &mut 
     let Some((ea, sa, eb, sb)) = overlapping(a, b, axis) else {
         return;
     };
-    let flip = sb > sa + tol;
+    let flip = reference_on_b(sa, sb, tol);
     let (rp, ip, re) = if flip { (b, a, eb) } else { (a, b, ea) };
     let n = rp.normal[re];
     let (ri, rj) = (re, next(re, rp.n));
@@ -244,7 +265,7 @@ pub fn polygon_polygon_slab_into(a: &Polygon, b: &Polygon, tol: f64, axis: &mut 
     let inc_owner_b = !flip;
     let push = |out: &mut Manifold, on_inc: EdgeWeights, on_ref: EdgeWeights, key: u8, depth: f64| {
         let (normal, on_a, on_b) = if flip { (n, on_inc, on_ref) } else { (-n, on_ref, on_inc) };
-        out.push(ManifoldPoint { normal, depth, on_a, on_b, key });
+        out.push(ManifoldPoint { normal, depth, on_a, on_b, key, stiffness: 1.0 });
     };
     for k in 0..ip.n {
         let k1 = next(k, ip.n);
@@ -378,8 +399,7 @@ pub fn polygon_polygon_into(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8, o
     let Some((ea, sa, eb, sb)) = overlapping(a, b, axis) else {
         return;
     };
-    // Reference on B when B's face is clearly shallower.
-    let flip = sb > sa + tol;
+    let flip = reference_on_b(sa, sb, tol);
     let (rp, ip, re) = if flip { (b, a, eb) } else { (a, b, ea) };
     let n = rp.normal[re];
     let mut ie = 0;
@@ -430,14 +450,37 @@ pub fn polygon_polygon_into(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8, o
         if sep >= 0.0 {
             return;
         }
-        let mu = ((s1 + lambda * ds) * inv_len).clamp(0.0, 1.0);
-        let on_inc = EdgeWeights { i: ii as u8, j: ij as u8, t: lambda.clamp(0.0, 1.0) };
-        let on_ref = EdgeWeights { i: ri as u8, j: rj as u8, t: mu };
         // Owner of the keyed vertex: the reference shape or the incident one.
         let owner_is_b = if ref_vertex { flip } else { !flip };
         let key = ((owner_is_b as u8) << 3) | vertex as u8;
+        if ref_vertex {
+            // A clip end: the reference vertex behind the incident edge, pushed out along
+            // that edge's normal at its depth below it, spread on the edge at its unclamped
+            // projection (see the module docs).
+            let m = ip.normal[ii];
+            let r = rp.v[vertex];
+            let e = v2 - v1;
+            let d = -(r - v1).dot(&m);
+            if d <= 0.0 {
+                return;
+            }
+            let on_inc = EdgeWeights { i: ii as u8, j: ij as u8, t: (r - v1).dot(&e) / e.norm_squared() };
+            let on_ref = EdgeWeights { i: vertex as u8, j: vertex as u8, t: 0.0 };
+            let (normal, on_a, on_b) = if flip { (-m, on_inc, on_ref) } else { (m, on_ref, on_inc) };
+            // Stiffer by 1 / cos^2 of the angle between the edge and the face: the energy
+            // k (d / cos)^2 / 2 is the clip end's (continuous where an incident vertex
+            // hands over to it), and its force the gradient of that energy at fixed angle.
+            // The angle is capped at 37 degrees: the factor stays within 1 / 0.8^2, the
+            // margin the default safety factor leaves the contact's stable step.
+            let c = (-n.dot(&m)).max(0.8);
+            out.push(ManifoldPoint { normal, depth: d, on_a, on_b, key, stiffness: 1.0 / (c * c) });
+            return;
+        }
+        let mu = ((s1 + lambda * ds) * inv_len).clamp(0.0, 1.0);
+        let on_inc = EdgeWeights { i: ii as u8, j: ij as u8, t: lambda.clamp(0.0, 1.0) };
+        let on_ref = EdgeWeights { i: ri as u8, j: rj as u8, t: mu };
         let (normal, on_a, on_b) = if flip { (n, on_inc, on_ref) } else { (-n, on_ref, on_inc) };
-        out.push(ManifoldPoint { normal, depth: -sep, on_a, on_b, key });
+        out.push(ManifoldPoint { normal, depth: -sep, on_a, on_b, key, stiffness: 1.0 });
     };
     if count == 2 {
         push(ends[0].0, ends[0].1, ends[0].2, out);
@@ -463,7 +506,7 @@ pub fn polygon_polygon_into(a: &Polygon, b: &Polygon, tol: f64, axis: &mut u8, o
             let on_ref = EdgeWeights { i: ri as u8, j: rj as u8, t: mu };
             let key = (((!flip) as u8) << 3) | k as u8;
             let (normal, on_a, on_b) = if flip { (n, on_inc, on_ref) } else { (-n, on_ref, on_inc) };
-            out.push(ManifoldPoint { normal, depth: -d, on_a, on_b, key });
+            out.push(ManifoldPoint { normal, depth: -d, on_a, on_b, key, stiffness: 1.0 });
         }
     }
 }
@@ -485,6 +528,7 @@ pub fn polygon_half_plane(a: &Polygon, origin: Vec2, normal: Vec2) -> Manifold {
             on_a: EdgeWeights { i: i as u8, j: i as u8, t: 0.0 },
             on_b: EdgeWeights::default(),
             key: i as u8,
+            stiffness: 1.0,
         });
     }
     out

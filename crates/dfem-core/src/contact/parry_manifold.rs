@@ -106,7 +106,7 @@ pub fn polygon_polygon_parry(a: &Polygon, b: &Polygon) -> Manifold {
         let (va, da) = nearest_vertex(a, p_a);
         let (vb, db) = nearest_vertex(b, p_b);
         let key = if da <= db { va as u8 } else { (1 << 3) | vb as u8 };
-        out.push(ManifoldPoint { normal: n1, depth: -c.dist, on_a, on_b, key });
+        out.push(ManifoldPoint { normal: n1, depth: -c.dist, on_a, on_b, key, stiffness: 1.0 });
     }
     out
 }

@@ -245,7 +245,9 @@ impl NarrowContext<'_> {
                     mob.w[pi][qi] = w;
                 }
             }
-            manifold_damping(&mob, &depth, &vn, law.damping_ratio, law.kn, self.dt)
+            // A clip end's stiffer point (see `narrow_phase`) raises the manifold's stiffness.
+            let stiffness = points.iter().map(|p| p.stiffness).sum::<f64>() / n as f64;
+            manifold_damping(&mob, &depth, &vn, law.damping_ratio, law.kn * stiffness, self.dt)
         } else {
             [0.0; MAX_POINTS]
         };
@@ -266,7 +268,7 @@ impl NarrowContext<'_> {
                     }
                 }
                 if inv_m > 0.0 {
-                    local_force[k] = local_damping(local[k], inv_m, self.local_damping, law.kn, self.dt);
+                    local_force[k] = local_damping(local[k], inv_m, self.local_damping, law.kn * points[k].stiffness, self.dt);
                 }
             }
         }
@@ -290,7 +292,7 @@ impl NarrowContext<'_> {
                     xi = h.xi;
                 }
             }
-            let state = PointState { depth: pt.depth, normal: pt.normal, v_rel: v_rel[k], damping_force: damping[k], xi };
+            let state = PointState { depth: pt.depth, normal: pt.normal, v_rel: v_rel[k], damping_force: damping[k], xi, stiffness: pt.stiffness };
             let f = law.force(&state, self.dt, friction);
             if friction {
                 hist[n_hist] = History { key: pt.key, xi: f.xi };
