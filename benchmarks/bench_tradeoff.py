@@ -85,6 +85,7 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--duration", type=float, default=0.04)
     args = ap.parse_args()
+    from dfem._core import SimulationError
     from dfem.cli import packaged_small_bed
     from dfem.scene import from_dict, preset
 
@@ -101,7 +102,14 @@ def main() -> int:
 
         ref = run(bed, scene_of(REFERENCE), Path(tmp) / "ref.h5")
         for name, over in VARIANTS:
-            r = run(bed, scene_of(over), Path(tmp) / "v.h5")
+            t = time.monotonic()
+            try:
+                r = run(bed, scene_of(over), Path(tmp) / "v.h5")
+            except SimulationError as e:
+                # a knob that breaks the run is a result too: kept, with where it failed
+                rows.append({"name": name, "error": e.kind, "message": str(e), "wall_s": time.monotonic() - t})
+                print(f"  {name}: failed ({e.kind} at step {e.step})", file=sys.stderr)
+                continue
             dv = math.hypot(*(np.subtract(r["final_velocity"], ref["final_velocity"])))
             r.update(name=name, velocity_deviation_m_s=dv, penetration_deviation_m=abs(r["penetration_m"] - ref["penetration_m"]))
             rows.append(r)
@@ -110,6 +118,9 @@ def main() -> int:
     (RESULTS / "tradeoff.json").write_text(json.dumps({"duration_s": args.duration, "reference": ref, "rows": rows}, indent=2))
     print(f"{'variant':<32} {'wall s':>7} {'steps':>7} {'dt us':>6} {'balance':>8} {'overlap':>8} {'dv m/s':>8} {'dpen mm':>8}")
     for r in rows:
+        if "error" in r:
+            print(f"{r['name']:<32} {r['wall_s']:7.1f} failed: {r['message']}")
+            continue
         print(f"{r['name']:<32} {r['wall_s']:7.1f} {r['steps']:7d} {1e6 * r['dt_s']:6.3f} {r['balance_max']:8.2e} {r['max_overlap_fraction']:8.3f} "
               f"{r['velocity_deviation_m_s']:8.3f} {1e3 * r['penetration_deviation_m']:8.3f}")
     print(f"reference (dt_safety 0.45, contact resolution 40, refined disk): {ref['wall_s']:.1f} s, {ref['steps']} steps")
@@ -117,11 +128,11 @@ def main() -> int:
 
     fig = Figure(figsize=(7, 4.5))
     ax = fig.add_subplot()
-    for r in rows:
+    for r in (r for r in rows if "error" not in r):
         ax.scatter(r["wall_s"], r["velocity_deviation_m_s"] + 1e-4)
         ax.annotate(r["name"], (r["wall_s"], r["velocity_deviation_m_s"] + 1e-4), fontsize=7, xytext=(3, 3), textcoords="offset points")
     ax.set_yscale("log")
-    ax.set_xlabel("wall time of a 40 ms impact on the small bed (s)")
+    ax.set_xlabel(f"wall time of a {args.duration * 1e3:g} ms impact on the small bed (s)")
     ax.set_ylabel("final velocity deviation from the reference (m/s)")
     ax.set_title("one knob at a time (deviations ~0.1 m/s are the chaotic spread)")
     fig.tight_layout()

@@ -9,12 +9,12 @@
 //! normal at its depth below it. A clip end is the reference vertex at that side
 //! plane, pushed out of the incident edge along the edge's normal at its depth `d`
 //! below it, with the penalty raised by `1 / cos^2` of the angle between edge and
-//! face (up to 37 degrees): its energy `k (d / cos)^2 / 2` is the depth along the face's normal where
-//! the edge crosses the side plane, so nothing jumps when an incident vertex leaves
-//! the slab and the clip end takes over, and its force is the gradient of that
-//! energy at a fixed angle (exact for sliding; the angle's own change is
-//! neglected). Robust on every hard case; its stored energy can jump when the
-//! incident edge changes.
+//! face (up to 37 degrees). Its energy `k (d / cos)^2 / 2` is that of the depth along
+//! the face's normal where the edge crosses the side plane, so nothing jumps when an
+//! incident vertex leaves the slab and the clip end takes over; its force is the
+//! gradient of that energy at a fixed angle (exact for sliding; the angle's own
+//! change is neglected). Robust on every hard case; its stored energy can jump when
+//! the incident edge changes.
 //!
 //! **Node to face** (`polygon_polygon_nodes_into`; always for boundary
 //! segments): every vertex of one shape inside the other is a contact point,
