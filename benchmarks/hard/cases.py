@@ -2,7 +2,7 @@
 
 Every case returns a :class:`Result` holding the same witnesses (no non-finite
 value, no inverted element, the worst energy-balance error, the deepest
-overlap as a share of the grain size, every grain inside the bin) and its own
+overlap as a share of the grain size, no grain through a wall) and its own
 physical outcome, derived from theory (momentum, energy, statics, a ballistic
 flight, a bit-for-bit restart), or the named error where that is the right
 outcome. Nothing here is a number copied from a run.
@@ -63,7 +63,7 @@ class Result:
     overlap: float = 0.0  #: deepest overlap of the run / grain size
     finite: bool = True  #: every position and velocity finite at the end
     inverted: bool = False  #: an element with non-positive area at the end
-    inside: bool | None = True  #: every grain node inside the bin (None: no bin)
+    inside: bool | None = True  #: no grain through a wall or the floor; over an open wall is ejecta (None: no bin)
     sensible: bool = True  #: the case's own physical check
     checks: list[str] = field(default_factory=list)  #: what the physical check found
     steps: int = 0

@@ -50,7 +50,7 @@ from .analysis import defaults as class_defaults
 from .analysis.classify import classify_impact
 from .analysis.geometry import free_surface_profile
 from .analysis.track import Track
-from .projectile import Launch, ballistic_state, impact_gravity, launch, mesh, outline
+from .projectile import Launch, ballistic_state, impact_gravity, launch, mesh, mesh_mass_properties, outline
 from .scene import Scene, from_toml, to_toml
 from .settle import rms_speed
 from .simulation import (bin_obstacles, file_kept_on_stop, make_simulation, next_frame_time, record_frame, resumed_scene,
@@ -135,7 +135,7 @@ def impact_penalty_scale(scene: Scene, model: ModelInfo) -> float:
     g, d = scene.materials.grain, scene.materials.disk
     t = float(model.thickness)
     m = g.density * area * t
-    big_m = d.density * math.pi * (0.5 * scene.projectile.diameter) ** 2 * t
+    big_m, _, _ = mesh_mass_properties(*mesh(scene, (0.0, 0.0)), d.density, t)  # the disk's mesh, not pi r^2
     mu = m * big_m / (m + big_m)
     k1 = 0.1 * 2.0 * g.youngs_modulus * d.youngs_modulus / (g.youngs_modulus + d.youngs_modulus) * t
     needed = mu * (scene.projectile.speed / (n.impact_overlap * inradius)) ** 2 / k1

@@ -241,8 +241,8 @@ fn a_sliding_disk_never_loses_its_normal_force() {
 #[test]
 fn frictionless_drop_keeps_the_energy_and_converges_with_the_step() {
     // 54 elastic grains and the disk falling at 1 m/s into a bin, no dissipation: the
-    // balance error (the energy the scheme makes or loses) is below 0.3 % of the peak
-    // kinetic energy at the default step and falls as the step falls (target: 0.2 %).
+    // balance error (the energy the scheme makes or loses) is below 0.2 % of the peak
+    // kinetic energy at the default step (measured 0.18 %) and falls as the step falls.
     let mut worst = vec![];
     let default = Config::default().dt_safety;
     for safety in [default, 0.5 * default, 0.25 * default] {
@@ -272,7 +272,7 @@ fn frictionless_drop_keeps_the_energy_and_converges_with_the_step() {
         worst.push(err / peak);
     }
     eprintln!("balance error / peak kinetic at dt_safety {default} and its half and quarter: {worst:?}");
-    assert!(worst[0] < 3e-3, "{worst:?}");
+    assert!(worst[0] < 2e-3, "{worst:?}");
     assert!(worst[1] < worst[0] && worst[2] < worst[1], "the error does not fall with the step: {worst:?}");
 }
 
