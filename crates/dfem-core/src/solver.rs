@@ -1133,7 +1133,7 @@ impl Simulation {
                 let obstacle = c.b & OBSTACLE_BIT != 0;
                 if rows && c.depth > 0.0 {
                     // Gershgorin row of k g g^T scaled by M^-1/2: g = (w_a, -w_b) on deformable nodes.
-                    let k = c.fn_elastic / c.depth;
+                    let k = c.fn_elastic / (c.depth * c.elastic_scale as f64);
                     let mut g = [(0usize, 0.0f64); 4];
                     let mut ng = 0;
                     let sides: &[&NodeWeights] = if obstacle { &[&c.on_a] } else { &[&c.on_a, &c.on_b] };

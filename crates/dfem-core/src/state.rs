@@ -5,7 +5,8 @@
 //! that extends the saved one (more bodies appended, e.g. a projectile added to
 //! a settled bed) carries the saved part over.
 //!
-//! Version 6 adds which bodies are rigid (a run may switch bodies between rigid
+//! Version 7 adds each contact point's overlap and its last change (for the crossing
+//! factor of `contact::law::crossing_scale`). Version 6 adds which bodies are rigid (a run may switch bodies between rigid
 //! and deformable; restoring applies the saved set). Version 5 adds the contact limit measured before the next step update (so a
 //! resumed run updates its step exactly as the uninterrupted one). Version 4
 //! ends with a CRC-32 (the zlib / ISO-HDLC polynomial) of every byte
@@ -23,7 +24,7 @@ use crate::model::Model;
 use crate::solver::{RestoredState, RigidState, Simulation};
 
 const MAGIC: &[u8; 8] = b"DFEMSTAT";
-const VERSION: u32 = 6;
+const VERSION: u32 = 7;
 /// The first version with a checksum.
 const VERSION_CHECKED: u32 = 4;
 /// The oldest version read (without a checksum).
@@ -225,6 +226,8 @@ impl Simulation {
             for h in &p.hist[..p.n_hist as usize] {
                 w.u8(h.key);
                 w.vec2(h.xi);
+                w.f64(h.depth);
+                w.f64(h.rate);
             }
         }
         w.f64(s.contact_dynamic);
@@ -359,7 +362,10 @@ impl Simulation {
                 )));
             }
             for k in 0..p.n_hist as usize {
-                p.hist[k] = History { key: r.u8()?, xi: r.finite2("friction history")? };
+                let (key, xi) = (r.u8()?, r.finite2("friction history")?);
+                // Version 7: the point's overlap and its last change (unknown before).
+                let (depth, rate) = if version >= 7 { (r.finite("contact history")?, r.finite("contact history")?) } else { (f64::NAN, f64::NAN) };
+                p.hist[k] = History { key, xi, depth, rate };
             }
             pairs.push(p);
         }

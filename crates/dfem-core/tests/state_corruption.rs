@@ -123,11 +123,26 @@ fn non_finite_positions_are_refused_even_with_a_valid_checksum() {
 #[test]
 fn an_unchecked_version_3_state_is_still_read_and_never_crashes() {
     let (bytes, original) = saved();
-    // Version 6 holds the rigid set after the nodes (16 bytes without rigid bodies);
-    // version 5 ends with the measured contact limit (8 bytes); 4 with the CRC-32 (4).
+    // Version 7 holds each history point's overlap and its change (16 bytes after its
+    // key and elongation); version 6 the rigid set after the nodes (16 bytes without rigid
+    // bodies); version 5 ends with the measured contact limit (8 bytes); 4 with the CRC-32 (4).
     let n = scene().positions().len();
     let nodes_end = 8 + 4 + 3 * 8 + 2 * 8 + 5 * 8 + 48 * n;
-    let mut v3 = [&bytes[..nodes_end], &bytes[nodes_end + 16..bytes.len() - 12]].concat();
+    let u64_at = |at: usize| u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap()) as usize;
+    let rigid_at = nodes_end + 16;
+    let history_at = rigid_at + 8 + 48 * u64_at(rigid_at) + 8 * (9 + 13);
+    let mut v3 = [&bytes[..nodes_end], &bytes[nodes_end + 16..history_at + 8]].concat();
+    let mut at = history_at + 8;
+    for _ in 0..u64_at(history_at) {
+        let points = bytes[at + 8] as usize;
+        v3.extend_from_slice(&bytes[at..at + 9]);
+        at += 9;
+        for _ in 0..points {
+            v3.extend_from_slice(&bytes[at..at + 17]);
+            at += 33;
+        }
+    }
+    assert_eq!(at, bytes.len() - 12, "the history ends where the contact limit begins");
     v3[8..12].copy_from_slice(&3u32.to_le_bytes());
     let mut sim = scene();
     sim.load_state(&v3, false).unwrap();

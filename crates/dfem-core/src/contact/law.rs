@@ -67,6 +67,32 @@ pub fn damping_ratio_for_restitution(e: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
+/// The factor on the spring force `k_n d` of a point whose overlap crosses zero within
+/// a step: `(1 + d / dx) / 2`, `dx` the step's normal motion (m), when the point is new
+/// (`previous` None) and approaching by more than its overlap `d` (m), or when it recedes
+/// by more than `d` and its overlap, extrapolated with its last two changes, passes zero
+/// within the next step (`previous`: last overlap and its change before, m); else 1.
+///
+/// The force of a penalty spring has a kink at zero overlap, and central difference
+/// integrates its work with the trapezoid rule: a contact that starts within a step, at a
+/// gap `g = dx - d` before it, takes `k d (d + g) / 2` of kinetic energy for the `k d^2 / 2`
+/// it stores, and a release gives back more than it held in the same way (about
+/// `(omega dt)^2 / 6` of the contact's energy per event). With the factor, the two steps
+/// around the crossing do exactly the spring's work at a constant approach speed. It acts
+/// only on real crossings: a contact vibrating without opening turns back before zero.
+#[inline(always)]
+pub fn crossing_scale(depth: f64, approach: f64, previous: Option<(f64, f64)>) -> f64 {
+    let dx = match previous {
+        None => approach,
+        Some((last, rate)) => {
+            let change = depth - last;
+            // receding, and past zero within the next step by its last two changes
+            if change < 0.0 && depth + 2.0 * change - rate < 0.0 { -change } else { 0.0 }
+        }
+    };
+    if depth < dx { 0.5 * (1.0 + depth / dx) } else { 1.0 }
+}
+
 /// What the law needs at one point.
 #[derive(Clone, Copy, Debug)]
 pub struct PointState {
@@ -82,12 +108,14 @@ pub struct PointState {
     pub xi: Vec2,
     /// Factor on the normal penalty at this point ([`crate::contact::ManifoldPoint::stiffness`]).
     pub stiffness: f64,
+    /// Factor on the spring force in a step where the overlap crosses zero ([`crossing_scale`]).
+    pub crossing: f64,
 }
 
 /// The law's result at one point.
 #[derive(Clone, Copy, Debug)]
 pub struct PointForce {
-    /// Elastic normal force, N.
+    /// Elastic normal force, N (with the crossing factor).
     pub fn_elastic: f64,
     /// Total normal force (>= 0), N.
     pub fn_total: f64,
@@ -102,7 +130,7 @@ impl PairLaw {
     /// total normal force never pulls: `max(k_n d + f_damping, 0)`.
     #[inline(always)]
     pub fn force(&self, s: &PointState, dt: f64, friction: bool) -> PointForce {
-        let fe = self.kn * s.stiffness * s.depth;
+        let fe = s.crossing * self.kn * s.stiffness * s.depth;
         let fnt = (fe + s.damping_force).max(0.0);
         let mut out = PointForce { fn_elastic: fe, fn_total: fnt, ft: Vec2::zeros(), xi: Vec2::zeros() };
         if friction && self.friction > 0.0 {
@@ -175,7 +203,7 @@ mod tests {
     #[test]
     fn friction_saturates_on_the_coulomb_cone() {
         let law = PairLaw { kn: 1e6, kt: 8e5, friction: 0.5, damping_ratio: 0.0 };
-        let s = PointState { depth: 1e-6, normal: Vec2::new(0.0, 1.0), v_rel: Vec2::new(1.0, 0.0), damping_force: 0.0, xi: Vec2::zeros(), stiffness: 1.0 };
+        let s = PointState { depth: 1e-6, normal: Vec2::new(0.0, 1.0), v_rel: Vec2::new(1.0, 0.0), damping_force: 0.0, xi: Vec2::zeros(), stiffness: 1.0, crossing: 1.0 };
         let f = law.force(&s, 1e-3, true);
         assert!((f.ft.norm() - 0.5 * 1.0).abs() < 1e-12);
         assert!(f.ft.x < 0.0);

@@ -220,13 +220,18 @@ impl Manifold {
     }
 }
 
-/// Friction history of one contact point: the tangential spring elongation `xi`, m.
+/// History of one contact point: the tangential spring elongation `xi`, and the
+/// overlap and its last change (for [`law::crossing_scale`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct History {
     /// The vertex key of the contact (see [`ManifoldPoint::key`]).
     pub key: u8,
     /// Tangential spring elongation, m (in the current tangent plane).
     pub xi: Vec2,
+    /// Overlap at the last step, m (NaN: unknown, from a state before version 7).
+    pub depth: f64,
+    /// Its change over the step before, m.
+    pub rate: f64,
 }
 
 /// A candidate pair of the Verlet list, with the friction history of its points.
@@ -296,8 +301,10 @@ pub struct ContactPoint {
     pub normal: Vec2,
     /// Overlap, m.
     pub depth: f64,
-    /// Elastic part of the normal force, N.
+    /// Elastic part of the normal force, N: `k_n d` times `elastic_scale`.
     pub fn_elastic: f64,
+    /// The factor on `k_n d` in a step where the overlap crosses zero (`law::crossing_scale`).
+    pub elastic_scale: f32,
     /// Total normal force (elastic + damping, clamped >= 0), N.
     pub fn_total: f64,
     /// Normal force of the local dashpot on A's contact nodes, N (its opposite acts on
@@ -331,10 +338,10 @@ impl ContactPoint {
         p + 0.5 * self.depth * self.normal
     }
 
-    /// Energy of the normal spring `k_n d^2 / 2 = f_elastic d / 2`, J.
+    /// Energy of the normal spring `k_n d^2 / 2 = f_elastic d / (2 elastic_scale)`, J.
     #[inline]
     pub fn normal_energy(&self) -> f64 {
-        0.5 * self.fn_elastic * self.depth
+        0.5 * self.fn_elastic * self.depth / self.elastic_scale as f64
     }
 
     /// Normal force of the dashpot on A, N (on the bodies as a whole).

@@ -5,7 +5,7 @@
 
 use crate::config::NarrowPhase;
 use crate::contact::damping::{ManifoldMobility, local_damping, manifold_damping};
-use crate::contact::law::{PairLaw, PointState};
+use crate::contact::law::{crossing_scale, PairLaw, PointState};
 use crate::contact::narrow_phase::{
     polygon_half_plane, polygon_polygon_into, polygon_polygon_nodes_into, polygon_polygon_slab_into, segment_polygon_into, segment_segment_into,
     separated_along_cached,
@@ -287,17 +287,28 @@ impl NarrowContext<'_> {
                 });
             }
             let mut xi = Vec2::zeros();
+            let mut previous = None;
             for h in &p.hist[..p.n_hist as usize] {
                 if h.key == pt.key {
                     xi = h.xi;
+                    previous = Some((h.depth, h.rate));
                 }
             }
-            let state = PointState { depth: pt.depth, normal: pt.normal, v_rel: v_rel[k], damping_force: damping[k], xi, stiffness: pt.stiffness };
+            // The overlap's motion over the last step: measured if the point was there
+            // (unknown, NaN, for a state from before version 7), else from the approach.
+            // Only where the local dashpot damps the contact nodes' own ringing: without
+            // it they ring at the elements' highest frequencies, and their overlap's last
+            // two changes misfire as crossings (see `docs/contact.md`).
+            let approach = (-v_rel[k].dot(&pt.normal)).max(0.0) * self.dt;
+            let crossing = if self.damping && self.local_damping > 0.0 { crossing_scale(pt.depth, approach, previous) } else { 1.0 };
+            let state = PointState { depth: pt.depth, normal: pt.normal, v_rel: v_rel[k], damping_force: damping[k], xi, stiffness: pt.stiffness, crossing };
             let f = law.force(&state, self.dt, friction);
-            if friction {
-                hist[n_hist] = History { key: pt.key, xi: f.xi };
-                n_hist += 1;
-            }
+            let rate = match previous {
+                Some((last, _)) => pt.depth - last,
+                None => approach,
+            };
+            hist[n_hist] = History { key: pt.key, xi: f.xi, depth: pt.depth, rate };
+            n_hist += 1;
             // The couple that puts the friction force's line of action through one point.
             let (mut couple, mut couple_on_a) = (0.0, false);
             if !obstacle && f.ft != Vec2::zeros() {
@@ -323,6 +334,7 @@ impl NarrowContext<'_> {
                 normal: pt.normal,
                 depth: pt.depth,
                 fn_elastic: f.fn_elastic,
+                elastic_scale: crossing as f32,
                 fn_total: f.fn_total,
                 fn_local: local_force[k],
                 ft: f.ft,
