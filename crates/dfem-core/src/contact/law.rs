@@ -200,6 +200,65 @@ mod tests {
         assert!(damping_ratio_for_restitution(e) > classical);
     }
 
+    /// A unit mass at 1 m/s onto a linear spring (`omega` = 1 rad/s, undamped) under
+    /// central differences at step `dt`, first touching `phase` of a step after the start,
+    /// with the crossing factor or without it: the error of the balance (kinetic energy
+    /// `v_{n-1/2} v_{n+1/2} / 2`, the scheme's own, plus the spring's `d^2 / 2`, J per kg)
+    /// made by the onset (read two steps into the contact) and by the release.
+    fn crossing_errors(dt: f64, phase: f64, factor: bool) -> (f64, f64) {
+        let (mut x, mut v): (f64, f64) = (phase * dt, -1.0); // the spring acts for x < 0
+        let mut previous: Option<(f64, f64)> = None;
+        let (mut steps_in, mut onset, mut mid) = (0, f64::NAN, f64::NAN);
+        loop {
+            let d = -x;
+            let f = if d > 0.0 {
+                let approach = (-v).max(0.0) * dt;
+                let s = if factor { crossing_scale(d, approach, previous) } else { 1.0 };
+                previous = Some((d, previous.map_or(approach, |(last, _)| d - last)));
+                steps_in += 1;
+                s * d
+            } else {
+                previous = None;
+                0.0
+            };
+            let v_next = v + dt * f;
+            let balance = 0.5 * v * v_next + 0.5 * d.max(0.0).powi(2) - 0.5;
+            if steps_in == 3 && onset.is_nan() {
+                onset = balance;
+            }
+            if steps_in == 5 && mid.is_nan() {
+                mid = balance;
+            }
+            v = v_next;
+            x += dt * v;
+            if x > 0.0 && v > 0.0 && steps_in > 0 && previous.is_none() {
+                return (onset, balance - mid);
+            }
+        }
+    }
+
+    #[test]
+    fn the_crossing_factor_makes_onset_and_release_do_the_springs_work() {
+        // 10 steps per contact (the resolution rule), 20 phases of first touch: without the
+        // factor each event is off by k dx^2 / 12 on average (the touch uniform within the
+        // step), (omega dt)^2 / 6 of the kinetic energy, onset and release in opposite
+        // directions; with it, by the change of speed over the two steps around it.
+        let dt = std::f64::consts::PI / 10.0;
+        let mean = |factor: bool, release: bool| {
+            (0..20)
+                .map(|i| crossing_errors(dt, (i as f64 + 0.5) / 20.0, factor))
+                .map(|(o, r)| if release { r.abs() } else { o.abs() })
+                .sum::<f64>()
+                / 20.0
+        };
+        for release in [false, true] {
+            let (without, with) = (mean(false, release), mean(true, release));
+            let theory = dt * dt / 6.0 * 0.5; // of the kinetic energy, 1/2 J per kg
+            assert!((without / theory - 1.0).abs() < 0.25, "without the factor {without:e}, about {theory:e} expected");
+            assert!(with < 0.2 * without, "release {release}: with the factor {with:e}, without {without:e}");
+        }
+    }
+
     #[test]
     fn friction_saturates_on_the_coulomb_cone() {
         let law = PairLaw { kn: 1e6, kt: 8e5, friction: 0.5, damping_ratio: 0.0 };
