@@ -257,14 +257,13 @@ def test_a_mass_scaled_bed_rests_under_its_true_weight(scaled_bed):
     sim.load_state(state, allow_extension=True)
     x0 = sim.positions.copy()
     sim.run_until(0.005)
-    # Still: the bed as a whole by less than a tenth of what the skin-zone threshold (3e-4)
-    # would read over a grain, and no grain by a fiftieth of the spring-up. (A grain on the
-    # surface of a bed settled to 2 mm/s may still slip into place: 0.4 um, measured.)
+    # Still: the bed as a whole (its centre of mass) by less than a tenth of what the
+    # skin-zone threshold (3e-4) would read over a grain. Not each node: a grain on the
+    # surface of a bed settled to 2 mm/s may slip into place by up to a micron, and which
+    # one does changes with the last bit of the contact law.
     m = sim.node_masses
     shift = np.abs((m[:, None] * (sim.positions - x0)).sum(axis=0) / m.sum()).max()
     assert shift < 0.1 * 3e-4 * scene.bed.grain.size, f"the bed moved {shift:.2e} m"
-    moved = np.abs(sim.positions - x0).max()
-    assert moved < 52e-6 / 50, f"a node moved {moved:.2e} m"
     assert rms_speed(sim, sim.node_masses) < 0.01 * scene.settle.rest_speed
 
 

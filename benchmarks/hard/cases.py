@@ -38,7 +38,7 @@ import core_scenes as cs  # noqa: E402
 
 from dfem import _core  # noqa: E402
 from dfem.bed import surface_height, surface_profile  # noqa: E402
-from dfem.impact import impact_model, impact_penalty_scale  # noqa: E402
+from dfem.impact import impact_model  # noqa: E402
 from dfem.io import open_run  # noqa: E402
 from dfem.projectile import launch  # noqa: E402
 from dfem.scene import from_dict, from_toml  # noqa: E402
@@ -429,8 +429,7 @@ def shot(speed: float, angle: float, *, aim: float = 0.07, start_height: float =
     _, prof = surface_profile(b["vertices"], sc.bed.width)
     plan = launch(sc, surface_y)
     model = impact_model(b["model"], sc, plan.start, float(np.nanmax(prof)) + sc.bed.wall_margin)
-    # the contact stiffness an impact of dfem runs with (raised for fast or soft impacts)
-    sim = make_simulation(model, sc, config={"threads": 1, "penalty_scale": impact_penalty_scale(sc, model), **(config or {})})
+    sim = make_simulation(model, sc, config={"threads": 1, **(config or {})})  # an impact's penalty (raised when fast or soft)
     sim.set_gravity([0.0], [[0.0, -g]])
     sim.load_state(b["state"], allow_extension=True)
     pb = int(model.projectile_body)

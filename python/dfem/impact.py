@@ -50,11 +50,11 @@ from .analysis import defaults as class_defaults
 from .analysis.classify import classify_impact
 from .analysis.geometry import free_surface_profile
 from .analysis.track import Track
-from .projectile import Launch, ballistic_state, impact_gravity, launch, mesh, mesh_mass_properties, outline
+from .projectile import Launch, ballistic_state, impact_gravity, launch, mesh, outline
 from .scene import Scene, from_toml, to_toml
 from .settle import rms_speed
-from .simulation import (bin_obstacles, file_kept_on_stop, make_simulation, next_frame_time, record_frame, resumed_scene,
-                         set_grains_rigid, started)
+from .simulation import (bin_obstacles, contact_penalty_scale, file_kept_on_stop, make_simulation, next_frame_time,
+                         record_frame, resumed_scene, set_grains_rigid, started)
 
 REST_FACTOR = class_defaults.CLASS_REST_FROUDE  # of sqrt(g r): the analysis' "at rest"
 LEFT_BIN = "projectile left the bin"  #: the stop reason of a run that ended with the disk out of the bin
@@ -111,35 +111,12 @@ def impact_model(bed_model: ModelInfo, scene: Scene, start: tuple[float, float],
     )
 
 
-def impact_penalty_scale(scene: Scene, model: ModelInfo) -> float:
-    """The contact stiffness an impact runs with, as a multiple of 0.1 E t (see
-    ``numerics.penalty_scale``): the scene's, or more when the launch is fast or the
-    materials soft enough that the disk would sink into the first grain it meets by more
-    than ``numerics.impact_overlap`` of the median grain's inradius.
-
-    The estimate is the undamped point-mass one: the disk at speed v meeting one free
-    grain of mass m (the pair's reduced mass mu) through the linear penalty k overlaps it
-    by v sqrt(mu / k), so the penalty that keeps that overlap at f r is
-    k = mu (v / (f r))^2. The grains behind the first one make the real overlap larger
-    (about 1.4 times, measured on the small bed at 20-50 m/s), which the default
-    f = 0.1 of the inradius leaves well inside the engine's limit (max_penetration_fraction).
-    Stiffer contact costs steps: the stable increment falls as 1/sqrt(penalty)."""
-    n = scene.numerics
-    if n.impact_overlap == 0 or len(model.triangles) == 0:
-        return n.penalty_scale
-    x = model.nodes0[model.triangles]  # (grains, 3, 2) reference shapes
-    e1, e2 = x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]
-    area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
-    perimeter = np.linalg.norm(x - np.roll(x, -1, axis=1), axis=2).sum(axis=1)
-    inradius, area = float(np.median(2.0 * area / perimeter)), float(np.median(area))
-    g, d = scene.materials.grain, scene.materials.disk
-    t = float(model.thickness)
-    m = g.density * area * t
-    big_m, _, _ = mesh_mass_properties(*mesh(scene, (0.0, 0.0)), d.density, t)  # the disk's mesh, not pi r^2
-    mu = m * big_m / (m + big_m)
-    k1 = 0.1 * 2.0 * g.youngs_modulus * d.youngs_modulus / (g.youngs_modulus + d.youngs_modulus) * t
-    needed = mu * (scene.projectile.speed / (n.impact_overlap * inradius)) ** 2 / k1
-    return max(n.penalty_scale, needed)
+def held_since(since: float, t: float, holds: bool) -> float:
+    """When a condition that holds at time `t` (s) began: `since` if it already held
+    (not NaN), else `t`; NaN when it does not hold."""
+    if not holds:
+        return math.nan
+    return t if math.isnan(since) else since
 
 
 def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *, quiet: bool = False, resume: bool = False) -> dict:
@@ -241,8 +218,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         free_run, free_x0 = 0, math.nan
         decided_at, decided, bed_rest_since = math.nan, "", math.nan
     grains_rigid = scene.bed.grains_rigid if scene.run.grains_rigid is None else scene.run.grains_rigid
-    penalty = impact_penalty_scale(scene, model)
-    sim = started(writer, lambda: make_simulation(model, scene, grains_rigid=grains_rigid, config={"penalty_scale": penalty}))
+    sim = started(writer, lambda: make_simulation(model, scene, grains_rigid=grains_rigid))
     p = scene.projectile
     pb = int(model.projectile_body)
     r = 0.5 * p.diameter
@@ -318,7 +294,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
             if touching and first_contact != first_contact:
                 first_contact = t
             resting = first_contact == first_contact and speed < v_rest and spin < v_rest
-            rest_since = (rest_since if rest_since == rest_since else t) if resting else math.nan
+            rest_since = held_since(rest_since, t, resting)
             cx, cy = rows["position"][-1]
             # The current contact-free run after the first contact (a flight once it is n_flight samples long).
             if first_contact == first_contact and not touching:
@@ -342,8 +318,8 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
                 if not decided:
                     decided_at, decided, reason = t, reason, None
                 bed_speed = rms_speed(sim, bed_masses)
-                bed_rest_since = (bed_rest_since if bed_rest_since == bed_rest_since else t) if bed_speed < run.bed_rest_speed else math.nan
-                if bed_speed < run.bed_rest_speed and t - bed_rest_since >= run.rest_time:
+                bed_rest_since = held_since(bed_rest_since, t, bed_speed < run.bed_rest_speed)
+                if t - bed_rest_since >= run.rest_time:  # False while NaN (not at rest)
                     reason = f"{decided}; then the bed at rest (rms grain speed {bed_speed:.2e} m/s < {run.bed_rest_speed:g} m/s)"
             if reason is None and t >= run.duration:
                 reason = (f"{decided}; duration {run.duration:g} s reached before the bed came to rest" if decided
@@ -361,7 +337,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         keep = np.asarray(tr["time"]) <= decided_at + 1e-12
         tr = {k: np.asarray(v)[keep] for k, v in tr.items()}
     summary = _impact_summary(scene, sim, tr, plan, pre_surface, first_contact, decided or reason, time.monotonic() - wall0,
-                              penalty)
+                              contact_penalty_scale(scene, model))
     summary["stop_reason"] = reason
     summary["decided_at_s"] = decided_at if decided else None
     summary["class_decided_by"] = decided or None
@@ -456,7 +432,7 @@ def _impact_summary(scene: Scene, sim: _core.Simulation, track: dict, plan: Laun
         "stable_step": dict(sim.stable_step),
         "energy_balance_relative": history_balance,
         "max_overlap_fraction": float(sim.stats["max_depth_fraction_run"]),
-        # the contact stiffness the impact ran with, as a multiple of 0.1 E t (impact_penalty_scale)
+        # the contact stiffness the impact ran with, as a multiple of 0.1 E t (simulation.contact_penalty_scale)
         "penalty_scale": penalty,
         "engine_time_s": dict(sim.stats["times"]),
         "energies": dict(sim.energies),

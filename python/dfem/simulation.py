@@ -17,6 +17,7 @@ import numpy as np
 
 from . import _core
 from .model import ModelInfo
+from .projectile import mesh, mesh_mass_properties
 from .scene import Scene
 
 GRAIN_MATERIAL, DISK_MATERIAL, OBSTACLES = 0, 1, 2
@@ -68,12 +69,45 @@ def bin_obstacles(scene: Scene, wall_height: float) -> tuple[list[str], np.ndarr
     return ["floor", "left_wall", "right_wall"], vertices, normals, points
 
 
+def contact_penalty_scale(scene: Scene, model: ModelInfo) -> float:
+    """The contact stiffness a simulation of `model` runs with, as a multiple of 0.1 E t
+    (see ``numerics.penalty_scale``): the scene's, or, for a model with the projectile
+    (an impact), more when the launch is fast or the
+    materials soft enough that the disk would sink into the first grain it meets by more
+    than ``numerics.impact_overlap`` of the median grain's inradius.
+
+    The estimate is the undamped point-mass one: the disk at speed v meeting one free
+    grain of mass m (the pair's reduced mass mu) through the linear penalty k overlaps it
+    by v sqrt(mu / k), so the penalty that keeps that overlap at f r is
+    k = mu (v / (f r))^2. The grains behind the first one make the real overlap larger
+    (about 1.4 times, measured on the small bed at 20-50 m/s), which the default
+    f = 0.1 of the inradius leaves well inside the engine's limit (max_penetration_fraction).
+    Stiffer contact costs steps: the stable increment falls as 1/sqrt(penalty)."""
+    n = scene.numerics
+    if n.impact_overlap == 0 or model.projectile_body < 0 or len(model.triangles) == 0:
+        return n.penalty_scale
+    x = model.nodes0[model.triangles]  # (grains, 3, 2) reference shapes
+    e1, e2 = x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]
+    area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    perimeter = np.linalg.norm(x - np.roll(x, -1, axis=1), axis=2).sum(axis=1)
+    inradius, area = float(np.median(2.0 * area / perimeter)), float(np.median(area))
+    g, d = scene.materials.grain, scene.materials.disk
+    t = float(model.thickness)
+    m = g.density * area * t
+    big_m, _, _ = mesh_mass_properties(*mesh(scene, (0.0, 0.0)), d.density, t)  # the disk's mesh, not pi r^2
+    mu = m * big_m / (m + big_m)
+    k1 = 0.1 * 2.0 * g.youngs_modulus * d.youngs_modulus / (g.youngs_modulus + d.youngs_modulus) * t
+    needed = mu * (scene.projectile.speed / (n.impact_overlap * inradius)) ** 2 / k1
+    return max(n.penalty_scale, needed)
+
+
 def make_simulation(model: ModelInfo, scene: Scene, *, mass_scaling: float = 1.0, ledger_interval: int | None = None,
                     config: dict | None = None, grains_rigid: bool | None = None) -> _core.Simulation:
     """An engine simulation of `model` with the scene's materials, contact pairs,
     bin, effects and numerics (gravity left at the engine default; set it after);
     `config` overrides engine options (``dfem._core.CONFIG_KEYS``, e.g. a fixed ``dt``);
-    rigid grains if `grains_rigid` (default: ``scene.bed.grains_rigid``)."""
+    rigid grains if `grains_rigid` (default: ``scene.bed.grains_rigid``). The penalty is
+    :func:`contact_penalty_scale`'s: raised for a fast or soft impact."""
     m = scene.materials
     pairs = np.array(
         [
@@ -90,6 +124,7 @@ def make_simulation(model: ModelInfo, scene: Scene, *, mass_scaling: float = 1.0
     materials = (f"materials.grain.youngs_modulus = {g.youngs_modulus:g} Pa, density = {g.density:g}; "
                  f"materials.disk.youngs_modulus = {d.youngs_modulus:g} Pa, density = {d.density:g}")
     try:
+        config = {"penalty_scale": contact_penalty_scale(scene, model), **(config or {})}
         sim = _new_engine(model, scene, mass_scaling, ledger_interval, config, pairs, body_material, rigid)
     except ValueError as e:
         if str(e).startswith("time_step_collapse"):  # name the scene's fields too

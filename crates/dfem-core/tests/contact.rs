@@ -163,28 +163,23 @@ fn separating_axis_and_parry_manifolds_agree() {
         let b = Polygon::new(&right_triangle(shift, 3e-3, 6.3 * r.next()));
         let sat = polygon_polygon(&a, &b, 0.0);
         let parry = polygon_polygon_parry(&a, &b);
-        let ds = sat.as_slice().iter().map(|p| p.depth).fold(0.0, f64::max);
+        // The separating axis's depth along its reference normal: a clip end's own is
+        // below the incident edge, `sqrt(stiffness)` times less (see `narrow_phase`).
+        let ds = sat.as_slice().iter().map(|p| p.depth * p.stiffness.sqrt()).fold(0.0, f64::max);
         let dp = parry.as_slice().iter().map(|p| p.depth).fold(0.0, f64::max);
         // Overlap (or not) must agree except for grazing cases.
         if !sat.is_empty() != !parry.is_empty() {
             assert!(ds.max(dp) < 1e-9, "one narrow phase sees an overlap of {:e} m, the other none", ds.max(dp));
             continue;
         }
-        if sat.is_empty() {
+        // Same minimum-penetration normal (from B to A) and depth, read on a point along
+        // the reference normal (two clip ends carry none).
+        let Some(p) = sat.as_slice().iter().find(|p| p.stiffness == 1.0) else {
             continue;
-        }
+        };
         both += 1;
-        // Same minimum-penetration normal (from B to A) and depth. The separating axis's
-        // are its points along the reference normal, or a clip end's depth there (its
-        // own is below the incident edge, `sqrt(stiffness)` times less).
-        let along = sat.as_slice().iter().find(|p| p.stiffness == 1.0);
-        let ds = sat.as_slice().iter().map(|p| p.depth * p.stiffness.sqrt()).fold(0.0, f64::max);
-        if let Some(p) = along {
-            if p.normal.dot(&parry.as_slice()[0].normal) > 1.0 - 1e-9 && (ds - dp).abs() < 1e-9 * 3e-3 {
-                agree += 1;
-            }
-        } else {
-            both -= 1; // two clip ends: no point carries the reference normal
+        if p.normal.dot(&parry.as_slice()[0].normal) > 1.0 - 1e-9 && (ds - dp).abs() < 1e-9 * 3e-3 {
+            agree += 1;
         }
     }
     assert!(both > 200, "too few overlapping cases ({both})");

@@ -274,6 +274,10 @@ impl NarrowContext<'_> {
         }
         let mut hist = [History::default(); MAX_POINTS];
         let mut n_hist = 0;
+        // The crossing factor only where the local dashpot damps the contact nodes' own
+        // ringing: without it they ring at the elements' highest frequencies, and their
+        // overlap's last two changes misfire as crossings (see `docs/contact.md`).
+        let crossing_on = self.damping && self.local_damping > 0.0;
         for (k, pt) in points.iter().enumerate() {
             out.max_depth_fraction = out.max_depth_fraction.max(pt.depth / inr);
             if pt.depth > limit && out.failure.is_none() {
@@ -296,19 +300,16 @@ impl NarrowContext<'_> {
             }
             // The overlap's motion over the last step: measured if the point was there
             // (unknown, NaN, for a state from before version 7), else from the approach.
-            // Only where the local dashpot damps the contact nodes' own ringing: without
-            // it they ring at the elements' highest frequencies, and their overlap's last
-            // two changes misfire as crossings (see `docs/contact.md`).
             let approach = (-v_rel[k].dot(&pt.normal)).max(0.0) * self.dt;
-            let crossing = if self.damping && self.local_damping > 0.0 { crossing_scale(pt.depth, approach, previous) } else { 1.0 };
+            let crossing = if crossing_on { crossing_scale(pt.depth, approach, previous) } else { 1.0 };
             let state = PointState { depth: pt.depth, normal: pt.normal, v_rel: v_rel[k], damping_force: damping[k], xi, stiffness: pt.stiffness, crossing };
             let f = law.force(&state, self.dt, friction);
-            let rate = match previous {
-                Some((last, _)) => pt.depth - last,
-                None => approach,
-            };
-            hist[n_hist] = History { key: pt.key, xi: f.xi, depth: pt.depth, rate };
-            n_hist += 1;
+            // History only for what uses it: the friction spring, the crossing factor.
+            if friction || crossing_on {
+                let rate = previous.map_or(approach, |(last, _)| pt.depth - last);
+                hist[n_hist] = History { key: pt.key, xi: f.xi, depth: pt.depth, rate };
+                n_hist += 1;
+            }
             // The couple that puts the friction force's line of action through one point.
             let (mut couple, mut couple_on_a) = (0.0, false);
             if !obstacle && f.ft != Vec2::zeros() {
