@@ -46,6 +46,11 @@ pub struct ModelDesc {
     /// Per-pair contact properties `(material a, material b, properties)`;
     /// index `materials.len()` means rigid obstacles.
     pub pair_interactions: Vec<(usize, usize, Interaction)>,
+    /// Radius of each body that is a disk grain, m (0: not a disk; empty: no disks). A
+    /// disk is a rigid body of one triangle inscribed in it, whose nodes carry its
+    /// motion; it touches others through its circle and has a disk's mass `pi r^2 rho t`
+    /// and polar moment `m r^2 / 2`.
+    pub disk_radius: Vec<f64>,
 }
 
 /// A body after validation.
@@ -67,6 +72,8 @@ pub struct Body {
     pub nodes: Vec<u32>,
     /// Its elements, ascending.
     pub elements: Vec<u32>,
+    /// Radius of a disk grain, m (0 for a body of polygons; see [`ModelDesc::disk_radius`]).
+    pub radius: f64,
 }
 
 /// A body's contact shape (see [`crate::contact::Polygon`]): a one-element body
@@ -84,6 +91,8 @@ pub struct Collider {
     pub nodes: [u32; 4],
     /// Whether it is a boundary segment.
     pub segment: bool,
+    /// Whether it is a disk grain's circle (centred on its triangle's nodes).
+    pub disk: bool,
 }
 
 /// The validated, immutable model.
@@ -292,6 +301,34 @@ impl Model {
         if let Some(n) = node_body.iter().position(|&b| b == u32::MAX) {
             return Err(InputError::new(format!("nodes[{n}] belongs to no element: every node must carry mass")));
         }
+        // Disk grains: a disk's mass on its triangle's three nodes (equal shares, so the
+        // centre of mass is their mean, which moves with the body).
+        if !d.disk_radius.is_empty() && d.disk_radius.len() != nb {
+            return Err(InputError::new(format!("disk_radius has {} entries, bodies has {nb}: must be equal (or empty)", d.disk_radius.len())));
+        }
+        let mut elements_of = vec![0usize; nb];
+        for &b in &elem_body {
+            elements_of[b as usize] += 1;
+        }
+        for (b, &r) in d.disk_radius.iter().enumerate() {
+            if r == 0.0 {
+                continue;
+            }
+            if !(r.is_finite() && r > 0.0) {
+                return Err(InputError::new(format!("disk_radius[{b}] = {r}: must be 0 (not a disk) or a finite radius > 0 m")));
+            }
+            let tri = d.triangle_body.iter().position(|&tb| tb == b);
+            let (Some(e), true, true) = (tri, elements_of[b] == 1, d.bodies[b].rigid) else {
+                return Err(InputError::new(format!(
+                    "disk_radius[{b}] = {r}: a disk grain must be a rigid body of exactly one triangle (body {b} has {} elements, rigid = {})",
+                    elements_of[b], d.bodies[b].rigid
+                )));
+            };
+            let m = d.materials[d.bodies[b].material].density * t * std::f64::consts::PI * r * r / 3.0;
+            for &n in &d.triangles[e] {
+                mass[n] = m;
+            }
+        }
 
         // Bodies: nodes, elements, mass, centroid, inertia.
         let mut bodies: Vec<Body> = d
@@ -306,6 +343,7 @@ impl Model {
                 centroid0: Vec2::zeros(),
                 nodes: vec![],
                 elements: vec![],
+                radius: 0.0,
             })
             .collect();
         for (n, &b) in node_body.iter().enumerate() {
@@ -336,6 +374,12 @@ impl Model {
                 b.inertia += rho * t * j / 12.0;
             }
         }
+        for (b, &r) in d.disk_radius.iter().enumerate() {
+            if r > 0.0 {
+                bodies[b].radius = r;
+                bodies[b].inertia = 0.5 * bodies[b].mass * r * r;
+            }
+        }
 
         // Colliders: one-element bodies through their element, others through their boundary.
         let mut edge_count: HashMap<(u32, u32), u32> = HashMap::new();
@@ -358,7 +402,7 @@ impl Model {
                 continue;
             }
             if body.elements.len() == 1 {
-                colliders.push(Collider { element: e as u32, body: elem_body[e], nodes: *en, segment: false });
+                colliders.push(Collider { element: e as u32, body: elem_body[e], nodes: *en, segment: false, disk: body.radius > 0.0 });
                 continue;
             }
             let len = if en[3] == u32::MAX { 3 } else { 4 };
@@ -379,7 +423,7 @@ impl Model {
         for &(a, b, e) in &free_edges {
             let prev = to[&a];
             let next = from[&b].0;
-            colliders.push(Collider { element: e, body: elem_body[e as usize], nodes: [a, b, prev, next], segment: true });
+            colliders.push(Collider { element: e, body: elem_body[e as usize], nodes: [a, b, prev, next], segment: true, disk: false });
         }
 
         // Node -> element-node slots (CSR), for the deterministic force gather.

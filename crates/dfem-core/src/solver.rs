@@ -224,7 +224,10 @@ impl Simulation {
         let shape_info: Vec<ShapeInfo> = model
             .colliders
             .iter()
-            .map(|c| ShapeInfo { inradius: model.elem_inradius[c.element as usize], material: model.bodies[c.body as usize].material, element: c.element, body: c.body })
+            .map(|c| {
+                let inradius = if c.disk { model.bodies[c.body as usize].radius } else { model.elem_inradius[c.element as usize] };
+                ShapeInfo { inradius, material: model.bodies[c.body as usize].material, element: c.element, body: c.body }
+            })
             .collect();
         let body_info: Vec<BodyInfo> = model
             .bodies
@@ -461,6 +464,9 @@ impl Simulation {
         for &b in bodies {
             if b >= nb {
                 return Err(InputError::new(format!("rigid body index {b}: must be in [0, {nb})")));
+            }
+            if !rigid && self.model.bodies[b].radius > 0.0 {
+                return Err(InputError::new(format!("body {b} is a disk grain: a disk grain is always rigid")));
             }
             let constrained = self.model.bodies[b].nodes.iter().find(|&&n| self.node_kind[n as usize] == CONSTRAINED);
             if let (true, Some(&n)) = (rigid, constrained) {
@@ -998,7 +1004,10 @@ impl Simulation {
                 for (k, s) in ss.iter_mut().enumerate() {
                     let c = &m.colliders[ci * ELEM_CHUNK + k];
                     let cn = &c.nodes;
-                    if c.segment {
+                    if c.disk {
+                        let centre = (x[cn[0] as usize] + x[cn[1] as usize] + x[cn[2] as usize]) / 3.0;
+                        *s = Polygon::circle(centre, m.bodies[c.body as usize].radius);
+                    } else if c.segment {
                         *s = Polygon::segment(x[cn[0] as usize], x[cn[1] as usize], x[cn[2] as usize], x[cn[3] as usize]);
                     } else {
                         let len = if cn[3] == u32::MAX { 3 } else { 4 };
@@ -1090,6 +1099,7 @@ impl Simulation {
         self.pool.install(|| {
             pairs.par_chunks_mut(PAIR_CHUNK).zip(out.par_iter_mut()).for_each(|(ps, o)| {
                 o.points.clear();
+                o.on_disks.clear();
                 o.failure = None;
                 o.max_depth_fraction = 0.0;
                 for p in ps.iter_mut() {
@@ -1218,6 +1228,27 @@ impl Simulation {
                 springs += c.spring_energy;
                 max_depth = max_depth.max(c.depth);
                 count += 1;
+            }
+        }
+        // Forces on disk grains, spread over their nodes as a rigid motion (see `contact::circle`).
+        for o in &self.out[..self.n_out] {
+            for d in &o.on_disks {
+                let info = &self.body_info[d.body as usize];
+                let inv_polar = if info.polar > 0.0 { 1.0 / info.polar } else { 0.0 };
+                for &n in &self.model.bodies[d.body as usize].nodes {
+                    let n = n as usize;
+                    let (mass, arm) = (self.model.mass[n], crate::math::perp(self.x[n] - info.centre));
+                    nf[n] += mass * (d.force * info.inv_mass + d.torque * inv_polar * arm);
+                    if friction {
+                        nfr[n] += mass * (d.friction * info.inv_mass + d.friction_torque * inv_polar * arm);
+                    }
+                    if d.local != Vec2::zeros() {
+                        let l = mass * info.inv_mass * d.local;
+                        nd[n] += l;
+                        nf[n] += l;
+                        damping_work_old -= self.dt * l.dot(&v[n]);
+                    }
+                }
             }
         }
         if damping {
@@ -1552,6 +1583,19 @@ impl Simulation {
     /// Active contact points of the last step, in pair order.
     pub fn contacts(&self) -> impl Iterator<Item = &ContactPoint> {
         self.out[..self.n_out].iter().flat_map(|o| o.points.iter())
+    }
+
+    /// Where contact point `c` is (the middle of its overlap), m: [`ContactPoint::point`],
+    /// or for a disk grain's point (which has no node weights) from the disk's centre.
+    pub fn contact_location(&self, c: &ContactPoint) -> Vec2 {
+        if c.on_a.w != [0.0; 2] {
+            return c.point(&self.x);
+        }
+        let m = &self.model;
+        let body = &m.bodies[m.elem_body[c.a as usize] as usize];
+        let en = &m.elem_nodes[c.a as usize];
+        let centre = (self.x[en[0] as usize] + self.x[en[1] as usize] + self.x[en[2] as usize]) / 3.0;
+        centre - (body.radius - 0.5 * c.depth) * c.normal
     }
 
     /// Total contact force on `body` at the last step (N) and the number of its contact

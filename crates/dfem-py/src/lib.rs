@@ -345,12 +345,14 @@ impl Simulation {
     /// nodes: (n, 2) m; triangles: (t, 3) node indices (counter-clockwise);
     /// quads: (q, 4) node indices; triangle_body, quad_body: body of each element;
     /// body_material: (b,) material of each body; body_rigid, body_contact: (b,) flags;
+    /// disk_radius: (b,) m, the radius of each body that is a disk grain (0 for others; a
+    /// disk is a rigid body of one triangle inscribed in its circle);
     /// materials: (m, 3) rows of (density kg/m³, Young's modulus Pa, Poisson's ratio);
     /// interactions: rows (material a, material b, friction, restitution), material index
     /// m meaning rigid obstacles; friction, restitution: defaults for every other pair;
     /// config: flat dict of options and effects (see `dfem.simulation.CONFIG_KEYS`).
     #[new]
-    #[pyo3(signature = (nodes, materials, body_material, triangles=None, triangle_body=None, quads=None, quad_body=None, body_rigid=None, body_contact=None, interactions=None, friction=0.84, restitution=0.5, config=None))]
+    #[pyo3(signature = (nodes, materials, body_material, triangles=None, triangle_body=None, quads=None, quad_body=None, body_rigid=None, body_contact=None, interactions=None, friction=0.84, restitution=0.5, config=None, disk_radius=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -367,6 +369,7 @@ impl Simulation {
         friction: f64,
         restitution: f64,
         config: Option<&Bound<'_, PyDict>>,
+        disk_radius: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let config = config_from(config)?;
         let nodes = real_rows(py, nodes, "nodes", 2)?;
@@ -388,6 +391,16 @@ impl Simulation {
         let body_material = index_vector(py, Some(&barr), "body_material", nb)?;
         let rigid = flag_vector(py, body_rigid, "body_rigid", nb, false)?;
         let contact = flag_vector(py, body_contact, "body_contact", nb, true)?;
+        let disk_radius = match disk_radius {
+            Some(r) => {
+                let r = real_vector(py, r, "disk_radius")?;
+                if r.len() != nb {
+                    return Err(PyValueError::new_err(format!("disk_radius: {} entries; expected one per body ({nb})", r.len())));
+                }
+                r
+            }
+            None => vec![],
+        };
         let tris = match triangles {
             Some(t) => index_rows(py, t, "triangles", 3)?,
             None => vec![],
@@ -437,6 +450,7 @@ impl Simulation {
             materials,
             default_interaction: Some(default),
             pair_interactions: pairs,
+            disk_radius,
         };
         let model = py.detach(|| Model::new(&desc, &config)).map_err(input_err)?;
         let inner = dfem_core::solver::Simulation::new(model, config).map_err(input_err)?;
@@ -713,7 +727,6 @@ impl Simulation {
     /// (from B to A), depth (m,) m, normal_force (m,) N, tangential_force (m,) N (along
     /// (-n_y, n_x)), tangential_vector (m, 2) N, the force on A.
     fn contacts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let x = self.inner.positions();
         let c: Vec<_> = self.inner.contacts().collect();
         let d = PyDict::new(py);
         d.set_item("element_a", PyArray1::from_vec(py, c.iter().map(|p| p.a as i64).collect()))?;
@@ -721,7 +734,7 @@ impl Simulation {
             "element_b",
             PyArray1::from_vec(py, c.iter().map(|p| if p.b & OBSTACLE_BIT != 0 { -1 - (p.b & !OBSTACLE_BIT) as i64 } else { p.b as i64 }).collect()),
         )?;
-        d.set_item("point", rows_to_py(py, &c.iter().map(|p| p.point(x)).collect::<Vec<_>>()))?;
+        d.set_item("point", rows_to_py(py, &c.iter().map(|p| self.inner.contact_location(p)).collect::<Vec<_>>()))?;
         d.set_item("normal", rows_to_py(py, &c.iter().map(|p| p.normal).collect::<Vec<_>>()))?;
         d.set_item("depth", PyArray1::from_vec(py, c.iter().map(|p| p.depth).collect()))?;
         d.set_item("normal_force", PyArray1::from_vec(py, c.iter().map(|p| p.fn_total).collect()))?;

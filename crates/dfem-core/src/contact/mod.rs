@@ -13,6 +13,7 @@
 //! which the friction history is matched from step to step.
 
 pub mod broad_phase;
+pub mod circle;
 pub mod damping;
 pub mod law;
 pub mod narrow_phase;
@@ -62,7 +63,8 @@ impl Aabb {
 
 /// A collider: a convex polygon with at most [`MAX_VERTICES`] counter-clockwise
 /// vertices and its outward unit edge normals (edge `i` runs from vertex `i` to
-/// `i + 1`), or (`n == 2`) one segment of a multi-element body's boundary.
+/// `i + 1`), or (`n == 2`) one segment of a multi-element body's boundary, or
+/// (`n == 1`) a disk grain's circle: centre `v[0]`, radius `radius`.
 ///
 /// A segment runs from `v[0]` to `v[1]` with the body on its left; `v[2]` is the
 /// start of the previous boundary segment and `v[3]` the end of the next, so a
@@ -80,13 +82,15 @@ pub struct Polygon {
     pub normal: [Vec2; MAX_VERTICES],
     /// Bounding box (of the segment alone for segments).
     pub aabb: Aabb,
-    /// Global node index of each vertex (`u32::MAX` for obstacles).
+    /// Global node index of each vertex (`u32::MAX` for obstacles; a circle: its triangle's).
     pub nodes: [u32; MAX_VERTICES],
+    /// Radius of a circle, m (0 otherwise).
+    pub radius: f64,
 }
 
 impl Default for Polygon {
     fn default() -> Self {
-        Self { n: 0, v: [Vec2::zeros(); MAX_VERTICES], normal: [Vec2::zeros(); MAX_VERTICES], aabb: Aabb::EMPTY, nodes: [u32::MAX; MAX_VERTICES] }
+        Self { n: 0, v: [Vec2::zeros(); MAX_VERTICES], normal: [Vec2::zeros(); MAX_VERTICES], aabb: Aabb::EMPTY, nodes: [u32::MAX; MAX_VERTICES], radius: 0.0 }
     }
 }
 
@@ -125,7 +129,23 @@ impl Polygon {
             normal: [out(start, end), out(prev, start), out(end, next), Vec2::zeros()],
             aabb: Aabb { min: start.inf(&end), max: start.sup(&end) },
             nodes: [u32::MAX; MAX_VERTICES],
+            radius: 0.0,
         }
+    }
+
+    /// The circle of centre `centre` and radius `radius` (m).
+    #[inline]
+    pub fn circle(centre: Vec2, radius: f64) -> Self {
+        let mut v = [Vec2::zeros(); MAX_VERTICES];
+        v[0] = centre;
+        let r = Vec2::new(radius, radius);
+        Polygon { n: 1, v, aabb: Aabb { min: centre - r, max: centre + r }, radius, ..Default::default() }
+    }
+
+    /// Whether this is a circle.
+    #[inline(always)]
+    pub fn is_circle(&self) -> bool {
+        self.n == 1
     }
 
     /// Whether this is a boundary segment.

@@ -113,6 +113,12 @@ fn separation_along(p: &Polygon, e: usize, q: &Polygon) -> f64 {
 /// bound of their distance; positive means separated), and the axis that gives it
 /// (`owner << 2 | edge`, owner 0 = A, 1 = B).
 pub fn separation(a: &Polygon, b: &Polygon) -> (f64, u8) {
+    if a.is_circle() {
+        return (crate::contact::circle::separation(a, b), NO_AXIS);
+    }
+    if b.is_circle() {
+        return (crate::contact::circle::separation(b, a), NO_AXIS);
+    }
     // A segment bounds a body on one side only: an edge of the other shape separates
     // nothing (the body goes on behind the segment), so only its own normal counts, and
     // two segments are apart only if each lies in front of the other.

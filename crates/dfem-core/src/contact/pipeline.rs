@@ -10,6 +10,7 @@ use crate::contact::narrow_phase::{
     polygon_half_plane, polygon_polygon_into, polygon_polygon_nodes_into, polygon_polygon_slab_into, segment_polygon_into, segment_segment_into,
     separated_along_cached,
 };
+use crate::contact::circle::{circle_circle_into, circle_half_plane, circle_polygon_into, circle_segment_into};
 use crate::contact::parry_manifold::polygon_polygon_parry;
 use crate::contact::{ContactPoint, EdgeWeights, History, MAX_POINTS, Manifold, NodeWeights, OBSTACLE_BIT, Pair, Polygon};
 use crate::error::{Failure, FailureKind};
@@ -22,6 +23,23 @@ pub(crate) struct ChunkOut {
     pub(crate) failure: Option<Failure>,
     /// Deepest overlap over the smaller inradius among these points.
     pub(crate) max_depth_fraction: f64,
+    /// Forces on disk grains, in point order (applied to their rigid motion).
+    pub(crate) on_disks: Vec<DiskForce>,
+}
+
+/// A contact's force on a disk grain, applied to its rigid motion (see `contact::circle`).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct DiskForce {
+    /// The disk's body.
+    pub(crate) body: u32,
+    /// Spring and friction force, N, and its torque about the centre, N m.
+    pub(crate) force: Vec2,
+    pub(crate) torque: f64,
+    /// Of which friction, N and N m.
+    pub(crate) friction: Vec2,
+    pub(crate) friction_torque: f64,
+    /// The local dashpot's reaction (on the other body's ringing nodes), N: through the centre.
+    pub(crate) local: Vec2,
 }
 
 /// An obstacle's geometry and velocity at the current time.
@@ -151,13 +169,16 @@ impl NarrowContext<'_> {
             let limit = self.penetration * ia.inradius;
             match &on.polygon {
                 Some(poly) if sa.aabb.overlaps(&poly.aabb) => {
-                    if sa.is_segment() {
+                    if sa.is_circle() {
+                        circle_polygon_into(sa, poly, true, &mut manifold)
+                    } else if sa.is_segment() {
                         segment_polygon_into(sa, poly, 2.0 * limit, true, &mut manifold)
                     } else {
                         polygon_polygon_into(sa, poly, 1e-3 * ia.inradius, &mut p.axis, &mut manifold)
                     }
                 }
                 Some(_) => {}
+                None if sa.is_circle() => manifold = circle_half_plane(sa, on.origin, on.normal),
                 None => manifold = polygon_half_plane(sa, on.origin, on.normal),
             };
             (law, inr_b, v_obstacle, sb, body_b) = (&self.obstacle_laws[o * self.n_materials + ia.material as usize], ia.inradius, on.velocity, on.polygon.as_ref(), None);
@@ -171,16 +192,21 @@ impl NarrowContext<'_> {
             }
             let ib = self.info[b];
             let reach = 2.0 * self.penetration * ia.inradius.min(ib.inradius);
-            match (sa.is_segment(), sbb.is_segment()) {
-                (false, false) => match self.kind {
+            match (sa.is_circle(), sbb.is_circle(), sa.is_segment(), sbb.is_segment()) {
+                (true, true, ..) => circle_circle_into(sa, sbb, &mut manifold),
+                (true, false, _, true) => circle_segment_into(sa, sbb, reach, true, &mut manifold),
+                (false, true, true, _) => circle_segment_into(sbb, sa, reach, false, &mut manifold),
+                (true, false, _, false) => circle_polygon_into(sa, sbb, true, &mut manifold),
+                (false, true, false, _) => circle_polygon_into(sbb, sa, false, &mut manifold),
+                (false, false, false, false) => match self.kind {
                     NarrowPhase::Sat => polygon_polygon_into(sa, sbb, 1e-3 * ia.inradius.min(ib.inradius), &mut p.axis, &mut manifold),
                     NarrowPhase::NodeToFace => polygon_polygon_nodes_into(sa, sbb, &mut p.axis, &mut manifold),
                     NarrowPhase::Slab => polygon_polygon_slab_into(sa, sbb, 1e-3 * ia.inradius.min(ib.inradius), &mut p.axis, &mut manifold),
                     NarrowPhase::Parry => manifold = polygon_polygon_parry(sa, sbb),
                 },
-                (true, false) => segment_polygon_into(sa, sbb, reach, true, &mut manifold),
-                (false, true) => segment_polygon_into(sbb, sa, reach, false, &mut manifold),
-                (true, true) => segment_segment_into(sa, sbb, reach, &mut manifold),
+                (false, false, true, false) => segment_polygon_into(sa, sbb, reach, true, &mut manifold),
+                (false, false, false, true) => segment_polygon_into(sbb, sa, reach, false, &mut manifold),
+                (false, false, true, true) => segment_segment_into(sa, sbb, reach, &mut manifold),
             }
             (law, inr_b, v_obstacle, sb, body_b) =
                 (&self.laws[ia.material as usize * self.rows + ib.material as usize], ib.inradius, Vec2::zeros(), Some(sbb), Some(&self.bodies[ib.body as usize]));
@@ -207,16 +233,45 @@ impl NarrowContext<'_> {
         let mut local = [0.0; MAX_POINTS];
         let mut arm = [(0.0, 0.0); MAX_POINTS];
         let mut mob = ManifoldMobility { n, ..Default::default() };
+        let rigid_at = |b: &BodyInfo, p: Vec2| b.velocity + b.spin * crate::math::perp(p - b.centre);
         for (k, pt) in points.iter().enumerate() {
-            on_a[k] = Self::weights(sa, &pt.on_a);
-            let pa = Self::location(sa, &pt.on_a);
-            let va = self.velocity(&on_a[k]);
-            let (pb, vb) = match sb {
+            // A circle's point is the other shape's boundary point (see `contact::circle`).
+            let (pa, pb) = match (sa.is_circle(), sb.filter(|_| !obstacle)) {
+                (false, Some(sb)) if sb.is_circle() => {
+                    let pa = Self::location(sa, &pt.on_a);
+                    (pa, pa)
+                }
+                (false, Some(sb)) => (Self::location(sa, &pt.on_a), Self::location(sb, &pt.on_b)),
+                (false, None) => {
+                    let pa = Self::location(sa, &pt.on_a);
+                    (pa, pa + pt.depth * pt.normal)
+                }
+                (true, Some(sb)) if sb.is_circle() => {
+                    let m = sb.v[0] + (sb.radius - 0.5 * pt.depth) * pt.normal;
+                    (m, m)
+                }
+                (true, Some(sb)) => {
+                    let pb = Self::location(sb, &pt.on_b);
+                    (pb, pb)
+                }
+                (true, None) => {
+                    let pa = sa.v[0] - (sa.radius - pt.depth) * pt.normal;
+                    (pa, pa + pt.depth * pt.normal)
+                }
+            };
+            let va = if sa.is_circle() {
+                rigid_at(body_a, pa)
+            } else {
+                on_a[k] = Self::weights(sa, &pt.on_a);
+                self.velocity(&on_a[k])
+            };
+            let vb = match sb {
+                Some(sb) if !obstacle && sb.is_circle() => rigid_at(body_b.expect("a shape's body"), pb),
                 Some(sb) if !obstacle => {
                     on_b[k] = Self::weights(sb, &pt.on_b);
-                    (Self::location(sb, &pt.on_b), self.velocity(&on_b[k]))
+                    self.velocity(&on_b[k])
                 }
-                _ => (pa + pt.depth * pt.normal, v_obstacle),
+                _ => v_obstacle,
             };
             loc[k] = (pa, pb);
             depth[k] = pt.depth;
@@ -224,7 +279,6 @@ impl NarrowContext<'_> {
             // The dashpot damps the bodies' approach at the point (their rigid motion there),
             // not the contact nodes' own ringing: for a one-element grain the two agree, for
             // the disk only the body's motion carries the impact (see `contact::damping`).
-            let rigid_at = |b: &BodyInfo, p: Vec2| b.velocity + b.spin * crate::math::perp(p - b.centre);
             let vb_body = body_b.map(|b| rigid_at(b, pb)).unwrap_or(v_obstacle);
             vn[k] = (rigid_at(body_a, pa) - vb_body).dot(&pt.normal);
             // What the nodes' approach adds to the bodies' (their own ringing), and the
@@ -321,6 +375,29 @@ impl NarrowContext<'_> {
                         couple = -cross(loc[k].0 - loc[k].1, f.ft) / den;
                         couple_on_a = on_a_face;
                     }
+                }
+            }
+            // A disk grain takes the force on its rigid motion, at the pair's point.
+            let b_disk = !obstacle && sb.is_some_and(|s| s.is_circle());
+            if sa.is_circle() || b_disk {
+                let fe = f.fn_elastic * pt.normal + f.ft;
+                let local = local_force[k] * pt.normal;
+                let on = |body: u32, centre: Vec2, p: Vec2, sign: f64| {
+                    let r = p - centre;
+                    DiskForce {
+                        body,
+                        force: sign * fe,
+                        torque: sign * cross(r, fe),
+                        friction: sign * f.ft,
+                        friction_torque: sign * cross(r, f.ft),
+                        local: sign * local,
+                    }
+                };
+                if sa.is_circle() {
+                    out.on_disks.push(on(ia.body, body_a.centre, loc[k].0, 1.0));
+                }
+                if let (true, Some(b)) = (b_disk, body_b) {
+                    out.on_disks.push(on(self.info[p.b as usize].body, b.centre, loc[k].1, -1.0));
                 }
             }
             let c = ContactPoint {

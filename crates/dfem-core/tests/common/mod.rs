@@ -60,6 +60,23 @@ impl SceneBuilder {
         body
     }
 
+    /// A disk grain of `radius` (m) at `centre` (material 0; rigid, through its
+    /// inscribed triangle); returns its body index.
+    pub fn disk_grain(&mut self, centre: Vec2, radius: f64) -> usize {
+        let base = self.desc.nodes.len();
+        for k in 0..3 {
+            let a = std::f64::consts::FRAC_PI_2 + k as f64 * std::f64::consts::TAU / 3.0;
+            self.desc.nodes.push(centre + radius * Vec2::new(a.cos(), a.sin()));
+        }
+        let body = self.desc.bodies.len();
+        self.desc.bodies.push(BodyDesc { material: 0, rigid: true, contact: true });
+        self.desc.triangles.push([base, base + 1, base + 2]);
+        self.desc.triangle_body.push(body);
+        self.desc.disk_radius.resize(body, 0.0);
+        self.desc.disk_radius.push(radius);
+        body
+    }
+
     /// Sets one interaction for every pair.
     pub fn interaction(&mut self, friction: f64, restitution: f64) {
         self.desc.default_interaction = Some(Interaction { friction, restitution });
@@ -67,7 +84,11 @@ impl SceneBuilder {
 
     /// Builds the simulation.
     pub fn build(&self, config: Config) -> Simulation {
-        let model = Model::new(&self.desc, &config).expect("valid model");
+        let mut desc = self.desc.clone();
+        if !desc.disk_radius.is_empty() {
+            desc.disk_radius.resize(desc.bodies.len(), 0.0);
+        }
+        let model = Model::new(&desc, &config).expect("valid model");
         Simulation::new(model, config).expect("valid simulation")
     }
 }
