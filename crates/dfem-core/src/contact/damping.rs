@@ -92,7 +92,8 @@ pub fn local_damping(u: f64, inv_m: f64, zeta: f64, kn: f64, dt: f64) -> f64 {
 /// delay correction (see the module docs).
 #[inline(always)]
 pub fn point_dashpot(w: f64, zeta: f64, kn: f64, dt: f64) -> f64 {
-    if w > 0.0 { (2.0 * zeta * (kn / w).sqrt() * (1.0 - LAG * zeta * (kn * w).sqrt() * dt)).max(0.0) } else { 0.0 }
+    // 2 zeta sqrt(k/w) (1 - LAG zeta sqrt(k w) dt), with sqrt(k/w) sqrt(k w) = k: one root.
+    if w > 0.0 { (2.0 * zeta * ((kn / w).sqrt() - LAG * zeta * kn * dt)).max(0.0) } else { 0.0 }
 }
 
 /// Normal damping forces on A (N, along the normal from B to A) at the points of
@@ -105,7 +106,7 @@ pub fn manifold_damping(m: &ManifoldMobility, depth: &[f64; MAX_POINTS], v: &[f6
         return f;
     }
     // Dashpot of a mode of mobility `l` (1/kg), corrected for the half-step delay.
-    let dashpot = |l: f64| (2.0 * zeta * (kn / l).sqrt() * (1.0 - LAG * zeta * (kn * l).sqrt() * dt)).max(0.0);
+    let dashpot = |l: f64| point_dashpot(l, zeta, kn, dt);
     let vd = *v;
     if m.n == 1 {
         if m.w[0][0] > 0.0 {
