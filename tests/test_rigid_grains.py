@@ -10,9 +10,11 @@ from dfem.scene import SceneError, from_dict, from_toml
 from dfem.settle import settle
 from tiny import interrupt_after, tiny_text
 
-# Fall with rigid grains (landed at 5 cm/s rms), then the shake with deformable ones, cut at 0.16 s.
+# Fall with rigid grains (landed at 5 cm/s rms, about 0.15 s), then the shake with deformable
+# ones, cut at MAX_TIME: room for frames after the switch whenever the landing falls.
+MAX_TIME = 0.22
 RIGID_FALL = {"gravity": {"schedule": "shake"},
-              "settle": {"rigid_phases": ["fall"], "rest_speed": 0.05, "max_time": 0.16, "frame_interval": 0.01}}
+              "settle": {"rigid_phases": ["fall"], "rest_speed": 0.05, "max_time": MAX_TIME, "frame_interval": 0.01}}
 
 
 def edge_lengths(vertices):
@@ -29,7 +31,7 @@ def rigid_fall_bed(tmp_path_factory):
 def test_grains_are_rigid_in_the_listed_phases_and_deformable_after(rigid_fall_bed):
     path, s = rigid_fall_bed
     switch = s["phases"]["deformable_from_s"]
-    assert switch == s["phases"]["shake_start_s"] and 0.0 < switch < 0.15, s["phases"]
+    assert switch == s["phases"]["shake_start_s"] and 0.0 < switch < MAX_TIME - 0.02, s["phases"]
     assert s["rigid_phases"] == ["fall"] and s["grains_rigid"] is False
     with io.open_run(path) as b:
         tris = b.model.triangles
