@@ -200,3 +200,13 @@ fn an_undamped_frictionless_heap_of_disks_keeps_its_energy() {
     eprintln!("balance error / peak kinetic at dt_safety 0.9, 0.45, 0.225: {errors:?}");
     assert!(errors[0] < 5e-3 && errors[1] < errors[0] && errors[2] < errors[1], "balance error / peak kinetic at dt_safety 0.9, 0.45, 0.225: {errors:?}");
 }
+
+#[test]
+fn disks_placed_one_on_another_stop_the_run_by_name() {
+    let mut s = SceneBuilder::new();
+    s.disk_grain(Vec2::zeros(), R);
+    s.disk_grain(Vec2::zeros(), R);
+    let mut sim = s.build(config(false));
+    let err = sim.step(1).unwrap_err();
+    assert_eq!(err.kind, FailureKind::DeepPenetration, "{err}");
+}

@@ -35,8 +35,10 @@ pub fn circle_circle_into(a: &Polygon, b: &Polygon, out: &mut Manifold) {
     let r = a.v[0] - b.v[0];
     let d = r.norm();
     let depth = a.radius + b.radius - d;
-    if depth > 0.0 && d > 0.0 {
-        out.push(point(r / d, depth, AT_CENTRE, AT_CENTRE));
+    if depth > 0.0 {
+        // Coincident centres have no normal: any one, with the full overlap (the solver's
+        // penetration limit then stops the run by name).
+        out.push(point(if d > 0.0 { r / d } else { Vec2::new(0.0, 1.0) }, depth, AT_CENTRE, AT_CENTRE));
     }
 }
 
@@ -111,10 +113,10 @@ pub fn circle_segment_into(c: &Polygon, s: &Polygon, reach: f64, c_is_a: bool, o
         }
         let r = x - a;
         let d = r.norm();
-        if d >= c.radius || d == 0.0 || s.normal[0].dot(&r) < -reach {
+        if d >= c.radius || s.normal[0].dot(&r) < -reach {
             return;
         }
-        (r / d, c.radius - d, AT_CENTRE)
+        (if d > 0.0 { r / d } else { s.normal[0] }, c.radius - d, AT_CENTRE)
     } else {
         return;
     };
@@ -172,6 +174,14 @@ mod tests {
         };
         assert!((depth(1.0 - 1e-9) - depth(1.0 + 1e-9)).abs() < 1e-8);
         assert!((depth(0.9) - 0.05).abs() < 1e-12);
+    }
+
+    #[test]
+    fn coincident_centres_still_overlap() {
+        let mut m = Manifold::new();
+        circle_circle_into(&Polygon::circle(Vec2::zeros(), 1.0), &Polygon::circle(Vec2::zeros(), 0.5), &mut m);
+        assert_eq!(m.len(), 1);
+        assert!((m.as_slice()[0].depth - 1.5).abs() < 1e-15);
     }
 
     #[test]
