@@ -19,7 +19,7 @@ times, steps, dt, the projectile's kinetic energy from the first contact, the su
 before and after, crater and mound, and (when its JSON of the same tag exists) the
 LAMMPS run overlaid on the figure.
 
-    python benchmarks/appendix_i_dfem.py [--quick] [--triangles] [--threads 2]
+    python benchmarks/appendix_i_dfem.py [--quick] [--triangles] [--threads 2] [--replot STEM]
 """
 
 from __future__ import annotations
@@ -183,7 +183,14 @@ def main(argv=None) -> int:
     ap.add_argument("--projectile-density", type=float, default=None,
                     help="kg/m^3 (default: the LAMMPS run's projectile-to-grain mass ratio in 2D, rho_p D / d)")
     ap.add_argument("--tag", default=None, help="suffix of the output files (and of the LAMMPS run to overlay)")
+    ap.add_argument("--replot", metavar="STEM", help="only redraw the figure of results/STEM.json (no simulation)")
     a = ap.parse_args(argv)
+    if a.replot:
+        out = json.loads((RESULTS / f"{a.replot}.json").read_text())
+        lammps = RESULTS / out["lammps"]["file"] if "lammps" in out else None
+        figure(out, json.loads(lammps.read_text()) if lammps else None, RESULTS / f"{a.replot}.png")
+        print(f"rewrote {RESULTS / a.replot}.png")
+        return 0
     if a.quick:
         a.width, a.depth = 0.12, 0.06
         a.tag = a.tag or "quick"
@@ -377,8 +384,9 @@ def figure(out: dict, lammps: dict | None, path: Path) -> None:
     a2.set_ylabel("max grain top per 2 mm column (mm)")
     a2.legend(fontsize=7, ncol=2)
     walls = f"dfem {out['wall_total_s'] / 60:.1f} min" + (f", LAMMPS {lammps['wall_total_s'] / 60:.1f} min" if lammps else "")
-    fig.suptitle(f"Appendix I: {b['grains']} {b['grain_shape']} grains, {b['width_m']:g} x {b['depth_m']:g} m, "
-                 f"{out['projectile']['angle_deg']:g} deg, {out['projectile']['speed_m_s']:g} m/s (wall: {walls})", fontsize=10)
+    fig.suptitle(f"Appendix I: {b['grains']} grains ({b['grain_shape']}), {b['width_m']:g} x {b['depth_m']:g} m, "
+                 f"{out['projectile']['angle_deg']:g} deg, {out['projectile']['speed_m_s']:g} m/s, projectile/grain mass "
+                 f"{out['projectile']['mass_ratio_to_grain']:.0f} (wall: {walls})", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
