@@ -210,3 +210,35 @@ fn disks_placed_one_on_another_stop_the_run_by_name() {
     let err = sim.step(1).unwrap_err();
     assert_eq!(err.kind, FailureKind::DeepPenetration, "{err}");
 }
+
+#[test]
+fn a_fast_projectile_into_disk_grains_stays_bounded() {
+    // The deformable projectile at 10 m/s into three layers of disks on the floor, default
+    // damping and friction: no failure, energy balanced, nothing through the floor, and the
+    // projectile thrown back (measured: rebounding at 2.6 m/s, overlaps within 7 % of a radius).
+    let mut s = SceneBuilder::new();
+    let n = 14;
+    for j in 0..3 {
+        for i in 0..n {
+            let x = 1.3 * R + 2.05 * R * i as f64 + if j % 2 == 1 { R } else { 0.0 };
+            s.disk_grain(Vec2::new(x, 1.01 * R + 1.8 * R * j as f64), R);
+        }
+    }
+    let p = s.disk(Vec2::new(15.0 * R, 8.0 * R + 4.0e-3 + 1e-5), 4.0e-3, 0, false);
+    s.interaction(0.84, 0.5);
+    let mut sim = s.build(config(false));
+    for o in bin(0.0, 2.05 * R * n as f64 + 2.0 * R) {
+        sim.add_obstacle(o).unwrap();
+    }
+    sim.set_body_velocity(p, Vec2::new(0.0, -10.0), 0.0).unwrap();
+    let mut worst = 0.0f64;
+    for _ in 0..40 {
+        sim.run_until(sim.time() + 1e-4).unwrap();
+        worst = worst.max(sim.energies().balance_relative.abs());
+    }
+    let lowest = (0..sim.model().bodies.len() - 1).map(|b| sim.body_centroid(b).y).fold(f64::INFINITY, f64::min);
+    assert!(sim.body_motion(p).0.y > -5.0, "the projectile was not slowed");
+    assert!(lowest > 0.5 * R, "a disk's centre at {lowest} m, radius {R} m: through the floor");
+    assert!(sim.stats().max_depth_fraction_run < 0.1, "deepest overlap {} of a radius", sim.stats().max_depth_fraction_run);
+    assert!(worst < 0.01, "balance error {worst}");
+}
