@@ -45,20 +45,13 @@ LEG = 3e-3  # m, the triangle grain of --triangles (its area is the disk's)
 GRAIN, PROJECTILE = 0, 1  # dfem material indices
 
 
-def pour(n: int, width: float, d: float, seed: int, spacing: float = 1.15, speed: float = 0.05):
-    """The LAMMPS pour (lb.LammpsBed.pour): centres on a jittered square lattice from the floor up,
-    and random velocities of `speed` m/s, for grains `d` (m) across (a triangle: its circumscribed
-    circle about the centroid). Returns (centres (n, 2) m, velocities (n, 2) m/s, angles (n,))."""
+def pour(n: int, width: float, d: float, seed: int):
+    """The LAMMPS run's pour (lb.lattice_pour) for grains `d` (m) across (a triangle: its
+    circumscribed circle about the centroid), and a turn for each (a third draw).
+    Returns (centres (n, 2) m, velocities (n, 2) m/s, angles (n,) rad)."""
     rng = np.random.default_rng(seed)
-    s = spacing * d
-    nx = int((width - d) // s) + 1
-    ny = -(-n // nx)
-    x0 = 0.5 * (width - (nx - 1) * s)
-    gx, gy = np.meshgrid(x0 + s * np.arange(nx), 0.5 * s + s * np.arange(ny))
-    xy = np.column_stack([gx.ravel(), gy.ravel()])[:n]
-    xy += rng.uniform(-0.5, 0.5, xy.shape) * (s - d) * 0.9
-    ang = rng.uniform(0.0, 2 * math.pi, n)
-    return xy, speed * np.column_stack([np.cos(ang), np.sin(ang)]), rng.uniform(0.0, 2 * math.pi, n)
+    xy, v = lb.lattice_pour(n, width, d, rng)
+    return xy, v, rng.uniform(0.0, 2 * math.pi, n)
 
 
 def grain_mesh(centres: np.ndarray, turn: np.ndarray, r: float, triangles: bool):
@@ -110,26 +103,21 @@ def grain_centres(sim, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def settle(sim, n: int, rest_speed: float, max_time: float, chunk_time: float = 2e-3, min_time=None, log=None) -> dict:
-    """lb.LammpsBed.settle's rule: until the grains' rms speed is below `rest_speed` (m/s) after the
-    fall time (sqrt(2 h / g) + 0.05 s), checked every `chunk_time` s, or `max_time`."""
-    top = float(grain_centres(sim, n)[0][:, 1].max())
-    if min_time is None:
-        min_time = math.sqrt(2.0 * max(top, 1e-3) / 9.81) + 0.05
-    t0, s0, wall, history = sim.time, sim.step_count, 0.0, []
-    while True:
+    """The LAMMPS run's settle rule (lb.settle_loop), checked every `chunk_time` s."""
+
+    def advance() -> float:
         w = time.perf_counter()
         sim.run_until(sim.time + chunk_time)
-        wall += time.perf_counter() - w
+        return time.perf_counter() - w
+
+    def rms() -> float:
         v = grain_centres(sim, n)[1]
-        rms = float(math.sqrt(np.mean(np.sum(v * v, axis=1))))
-        t = sim.time - t0
-        history.append((t, rms))
-        if log and len(history) % 25 == 0:
-            log(f"  settle t = {t:.3f} s  rms speed {rms:.2e} m/s  ({wall:.0f} s wall)")
-        if (t >= min_time and rms < rest_speed) or t >= max_time:
-            break
-    return {"time_s": sim.time - t0, "steps": sim.step_count - s0, "wall_s": wall, "rms_speed_m_s": rms,
-            "at_rest": rms < rest_speed, "rest_speed_m_s": rest_speed, "history": history}
+        return float(math.sqrt(np.mean(np.sum(v * v, axis=1))))
+
+    s0 = sim.step_count
+    out = lb.settle_loop(advance, rms, lambda: sim.time, top=float(grain_centres(sim, n)[0][:, 1].max()), gravity=9.81,
+                         rest_speed=rest_speed, min_time=min_time, max_time=max_time, log=log)
+    return out | {"steps": sim.step_count - s0}
 
 
 def profile(sim, n: int, r: float, width: float, vertices: bool, max_speed: float = math.inf):
@@ -145,18 +133,14 @@ def profile(sim, n: int, r: float, width: float, vertices: bool, max_speed: floa
     return lb.surface_profile(x[keep, 0], x[keep, 1], np.full(int(keep.sum()), r), width, ai.COLUMN)
 
 
-def touch_height(sim, n: int, r: float, x: float, radius: float, vertices: bool) -> float:
-    """The lowest centre height (m) of a disk of `radius` above x clearing every grain."""
-    if vertices:
-        p = np.asarray(sim.positions)[: 3 * n]
-        gx, gy, gr = p[:, 0], p[:, 1], np.zeros(len(p))
-    else:
-        c = grain_centres(sim, n)[0]
-        gx, gy, gr = c[:, 0], c[:, 1], np.full(n, r)
-    reach = radius + gr
-    dx = np.abs(gx - x)
-    near = dx < reach
-    return float(np.max(gy[near] + np.sqrt(reach[near] ** 2 - dx[near] ** 2))) if near.any() else radius
+def touch_height(sim, n: int, r: float, x: float, radius: float, triangles: bool) -> float:
+    """The lowest centre height (m) of a disk of `radius` above x clearing every grain (triangles:
+    their edges, dfem.bed.touch_height)."""
+    if triangles:
+        from dfem.bed import touch_height as edges_touch
+
+        return edges_touch(np.asarray(sim.positions)[: 3 * n].reshape(n, 3, 2), x, radius)
+    return lb.disk_touch_height(grain_centres(sim, n)[0], r, x, radius)
 
 
 def first_below(t: np.ndarray, ke: np.ndarray) -> dict:
@@ -169,20 +153,14 @@ def first_below(t: np.ndarray, ke: np.ndarray) -> dict:
 
 
 def main(argv=None) -> int:
-    from dfem import _core, paper
+    from dfem import _core
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--width", type=float, default=paper.BED_WIDTH)
-    ap.add_argument("--depth", type=float, default=paper.BED_DEPTH)
-    ap.add_argument("--packing", type=float, default=lb.PACKING_2D)
-    ap.add_argument("--rest-speed", type=float, default=1e-3, help="m/s, rms grain speed at which the bed is at rest")
-    ap.add_argument("--seed", type=int, default=1)
+    ai.bed_arguments(ap)
     ap.add_argument("--threads", type=int, default=min(2, os.cpu_count() or 1))
-    ap.add_argument("--quick", action="store_true", help="a 0.12 x 0.06 m bed (about 1,300 grains)")
     ap.add_argument("--triangles", action="store_true", help="dfem's 3 mm right-triangle grains instead of disks")
     ap.add_argument("--projectile-density", type=float, default=None,
                     help="kg/m^3 (default: the LAMMPS run's projectile-to-grain mass ratio in 2D, rho_p D / d)")
-    ap.add_argument("--tag", default=None, help="suffix of the output files (and of the LAMMPS run to overlay)")
     ap.add_argument("--replot", metavar="STEM", help="only redraw the figure of results/STEM.json (no simulation)")
     a = ap.parse_args(argv)
     if a.replot:
@@ -191,12 +169,7 @@ def main(argv=None) -> int:
         figure(out, json.loads(lammps.read_text()) if lammps else None, RESULTS / f"{a.replot}.png")
         print(f"rewrote {RESULTS / a.replot}.png")
         return 0
-    if a.quick:
-        a.width, a.depth = 0.12, 0.06
-        a.tag = a.tag or "quick"
-    full = abs(a.width - paper.BED_WIDTH) < 1e-9 and abs(a.depth - paper.BED_DEPTH) < 1e-9
-    if not full and a.tag is None:
-        a.tag = f"w{a.width:g}_d{a.depth:g}"
+    full = ai.bed_size(a)
     suffix = f"_{a.tag}" if a.tag else ""
     matched = a.projectile_density is None
     rho_p = ai.PROJECTILE.density * ai.PROJECTILE_DIAMETER / ai.GRAIN_DIAMETER if matched else a.projectile_density

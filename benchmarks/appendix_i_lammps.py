@@ -108,17 +108,37 @@ def ke_zero_time(t: np.ndarray, ke: np.ndarray, fraction: float = KE_ZERO) -> fl
     return float(t[j]) if j < len(t) else None
 
 
-def main(argv=None) -> int:
+def bed_arguments(ap: argparse.ArgumentParser) -> None:
+    """The bed options both Appendix I halves take."""
     from dfem import paper
 
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--width", type=float, default=paper.BED_WIDTH)
     ap.add_argument("--depth", type=float, default=paper.BED_DEPTH)
     ap.add_argument("--packing", type=float, default=lb.PACKING_2D)
     ap.add_argument("--rest-speed", type=float, default=1e-3, help="m/s, rms grain speed at which the bed is at rest")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--quick", action="store_true", help="a 0.12 x 0.06 m bed (about 1,300 grains)")
-    ap.add_argument("--tag", default=None, help="suffix of the output files")
+    ap.add_argument("--tag", default=None, help="suffix of the output files (a bed not the paper's gets one anyway)")
+
+
+def bed_size(a: argparse.Namespace) -> bool:
+    """Applies --quick and names a bed that is not the paper's (`a.tag`); whether it is the paper's."""
+    from dfem import paper
+
+    if a.quick:
+        a.width, a.depth = 0.12, 0.06
+        a.tag = a.tag or "quick"
+    full = abs(a.width - paper.BED_WIDTH) < 1e-9 and abs(a.depth - paper.BED_DEPTH) < 1e-9
+    if not full and a.tag is None:
+        a.tag = f"w{a.width:g}_d{a.depth:g}"
+    return full
+
+
+def main(argv=None) -> int:
+    from dfem import paper
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    bed_arguments(ap)
     ap.add_argument("--replot", action="store_true", help="only recompute the craters and the figure from the JSON")
     a = ap.parse_args(argv)
     if a.replot:
@@ -128,12 +148,7 @@ def main(argv=None) -> int:
     except ImportError as e:
         print(e, file=sys.stderr)
         return 2
-    if a.quick:
-        a.width, a.depth = 0.12, 0.06
-        a.tag = a.tag or "quick"
-    full = abs(a.width - paper.BED_WIDTH) < 1e-9 and abs(a.depth - paper.BED_DEPTH) < 1e-9
-    if not full and a.tag is None:
-        a.tag = f"w{a.width:g}_d{a.depth:g}"
+    full = bed_size(a)
     stem = "appendix_i_lammps" + (f"_{a.tag}" if a.tag else "")
     n = lb.grain_count(a.width, a.depth, GRAIN_DIAMETER, a.packing)
     print(f"bed {a.width:g} x {a.depth:g} m, {n} grains of {GRAIN_DIAMETER * 1e3:g} mm (area fraction {a.packing:g})", flush=True)

@@ -87,6 +87,54 @@ def surface_profile(x: np.ndarray, y: np.ndarray, radius: np.ndarray, width: flo
     return 0.5 * (edges[:-1] + edges[1:]), np.where(np.isfinite(top), top, 0.0)
 
 
+def lattice_pour(n: int, width: float, d: float, rng: np.random.Generator, *, spacing: float = 1.15,
+                 speed: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+    """The pour of both Appendix I halves: the centres (n, 2) m of grains `d` (m) across on a square
+    lattice of `spacing` d from the floor up, jittered within the room it leaves, and random
+    velocities (n, 2) of `speed` m/s (two draws of `rng`, in that order)."""
+    s = spacing * d
+    nx = int((width - d) // s) + 1
+    ny = -(-n // nx)
+    x0 = 0.5 * (width - (nx - 1) * s)
+    gx, gy = np.meshgrid(x0 + s * np.arange(nx), 0.5 * s + s * np.arange(ny))
+    xy = np.column_stack([gx.ravel(), gy.ravel()])[:n]
+    xy += rng.uniform(-0.5, 0.5, xy.shape) * (s - d) * 0.9
+    ang = rng.uniform(0.0, 2 * math.pi, n)
+    return xy, speed * np.column_stack([np.cos(ang), np.sin(ang)])
+
+
+def settle_loop(advance, rms_speed, clock, *, top: float, gravity: float, rest_speed: float,
+                min_time: float | None = None, max_time: float = 2.0, log=None) -> dict:
+    """The settle rule of both Appendix I halves: `advance()` (one chunk; returns its wall time,
+    s) until `rms_speed()` (m/s) is below `rest_speed` after `min_time` (default: the time to fall
+    from `top`, sqrt(2 top / g), plus 0.05 s) or `clock()` has run `max_time` s.
+    Returns {time_s, wall_s, rms_speed_m_s, at_rest, rest_speed_m_s, history [(t, rms)]}."""
+    if min_time is None:
+        min_time = math.sqrt(2.0 * max(top, 1e-3) / max(gravity, 1e-9)) + 0.05
+    t_start, wall, history = clock(), 0.0, []
+    while True:
+        wall += advance()
+        rms = rms_speed()
+        t = clock() - t_start
+        history.append((t, rms))
+        if log and len(history) % 25 == 0:
+            log(f"  settle t = {t:.3f} s  rms speed {rms:.2e} m/s  ({wall:.0f} s wall)")
+        if (t >= min_time and rms < rest_speed) or t >= max_time:
+            break
+    return {"time_s": t, "wall_s": wall, "rms_speed_m_s": rms, "at_rest": rms < rest_speed,
+            "rest_speed_m_s": rest_speed, "history": history}
+
+
+def disk_touch_height(centres: np.ndarray, radii: np.ndarray, x: float, radius: float) -> float:
+    """The lowest centre height (m) of a disk of `radius` above x that clears disks at `centres`
+    (n, 2) of `radii` (n,), m (`radius` if none is within reach)."""
+    c, r = np.asarray(centres, float).reshape(-1, 2), np.broadcast_to(np.asarray(radii, float), len(centres))
+    reach = radius + r
+    dx = np.abs(c[:, 0] - x)
+    near = dx < reach
+    return float(np.max(c[near, 1] + np.sqrt(reach[near] ** 2 - dx[near] ** 2))) if near.any() else radius
+
+
 def rayleigh_time(radius: float, m: Material) -> float:
     """Rayleigh-wave crossing time (s) of a sphere: pi r sqrt(rho/G) / (0.1631 nu + 0.8766)."""
     shear = m.youngs_modulus / (2.0 * (1.0 + m.poisson_ratio))
@@ -234,19 +282,11 @@ class LammpsBed:
 
     # -- a bed
     def pour(self, n: int, density: float, *, seed: int = 1, spacing: float = 1.15, speed: float = 0.05) -> None:
-        """`n` grains on a jittered square lattice from the floor up, random velocities of `speed` m/s."""
-        rng = np.random.default_rng(seed)
-        s = spacing * self.d
-        nx = int((self.width - self.d) // s) + 1
-        ny = -(-n // nx)
-        x0 = 0.5 * (self.width - (nx - 1) * s)
-        gx, gy = np.meshgrid(x0 + s * np.arange(nx), 0.5 * s + s * np.arange(ny))
-        xy = np.column_stack([gx.ravel(), gy.ravel()])[:n]
-        xy += rng.uniform(-0.5, 0.5, xy.shape) * (s - self.d) * 0.9
+        """`n` grains poured by :func:`lattice_pour`."""
+        xy, v = lattice_pour(n, self.width, self.d, np.random.default_rng(seed), spacing=spacing, speed=speed)
         if xy[:, 1].max() + self.d > self.height:
             raise ValueError(f"{n} grains do not fit under the box top {self.height} m")
-        ang = rng.uniform(0.0, 2 * math.pi, n)
-        self.add_atoms(xy, self.d, density, GRAIN, speed * np.column_stack([np.cos(ang), np.sin(ang)]))
+        self.add_atoms(xy, self.d, density, GRAIN, v)
 
     def grain_rms_speed(self) -> float:
         a = self.arrays()
@@ -260,22 +300,11 @@ class LammpsBed:
         `max_time`. Returns {time_s, steps, wall_s, rms_speed_m_s, at_rest, history [(t, rms)]}."""
         a = self.arrays()
         top = float(np.max(a["x"][:, 1])) if len(a["x"]) else 0.0
-        if min_time is None:
-            min_time = math.sqrt(2.0 * max(top, 1e-3) / max(self.gravity, 1e-9)) + 0.05
         chunk = max(1, int(round(chunk_time / self.dt)))
-        t_start, wall, history = self.time, 0.0, []
-        rms = math.inf
-        while True:
-            wall += self.run(chunk)
-            rms = self.grain_rms_speed()
-            t = self.time - t_start
-            history.append((t, rms))
-            if log and len(history) % 25 == 0:
-                log(f"  settle t = {t:.3f} s  rms speed {rms:.2e} m/s  ({wall:.0f} s wall)")
-            if (t >= min_time and rms < rest_speed) or t >= max_time:
-                break
-        return {"time_s": self.time - t_start, "steps": int(round((self.time - t_start) / self.dt)), "wall_s": wall,
-                "rms_speed_m_s": rms, "at_rest": rms < rest_speed, "rest_speed_m_s": rest_speed, "history": history}
+        steps0 = self.steps
+        out = settle_loop(lambda: self.run(chunk), self.grain_rms_speed, lambda: self.time, top=top, gravity=self.gravity,
+                          rest_speed=rest_speed, min_time=min_time, max_time=max_time, log=log)
+        return out | {"steps": self.steps - steps0}
 
     def profile(self, column: float = 2e-3, grains_only: bool = True, max_speed: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
         """The surface: max grain top per `column` across the bin (see :func:`surface_profile`), of the
@@ -289,11 +318,7 @@ class LammpsBed:
         """The lowest centre height (m) of a disk of `radius` above x that clears every grain."""
         a = self.arrays()
         g = a["type"] == GRAIN
-        gx, gy, gr = a["x"][g, 0], a["x"][g, 1], a["radius"][g]
-        reach = radius + gr
-        dx = np.abs(gx - x)
-        near = dx < reach
-        return float(np.max(gy[near] + np.sqrt(reach[near] ** 2 - dx[near] ** 2))) if near.any() else radius
+        return disk_touch_height(a["x"][g], a["radius"][g], x, radius)
 
     def add_projectile(self, xy: tuple[float, float], velocity: tuple[float, float], diameter: float, density: float) -> int:
         pid = int(self.add_atoms(np.array([xy]), diameter, density, PROJECTILE, np.array([velocity]))[0])

@@ -42,7 +42,7 @@ def test_a_disk_has_the_mass_of_a_disk():
     ([R, R], True, "disk_radius: 2 entries"),
 ])
 def test_bad_disks_are_refused_by_name(radius, rigid, words):
-    with pytest.raises(ValueError, match=None) as e:
+    with pytest.raises(ValueError) as e:
         disks([(0.0, 0.0)], rigid=rigid, radius=np.array(radius))
     assert words in str(e.value)
 

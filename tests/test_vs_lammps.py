@@ -132,3 +132,12 @@ def test_sliding_sphere_ends_rolling_at_five_sevenths(lammps):
     assert a["v"][0, 0] == pytest.approx(5.0 / 7.0 * 0.1, rel=0.02)
     assert -a["omega"][0] * 0.5 * D == pytest.approx(a["v"][0, 0], rel=0.02)  # rolling without slip
     bed.close()
+
+
+def test_disk_touch_height_is_the_tangent_height():
+    # a disk of radius R lowered over one of radius r at the origin, offset dx: tangent at
+    # a centre distance r + R, so its centre sits sqrt((r + R)^2 - dx^2) up
+    r, big = 1.2e-3, 8e-3
+    assert lb.disk_touch_height([[0.0, 0.0]], r, 0.0, big) == pytest.approx(r + big)
+    assert lb.disk_touch_height([[0.0, 0.0], [1.0, 5.0]], [r, r], 3e-3, big) == pytest.approx(math.sqrt((r + big) ** 2 - 9e-6))
+    assert lb.disk_touch_height([[1.0, 5.0]], r, 0.0, big) == big  # nothing in reach: the floor

@@ -306,27 +306,29 @@ impl Model {
         if !d.disk_radius.is_empty() && d.disk_radius.len() != nb {
             return Err(InputError::new(format!("disk_radius has {} entries, bodies has {nb}: must be equal (or empty)", d.disk_radius.len())));
         }
-        let mut elements_of = vec![0usize; nb];
-        for &b in &elem_body {
-            elements_of[b as usize] += 1;
-        }
-        for (b, &r) in d.disk_radius.iter().enumerate() {
-            if r == 0.0 {
-                continue;
+        if !d.disk_radius.is_empty() {
+            // Each body's element count and first triangle (triangles come first in `elem_body`).
+            let (mut elements_of, mut first_triangle) = (vec![0usize; nb], vec![usize::MAX; nb]);
+            for (e, &b) in elem_body.iter().enumerate() {
+                elements_of[b as usize] += 1;
+                if e < tris.len() && first_triangle[b as usize] == usize::MAX {
+                    first_triangle[b as usize] = e;
+                }
             }
-            if !(r.is_finite() && r > 0.0) {
-                return Err(InputError::new(format!("disk_radius[{b}] = {r}: must be 0 (not a disk) or a finite radius > 0 m")));
-            }
-            let tri = d.triangle_body.iter().position(|&tb| tb == b);
-            let (Some(e), true, true) = (tri, elements_of[b] == 1, d.bodies[b].rigid) else {
-                return Err(InputError::new(format!(
-                    "disk_radius[{b}] = {r}: a disk grain must be a rigid body of exactly one triangle (body {b} has {} elements, rigid = {})",
-                    elements_of[b], d.bodies[b].rigid
-                )));
-            };
-            let m = d.materials[d.bodies[b].material].density * t * std::f64::consts::PI * r * r / 3.0;
-            for &n in &d.triangles[e] {
-                mass[n] = m;
+            for (b, &r) in d.disk_radius.iter().enumerate().filter(|(_, r)| **r != 0.0) {
+                if !(r.is_finite() && r > 0.0) {
+                    return Err(InputError::new(format!("disk_radius[{b}] = {r}: must be 0 (not a disk) or a finite radius > 0 m")));
+                }
+                if first_triangle[b] == usize::MAX || elements_of[b] != 1 || !d.bodies[b].rigid {
+                    return Err(InputError::new(format!(
+                        "disk_radius[{b}] = {r}: a disk grain must be a rigid body of exactly one triangle (body {b} has {} elements, rigid = {})",
+                        elements_of[b], d.bodies[b].rigid
+                    )));
+                }
+                let m = d.materials[d.bodies[b].material].density * t * std::f64::consts::PI * r * r / 3.0;
+                for &n in &d.triangles[first_triangle[b]] {
+                    mass[n] = m;
+                }
             }
         }
 
@@ -334,7 +336,8 @@ impl Model {
         let mut bodies: Vec<Body> = d
             .bodies
             .iter()
-            .map(|b| Body {
+            .enumerate()
+            .map(|(i, b)| Body {
                 material: b.material as u32,
                 rigid: b.rigid,
                 contact: b.contact,
@@ -343,7 +346,7 @@ impl Model {
                 centroid0: Vec2::zeros(),
                 nodes: vec![],
                 elements: vec![],
-                radius: 0.0,
+                radius: d.disk_radius.get(i).copied().unwrap_or(0.0),
             })
             .collect();
         for (n, &b) in node_body.iter().enumerate() {
@@ -360,6 +363,10 @@ impl Model {
                 return Err(InputError::new(format!("bodies[{i}] has no elements: every body needs at least one")));
             }
             b.centroid0 /= b.mass;
+            if b.radius > 0.0 {
+                b.inertia = 0.5 * b.mass * b.radius * b.radius; // a disk's, not its triangle's
+                continue;
+            }
             let rho = d.materials[b.material as usize].density;
             // Exact polar moment of each polygon about the centroid.
             for &e in &b.elements {
@@ -372,12 +379,6 @@ impl Model {
                     j += cross(a, c) * (a.norm_squared() + a.dot(&c) + c.norm_squared());
                 }
                 b.inertia += rho * t * j / 12.0;
-            }
-        }
-        for (b, &r) in d.disk_radius.iter().enumerate() {
-            if r > 0.0 {
-                bodies[b].radius = r;
-                bodies[b].inertia = 0.5 * bodies[b].mass * r * r;
             }
         }
 

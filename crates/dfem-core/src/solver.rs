@@ -183,6 +183,14 @@ fn node_offsets(model: &Model) -> Vec<Vec2> {
     (0..model.x0.len()).map(|n| model.x0[n] - model.bodies[model.node_body[n] as usize].centroid0).collect()
 }
 
+/// The share of a node of mass `mass` (kg) at `x` (m) in a force `f` (N) and torque `tau`
+/// (N m) on its body, spread as a rigid motion: `m (f / M + tau / J perp(x - c))`, N.
+#[inline(always)]
+fn rigid_share(mass: f64, x: Vec2, body: &BodyInfo, f: Vec2, tau: f64) -> Vec2 {
+    let rot = if body.polar > 0.0 { tau / body.polar } else { 0.0 };
+    mass * (f * body.inv_mass + rot * crate::math::perp(x - body.centre))
+}
+
 /// Modulus of a contact pair: the harmonic mean; a rigid obstacle (infinite) takes the other's.
 fn pair_modulus(a: f64, b: f64) -> f64 {
     if a.is_infinite() {
@@ -1234,16 +1242,16 @@ impl Simulation {
         for o in &self.out[..self.n_out] {
             for d in &o.on_disks {
                 let info = &self.body_info[d.body as usize];
-                let inv_polar = if info.polar > 0.0 { 1.0 / info.polar } else { 0.0 };
                 for &n in &self.model.bodies[d.body as usize].nodes {
                     let n = n as usize;
-                    let (mass, arm) = (self.model.mass[n], crate::math::perp(self.x[n] - info.centre));
-                    nf[n] += mass * (d.force * info.inv_mass + d.torque * inv_polar * arm);
+                    let share = |f: Vec2, tau: f64| rigid_share(self.model.mass[n], self.x[n], info, f, tau);
+                    let fr = share(d.friction, d.torque);
+                    nf[n] += share(d.normal, 0.0) + fr;
                     if friction {
-                        nfr[n] += mass * (d.friction * info.inv_mass + d.friction_torque * inv_polar * arm);
+                        nfr[n] += fr;
                     }
                     if d.local != Vec2::zeros() {
-                        let l = mass * info.inv_mass * d.local;
+                        let l = share(d.local, 0.0);
                         nd[n] += l;
                         nf[n] += l;
                         damping_work_old -= self.dt * l.dot(&v[n]);
@@ -1259,10 +1267,9 @@ impl Simulation {
                     continue;
                 }
                 let info = &bodies[b];
-                let (lin, rot) = (f * info.inv_mass, if info.polar > 0.0 { tau / info.polar } else { 0.0 });
                 for &n in &m.bodies[b].nodes {
                     let n = n as usize;
-                    let d = m.mass[n] * (lin + rot * crate::math::perp(x[n] - info.centre));
+                    let d = rigid_share(m.mass[n], x[n], info, f, tau);
                     nd[n] += d;
                     nf[n] += d;
                     damping_work_old -= self.dt * d.dot(&v[n]);

@@ -261,15 +261,9 @@ fn frictionless_drop_keeps_the_energy_and_converges_with_the_step() {
         let v: Vec<Vec2> = vec![Vec2::new(0.0, -1.0); sim.positions().len()];
         sim.set_velocities(&v).unwrap();
         let _ = disk;
-        let (mut peak, mut err) = (0.0f64, 0.0f64);
-        while sim.time() < 0.01 {
-            sim.step(20).unwrap();
-            let e = sim.energies();
-            peak = peak.max(e.kinetic);
-            err = err.max(e.balance_error.abs());
-        }
+        let err = worst_relative_balance(&mut sim, 0.01, 20);
         assert!(sim.stats().max_depth_run > 0.0, "nothing collided");
-        worst.push(err / peak);
+        worst.push(err);
     }
     eprintln!("balance error / peak kinetic at dt_safety {default} and its half and quarter: {worst:?}");
     assert!(worst[0] < 2e-3, "{worst:?}");

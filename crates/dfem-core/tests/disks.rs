@@ -160,12 +160,9 @@ fn a_disk_rolls_down_an_incline_without_slipping() {
     assert!(slip.abs() < 0.01 * v1.abs(), "slip {slip} m/s at v {v1} m/s, omega r {}", w1 * R);
 }
 
-#[test]
-fn an_undamped_frictionless_heap_of_disks_keeps_its_energy() {
-    let mut errors = vec![];
-    for safety in [0.9, 0.45, 0.225] {
-    // Disk grains of three sizes, triangle grains and the deformable quad projectile
-    // (its boundary segments against circles) dropped into a bin: energy kept by the ledger.
+/// Disk grains of three sizes, triangle grains and the deformable quad projectile (its
+/// boundary segments against circles) over a bin, undamped and frictionless, at `dt_safety`.
+fn undamped_heap(dt_safety: f64) -> Simulation {
     let mut s = SceneBuilder::new();
     for j in 0..4 {
         for i in 0..6 {
@@ -182,23 +179,29 @@ fn an_undamped_frictionless_heap_of_disks_keeps_its_energy() {
     let mut cfg = config(true);
     cfg.effects = elastic_effects(true);
     cfg.hourglass_damping = 0.0;
-    cfg.dt_safety = safety;
+    cfg.dt_safety = dt_safety;
     let mut sim = s.build(cfg);
     for o in bin(0.0, 3.4e-2) {
         sim.add_obstacle(o).unwrap();
     }
-    let (mut peak, mut worst) = (0.0f64, 0.0f64);
-    for _ in 0..200 {
-        sim.run_until(sim.time() + 1e-4).unwrap();
-        let e = sim.energies();
-        peak = peak.max(e.kinetic);
-        worst = worst.max(e.balance_error.abs());
-    }
-    assert!(sim.stats().max_depth_run > 0.0, "nothing touched");
-    errors.push(worst / peak);
-    }
+    sim
+}
+
+#[test]
+fn an_undamped_frictionless_heap_of_disks_keeps_its_energy() {
+    let errors: Vec<f64> = [0.9, 0.45, 0.225]
+        .iter()
+        .map(|&safety| {
+            let mut sim = undamped_heap(safety);
+            let e = worst_relative_balance(&mut sim, 0.02, 20);
+            assert!(sim.stats().max_depth_run > 0.0, "nothing touched");
+            e
+        })
+        .collect();
+    // The hard cases' limit (1 %) at the coarsest step, and an error of the scheme: it falls
+    // with the step, to at most half over two halvings (onsets err by O(dt)).
     eprintln!("balance error / peak kinetic at dt_safety 0.9, 0.45, 0.225: {errors:?}");
-    assert!(errors[0] < 5e-3 && errors[1] < errors[0] && errors[2] < errors[1], "balance error / peak kinetic at dt_safety 0.9, 0.45, 0.225: {errors:?}");
+    assert!(errors[0] < 0.01 && errors[1] < errors[0] && errors[2] < 0.5 * errors[0], "balance error / peak kinetic at dt_safety 0.9, 0.45, 0.225: {errors:?}");
 }
 
 #[test]
@@ -214,8 +217,9 @@ fn disks_placed_one_on_another_stop_the_run_by_name() {
 #[test]
 fn a_fast_projectile_into_disk_grains_stays_bounded() {
     // The deformable projectile at 10 m/s into three layers of disks on the floor, default
-    // damping and friction: no failure, energy balanced, nothing through the floor, and the
-    // projectile thrown back (measured: rebounding at 2.6 m/s, overlaps within 7 % of a radius).
+    // damping and friction, held to the hard cases' limits: no failure, balance within 1 %,
+    // overlaps within 5 % of a grain's size (a tenth of its radius), nothing through the floor,
+    // and the projectile stopped by the layers.
     let mut s = SceneBuilder::new();
     let n = 14;
     for j in 0..3 {

@@ -28,17 +28,17 @@ pub(crate) struct ChunkOut {
 }
 
 /// A contact's force on a disk grain, applied to its rigid motion (see `contact::circle`).
+/// Its point lies on the disk's centre line along the normal, so only friction turns it.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct DiskForce {
     /// The disk's body.
     pub(crate) body: u32,
-    /// Spring and friction force, N, and its torque about the centre, N m.
-    pub(crate) force: Vec2,
-    pub(crate) torque: f64,
-    /// Of which friction, N and N m.
+    /// Elastic normal force, N.
+    pub(crate) normal: Vec2,
+    /// Friction force, N, and its torque about the centre, N m.
     pub(crate) friction: Vec2,
-    pub(crate) friction_torque: f64,
-    /// The local dashpot's reaction (on the other body's ringing nodes), N: through the centre.
+    pub(crate) torque: f64,
+    /// The local dashpot's reaction (on the other body's ringing nodes), N.
     pub(crate) local: Vec2,
 }
 
@@ -234,30 +234,22 @@ impl NarrowContext<'_> {
         let mut arm = [(0.0, 0.0); MAX_POINTS];
         let mut mob = ManifoldMobility { n, ..Default::default() };
         let rigid_at = |b: &BodyInfo, p: Vec2| b.velocity + b.spin * crate::math::perp(p - b.centre);
+        let b_circle = !obstacle && sb.is_some_and(|s| s.is_circle());
         for (k, pt) in points.iter().enumerate() {
-            // A circle's point is the other shape's boundary point (see `contact::circle`).
-            let (pa, pb) = match (sa.is_circle(), sb.filter(|_| !obstacle)) {
-                (false, Some(sb)) if sb.is_circle() => {
-                    let pa = Self::location(sa, &pt.on_a);
-                    (pa, pa)
-                }
-                (false, Some(sb)) => (Self::location(sa, &pt.on_a), Self::location(sb, &pt.on_b)),
-                (false, None) => {
-                    let pa = Self::location(sa, &pt.on_a);
-                    (pa, pa + pt.depth * pt.normal)
-                }
-                (true, Some(sb)) if sb.is_circle() => {
-                    let m = sb.v[0] + (sb.radius - 0.5 * pt.depth) * pt.normal;
-                    (m, m)
-                }
-                (true, Some(sb)) => {
-                    let pb = Self::location(sb, &pt.on_b);
-                    (pb, pb)
-                }
-                (true, None) => {
-                    let pa = sa.v[0] - (sa.radius - pt.depth) * pt.normal;
-                    (pa, pa + pt.depth * pt.normal)
-                }
+            // Each shape's boundary point (an obstacle's: A's pushed out by the overlap) ...
+            let pa = if sa.is_circle() { sa.v[0] - sa.radius * pt.normal } else { Self::location(sa, &pt.on_a) };
+            let pb = match sb {
+                Some(sb) if b_circle => sb.v[0] + sb.radius * pt.normal,
+                Some(sb) if !obstacle => Self::location(sb, &pt.on_b),
+                _ => pa + pt.depth * pt.normal,
+            };
+            // ... and a circle's force acts at the other's (between two circles, their middle),
+            // so the pair's forces share one line of action (see `contact::circle`).
+            let (pa, pb) = match (sa.is_circle(), b_circle) {
+                (true, true) => (0.5 * (pa + pb), 0.5 * (pa + pb)),
+                (true, false) => (pb, pb),
+                (false, true) => (pa, pa),
+                (false, false) => (pa, pb),
             };
             let va = if sa.is_circle() {
                 rigid_at(body_a, pa)
@@ -266,7 +258,7 @@ impl NarrowContext<'_> {
                 self.velocity(&on_a[k])
             };
             let vb = match sb {
-                Some(sb) if !obstacle && sb.is_circle() => rigid_at(body_b.expect("a shape's body"), pb),
+                Some(_) if b_circle => rigid_at(body_b.expect("a shape's body"), pb),
                 Some(sb) if !obstacle => {
                     on_b[k] = Self::weights(sb, &pt.on_b);
                     self.velocity(&on_b[k])
@@ -378,25 +370,18 @@ impl NarrowContext<'_> {
                 }
             }
             // A disk grain takes the force on its rigid motion, at the pair's point.
-            let b_disk = !obstacle && sb.is_some_and(|s| s.is_circle());
-            if sa.is_circle() || b_disk {
-                let fe = f.fn_elastic * pt.normal + f.ft;
-                let local = local_force[k] * pt.normal;
-                let on = |body: u32, centre: Vec2, p: Vec2, sign: f64| {
-                    let r = p - centre;
-                    DiskForce {
-                        body,
-                        force: sign * fe,
-                        torque: sign * cross(r, fe),
-                        friction: sign * f.ft,
-                        friction_torque: sign * cross(r, f.ft),
-                        local: sign * local,
-                    }
+            if sa.is_circle() || b_circle {
+                let on = |body: u32, centre: Vec2, p: Vec2, sign: f64| DiskForce {
+                    body,
+                    normal: sign * f.fn_elastic * pt.normal,
+                    friction: sign * f.ft,
+                    torque: sign * cross(p - centre, f.ft),
+                    local: sign * local_force[k] * pt.normal,
                 };
                 if sa.is_circle() {
                     out.on_disks.push(on(ia.body, body_a.centre, loc[k].0, 1.0));
                 }
-                if let (true, Some(b)) = (b_disk, body_b) {
+                if let (true, Some(b)) = (b_circle, body_b) {
                     out.on_disks.push(on(self.info[p.b as usize].body, b.centre, loc[k].1, -1.0));
                 }
             }

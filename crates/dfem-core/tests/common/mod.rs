@@ -119,6 +119,19 @@ pub fn body_velocity(sim: &Simulation, body: usize) -> Vec2 {
     p / b.mass
 }
 
+/// Runs `sim` to time `until` (s), `steps` at a time, and returns the worst balance error over
+/// the peak kinetic energy seen at those samples.
+pub fn worst_relative_balance(sim: &mut Simulation, until: f64, steps: u64) -> f64 {
+    let (mut peak, mut worst) = (0.0f64, 0.0f64);
+    while sim.time() < until {
+        sim.step(steps).unwrap();
+        let e = sim.energies();
+        peak = peak.max(e.kinetic);
+        worst = worst.max(e.balance_error.abs());
+    }
+    worst / peak
+}
+
 /// Angular momentum `sum m x cross v` of all nodes, kg m²/s.
 pub fn angular_momentum(sim: &Simulation) -> f64 {
     let m = sim.model();
