@@ -16,8 +16,25 @@
 pub mod quad4;
 pub mod tri3;
 
-use crate::math::{Mat2, polar_rotation, rotation};
+use crate::error::Failure;
+use crate::math::{Mat2, Vec2, polar_rotation, rotation};
 use crate::material::Material;
+pub use tri3::ElementForces;
+
+/// What the solver's element loop needs of an element of `N` nodes: the triangle and
+/// the quad go through one loop (`solver::elements`).
+pub trait Element<const N: usize>: Sync {
+    /// Node indices, counter-clockwise.
+    fn nodes(&self) -> [u32; N];
+    /// Material index.
+    fn material(&self) -> u32;
+    /// Internal nodal forces (N) and energies (J) at positions `x` (m) and velocities
+    /// `v` (m/s); a failure names element `index`.
+    fn forces(&self, x: &[Vec2; N], v: &[Vec2; N], c: &ElasticConstants, o: &ElementOptions, index: usize) -> Result<ElementForces<N>, Failure>;
+    /// Cauchy stress and Almansi strain, global frame, `[xx, yy, xy, zz]` (Pa; tensor
+    /// components), at positions `x` (m).
+    fn stress_strain(&self, x: &[Vec2; N], c: &ElasticConstants, law: ElementLaw) -> ([f64; 4], [f64; 4]);
+}
 
 /// Per-material constants the element loops need, precomputed once.
 #[derive(Clone, Copy, Debug)]

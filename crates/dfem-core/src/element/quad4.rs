@@ -238,6 +238,27 @@ fn characteristic_length(q: &Quad4, f: &Mat2) -> f64 {
     1.0 / s.sqrt()
 }
 
+impl super::Element<4> for Quad4 {
+    #[inline(always)]
+    fn nodes(&self) -> [u32; 4] {
+        self.nodes
+    }
+
+    #[inline(always)]
+    fn material(&self) -> u32 {
+        self.material
+    }
+
+    #[inline(always)]
+    fn forces(&self, x: &[Vec2; 4], v: &[Vec2; 4], c: &ElasticConstants, o: &ElementOptions, index: usize) -> Result<ElementForces<4>, Failure> {
+        Quad4::forces(self, x, v, c, o, index)
+    }
+
+    fn stress_strain(&self, x: &[Vec2; 4], c: &ElasticConstants, law: ElementLaw) -> ([f64; 4], [f64; 4]) {
+        Quad4::stress_strain(self, x, c, law)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -205,6 +205,27 @@ pub(crate) fn check_jacobian(j: f64, min_j: f64, index: usize) -> Result<(), Fai
     Err(Failure { kind, element: Some(index), node: None, quantity: "det F", value: j, limit: min_j })
 }
 
+impl super::Element<3> for Tri3 {
+    #[inline(always)]
+    fn nodes(&self) -> [u32; 3] {
+        self.nodes
+    }
+
+    #[inline(always)]
+    fn material(&self) -> u32 {
+        self.material
+    }
+
+    #[inline(always)]
+    fn forces(&self, x: &[Vec2; 3], v: &[Vec2; 3], c: &ElasticConstants, o: &ElementOptions, index: usize) -> Result<ElementForces<3>, Failure> {
+        Tri3::forces(self, x, v, c, o, index)
+    }
+
+    fn stress_strain(&self, x: &[Vec2; 3], c: &ElasticConstants, law: ElementLaw) -> ([f64; 4], [f64; 4]) {
+        Tri3::stress_strain(self, x, c, law)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,0 +1,375 @@
+//! Phases 3 to 5 of a step: the contact shapes at the current positions and the
+//! Verlet list (rebuilt only when something moved more than half the skin), the
+//! narrow phase and force law pair by pair in parallel ([`crate::contact::pipeline`]),
+//! and the scatter of the contact points' forces onto the nodes in pair order.
+
+use rayon::prelude::*;
+
+use super::{ELEM_CHUNK, NODE_CHUNK, PAIR_CHUNK, RIGID, Simulation};
+use crate::contact::broad_phase::{BroadPhase, BuildInput};
+use crate::contact::law::PairLaw;
+use crate::contact::pipeline::{BodyInfo, ChunkOut, NarrowContext, ObstacleNow, ShapeInfo};
+use crate::contact::{NodeWeights, OBSTACLE_BIT, Polygon};
+use crate::error::Failure;
+use crate::math::{Vec2, cross};
+use crate::obstacle::ObstacleShape;
+
+/// The contact stage's data: laws, shapes, the Verlet list, the contact points of the
+/// step, and the contact forces the ledger and the stable step read.
+pub(super) struct ContactStage {
+    /// Law of each material pair (`rows x rows`, the last row obstacles').
+    pub(super) laws: Vec<PairLaw>,
+    /// Law of each obstacle with each material.
+    pub(super) obstacle_laws: Vec<PairLaw>,
+    /// Body of each contact shape.
+    pub(super) shape_body: Vec<u32>,
+    /// Size, material, element and body of each contact shape.
+    pub(super) shape_info: Vec<ShapeInfo>,
+    /// What the dashpot needs of each body, now.
+    pub(super) body_info: Vec<BodyInfo>,
+    /// The contact shapes at the current positions.
+    pub(super) shapes: Vec<Polygon>,
+    /// The obstacles at the current time.
+    pub(super) obstacle_now: Vec<ObstacleNow>,
+    /// The Verlet list.
+    pub(super) broad: BroadPhase,
+    /// Contact points per chunk of pairs, of which the first `n_out` are this step's.
+    pub(super) out: Vec<ChunkOut>,
+    pub(super) n_out: usize,
+    /// Upper bound of any node's displacement since the last list build, m.
+    pub(super) max_disp: f64,
+    /// The dashpots' force on each body (N) and torque about its centre (N m) this step.
+    pub(super) body_damping: Vec<(Vec2, f64)>,
+    /// Those forces spread over the nodes (see `contact::damping`), N.
+    pub(super) node_damping: Vec<Vec2>,
+    /// The friction forces (their couples included) on each node this step, N: the
+    /// ledger's friction work is their power, with no second pass over the contacts.
+    pub(super) node_friction: Vec<Vec2>,
+    /// The friction forces on each obstacle this step, N (the same for obstacles).
+    pub(super) obstacle_friction: Vec<Vec2>,
+    /// Per node, the Gershgorin row sum of the contact stiffness `M^-1/2 K_c M^-1/2`
+    /// at the last step before a step update (1/s^2), for the contact limit.
+    pub(super) contact_rows: Vec<f64>,
+    /// Force exerted by the bodies on each obstacle this step, N.
+    pub(super) reactions: Vec<Vec2>,
+    /// Energy in the tangential springs this step, J.
+    pub(super) spring_energy: f64,
+    /// The dashpots' work this step with the old half-step velocities, J (from the scatter).
+    pub(super) damping_work_old: f64,
+}
+
+/// The share of a node of mass `mass` (kg) at `x` (m) in a force `f` (N) and torque `tau`
+/// (N m) on its body, spread as a rigid motion: `m (f / M + tau / J perp(x - c))`, N.
+#[inline(always)]
+fn rigid_share(mass: f64, x: Vec2, body: &BodyInfo, f: Vec2, tau: f64) -> Vec2 {
+    let rot = if body.polar > 0.0 { tau / body.polar } else { 0.0 };
+    mass * (f * body.inv_mass + rot * crate::math::perp(x - body.centre))
+}
+
+impl Simulation {
+    /// Phase 3: the contact shapes at the current positions, and the Verlet list rebuilt
+    /// if a node or an obstacle moved more than half the skin since it was built.
+    pub(super) fn broad_phase(&mut self) {
+        self.update_shapes();
+        let broad = &self.contact.broad;
+        let max_obstacle = self.obstacles.iter().zip(&broad.obstacle_at_build).map(|(o, p)| (o.position(self.time) - p).norm()).fold(0.0, f64::max);
+        if broad.needs_rebuild(self.contact.max_disp, max_obstacle) || broad.obstacle_at_build.len() != self.obstacles.len() {
+            self.rebuild();
+        }
+    }
+
+    /// The contact shapes and the bodies' motion (for the dashpot) at the current
+    /// positions, and the obstacles at the current time.
+    pub(super) fn update_shapes(&mut self) {
+        let m = &self.model;
+        let x = &self.x;
+        self.pool.install(|| {
+            self.contact.shapes.par_chunks_mut(ELEM_CHUNK).enumerate().for_each(|(ci, ss)| {
+                for (k, s) in ss.iter_mut().enumerate() {
+                    let c = &m.colliders[ci * ELEM_CHUNK + k];
+                    let cn = &c.nodes;
+                    if c.disk {
+                        let centre = (x[cn[0] as usize] + x[cn[1] as usize] + x[cn[2] as usize]) / 3.0;
+                        *s = Polygon::circle(centre, m.bodies[c.body as usize].radius);
+                    } else if c.segment {
+                        *s = Polygon::segment(x[cn[0] as usize], x[cn[1] as usize], x[cn[2] as usize], x[cn[3] as usize]);
+                    } else {
+                        let len = if cn[3] == u32::MAX { 3 } else { 4 };
+                        let mut v = [Vec2::zeros(); 4];
+                        for j in 0..len {
+                            v[j] = x[cn[j] as usize];
+                        }
+                        *s = Polygon::new(&v[..len]);
+                    }
+                    s.nodes = *cn;
+                }
+            });
+            // Centres of mass, velocities and spins, for the dashpot.
+            let (rigid_index, rigid, v) = (&self.rigid.index, &self.rigid.states, &self.v);
+            self.contact.body_info.par_chunks_mut(NODE_CHUNK).enumerate().for_each(|(ci, bs)| {
+                for (k, bi) in bs.iter_mut().enumerate() {
+                    let b = ci * NODE_CHUNK + k;
+                    let body = &m.bodies[b];
+                    if body.rigid {
+                        let r = &rigid[rigid_index[b] as usize];
+                        (bi.centre, bi.velocity, bi.spin) = (r.centre, r.velocity, r.spin);
+                        bi.polar = body.nodes.iter().map(|&n| m.mass[n as usize] * (x[n as usize] - r.centre).norm_squared()).sum();
+                        continue;
+                    }
+                    let (mut c, mut p) = (Vec2::zeros(), Vec2::zeros());
+                    for &n in &body.nodes {
+                        let (mass, n) = (m.mass[n as usize], n as usize);
+                        c += mass * x[n];
+                        p += mass * v[n];
+                    }
+                    c *= bi.inv_mass;
+                    p *= bi.inv_mass;
+                    let (mut l, mut j) = (0.0, 0.0);
+                    for &n in &body.nodes {
+                        let (mass, n) = (m.mass[n as usize], n as usize);
+                        let r = x[n] - c;
+                        l += mass * cross(r, v[n] - p);
+                        j += mass * r.norm_squared();
+                    }
+                    (bi.centre, bi.velocity, bi.spin, bi.polar) = (c, p, if j > 0.0 { l / j } else { 0.0 }, j);
+                }
+            });
+        });
+        self.contact.obstacle_now.clear();
+        for o in &self.obstacles {
+            let origin = o.position(self.time);
+            let normal = match &o.shape {
+                ObstacleShape::HalfPlane { normal } => *normal,
+                ObstacleShape::Polygon { .. } => Vec2::zeros(),
+            };
+            self.contact.obstacle_now.push(ObstacleNow { polygon: o.polygon_at(self.time), origin, normal, velocity: o.velocity.value(self.time) });
+        }
+    }
+
+    /// Rebuilds the Verlet list at the current shapes.
+    pub(super) fn rebuild(&mut self) {
+        let input = BuildInput { shapes: &self.contact.shapes, body: &self.contact.shape_body, obstacles: &self.obstacles, time: self.time };
+        self.contact.broad.rebuild(&input, &self.pool);
+        self.contact.max_disp = 0.0;
+        let n_chunks = self.contact.broad.pairs.len().div_ceil(PAIR_CHUNK);
+        if self.contact.out.len() < n_chunks {
+            self.contact.out.resize_with(n_chunks, ChunkOut::default);
+        }
+        self.stats.pairs = self.contact.broad.pairs.len();
+        self.stats.builds = self.contact.broad.builds;
+    }
+
+    /// Phase 4: manifold, law and history of every candidate pair, in parallel chunks;
+    /// the first failure (a contact too deep) in pair order.
+    pub(super) fn narrow_phase(&mut self) -> Result<(), Failure> {
+        let n_chunks = self.contact.broad.pairs.len().div_ceil(PAIR_CHUNK);
+        self.contact.n_out = n_chunks;
+        let ctx = NarrowContext {
+            shapes: &self.contact.shapes,
+            info: &self.contact.shape_info,
+            bodies: &self.contact.body_info,
+            inv_node_mass: &self.inv_mass,
+            obstacles: &self.contact.obstacle_now,
+            laws: &self.contact.laws,
+            obstacle_laws: &self.contact.obstacle_laws,
+            rows: self.model.materials.len() + 1,
+            n_materials: self.model.materials.len(),
+            v: &self.v,
+            dt: self.dt,
+            damping: self.config.effects.contact_damping,
+            local_damping: self.config.local_damping,
+            friction: self.config.effects.friction,
+            penetration: self.config.max_penetration_fraction,
+            kind: self.config.narrow_phase,
+        };
+        let (pairs, out) = (&mut self.contact.broad.pairs, &mut self.contact.out[..n_chunks]);
+        self.pool.install(|| {
+            pairs.par_chunks_mut(PAIR_CHUNK).zip(out.par_iter_mut()).for_each(|(ps, o)| {
+                o.points.clear();
+                o.on_disks.clear();
+                o.failure = None;
+                o.max_depth_fraction = 0.0;
+                for p in ps.iter_mut() {
+                    ctx.pair(p, o);
+                }
+            });
+        });
+        match self.contact.out[..n_chunks].iter().find_map(|o| o.failure) {
+            Some(f) => Err(f),
+            None => Ok(()),
+        }
+    }
+
+    /// Phase 5: adds the contact forces to the nodes, point by point in pair order (serial, so
+    /// the sums are the same for any thread count), and the bodies' dashpots spread as
+    /// rigid motions. Returns the energy stored in the contact springs, J.
+    pub(super) fn scatter(&mut self) -> f64 {
+        let (mut elastic, mut springs, mut damping_work_old) = (0.0, 0.0, 0.0);
+        let mut count = 0;
+        let mut max_depth = 0.0f64;
+        let mut max_frac = self.stats.max_depth_fraction_run;
+        for r in self.contact.reactions.iter_mut() {
+            *r = Vec2::zeros();
+        }
+        let friction = self.config.effects.friction;
+        if friction {
+            self.contact.node_friction.fill(Vec2::zeros());
+            self.contact.obstacle_friction.clear();
+            self.contact.obstacle_friction.resize(self.obstacles.len(), Vec2::zeros());
+        }
+        let damping = self.config.effects.contact_damping;
+        if damping {
+            self.contact.body_damping.fill((Vec2::zeros(), 0.0));
+            self.contact.node_damping.fill(Vec2::zeros());
+        }
+        let rows = (self.step + 1) % self.config.dt_update_interval as u64 == 0;
+        if rows {
+            self.contact.contact_rows.fill(0.0);
+        }
+        let (nf, nfr, ofr, nd, bd) = (&mut self.node_force, &mut self.contact.node_friction, &mut self.contact.obstacle_friction, &mut self.contact.node_damping, &mut self.contact.body_damping);
+        let (cr, inv_mass, kind, v) = (&mut self.contact.contact_rows, &self.inv_mass, &self.node_kind, &self.v);
+        for o in &self.contact.out[..self.contact.n_out] {
+            max_frac = max_frac.max(o.max_depth_fraction);
+            for c in &o.points {
+                let obstacle = c.b & OBSTACLE_BIT != 0;
+                if rows && c.depth > 0.0 {
+                    // Gershgorin row of k g g^T scaled by M^-1/2: g = (w_a, -w_b) on deformable nodes.
+                    let k = c.fn_elastic / (c.depth * c.elastic_scale as f64);
+                    let mut g = [(0usize, 0.0f64); 4];
+                    let mut ng = 0;
+                    let sides: &[&NodeWeights] = if obstacle { &[&c.on_a] } else { &[&c.on_a, &c.on_b] };
+                    for w in sides {
+                        for j in 0..2 {
+                            if w.w[j] != 0.0 && kind[w.nodes[j] as usize] != RIGID {
+                                g[ng] = (w.nodes[j] as usize, w.w[j].abs() * inv_mass[w.nodes[j] as usize].sqrt());
+                                ng += 1;
+                            }
+                        }
+                    }
+                    let sum: f64 = g[..ng].iter().map(|x| x.1).sum();
+                    for &(n, gi) in &g[..ng] {
+                        cr[n] += k * gi * sum;
+                    }
+                }
+                let f = c.fn_elastic * c.normal + c.ft;
+                let tangential = friction && c.ft != Vec2::zeros();
+                // The local dashpot pushes the contact nodes (see `contact::damping`).
+                let local = if damping && c.fn_local != 0.0 { c.fn_local * c.normal } else { Vec2::zeros() };
+                for k in 0..2 {
+                    if c.on_a.w[k] != 0.0 {
+                        let n = c.on_a.nodes[k] as usize;
+                        nf[n] += c.on_a.w[k] * f;
+                        if tangential {
+                            nfr[n] += c.on_a.w[k] * c.ft;
+                        }
+                        if local != Vec2::zeros() {
+                            let d = c.on_a.w[k] * local;
+                            nd[n] += d;
+                            nf[n] += d;
+                            damping_work_old -= self.dt * d.dot(&v[n]);
+                        }
+                    }
+                }
+                if c.couple != 0.0 {
+                    let face = if c.couple_on_a { &c.on_a } else { &c.on_b };
+                    let fc = c.couple * c.normal;
+                    nf[face.nodes[0] as usize] += fc;
+                    nf[face.nodes[1] as usize] -= fc;
+                    nfr[face.nodes[0] as usize] += fc;
+                    nfr[face.nodes[1] as usize] -= fc;
+                }
+                if obstacle {
+                    let o = (c.b & !OBSTACLE_BIT) as usize;
+                    self.contact.reactions[o] -= c.force();
+                    if tangential {
+                        ofr[o] += c.ft;
+                    }
+                } else {
+                    for k in 0..2 {
+                        if c.on_b.w[k] != 0.0 {
+                            let n = c.on_b.nodes[k] as usize;
+                            nf[n] -= c.on_b.w[k] * f;
+                            if tangential {
+                                nfr[n] -= c.on_b.w[k] * c.ft;
+                            }
+                            if local != Vec2::zeros() {
+                                let d = c.on_b.w[k] * local;
+                                nd[n] -= d;
+                                nf[n] -= d;
+                                damping_work_old += self.dt * d.dot(&v[n]);
+                            }
+                        }
+                    }
+                }
+                if damping {
+                    // The bodies' dashpot, less the local one's reaction (see `contact::damping`).
+                    let fd = c.damping_force() - c.fn_local;
+                    if fd != 0.0 {
+                        let a = &mut bd[c.body_a as usize];
+                        a.0 += fd * c.normal;
+                        a.1 += fd * c.arm_a;
+                        if c.body_b != u32::MAX {
+                            let b = &mut bd[c.body_b as usize];
+                            b.0 -= fd * c.normal;
+                            b.1 -= fd * c.arm_b;
+                        }
+                    }
+                }
+                elastic += c.normal_energy() + c.spring_energy;
+                springs += c.spring_energy;
+                max_depth = max_depth.max(c.depth);
+                count += 1;
+            }
+        }
+        // Forces on disk grains, spread over their nodes as a rigid motion (see `contact::circle`).
+        for o in &self.contact.out[..self.contact.n_out] {
+            for d in &o.on_disks {
+                let info = &self.contact.body_info[d.body as usize];
+                for &n in &self.model.bodies[d.body as usize].nodes {
+                    let n = n as usize;
+                    let share = |f: Vec2, tau: f64| rigid_share(self.model.mass[n], self.x[n], info, f, tau);
+                    let fr = share(d.friction, d.torque);
+                    nf[n] += share(d.normal, 0.0) + fr;
+                    if friction {
+                        nfr[n] += fr;
+                    }
+                    if d.local != Vec2::zeros() {
+                        let l = share(d.local, 0.0);
+                        nd[n] += l;
+                        nf[n] += l;
+                        damping_work_old -= self.dt * l.dot(&v[n]);
+                    }
+                }
+            }
+        }
+        if damping {
+            // The dashpots' forces on each body, spread over its nodes as a rigid motion.
+            let (m, x, bodies) = (&self.model, &self.x, &self.contact.body_info);
+            for (b, &(f, tau)) in bd.iter().enumerate() {
+                if f == Vec2::zeros() && tau == 0.0 {
+                    continue;
+                }
+                let info = &bodies[b];
+                for &n in &m.bodies[b].nodes {
+                    let n = n as usize;
+                    let d = rigid_share(m.mass[n], x[n], info, f, tau);
+                    nd[n] += d;
+                    nf[n] += d;
+                    damping_work_old -= self.dt * d.dot(&v[n]);
+                }
+            }
+        }
+        if rows {
+            let row = self.contact.contact_rows.iter().fold(0.0f64, |a, &b| a.max(b));
+            let zl = if damping { self.config.local_damping } else { 0.0 };
+            self.contact_dynamic = if row > 0.0 { 2.0 / row.sqrt() * ((1.0 + zl * zl).sqrt() - zl) } else { f64::INFINITY };
+        }
+        self.contact.spring_energy = springs;
+        self.contact.damping_work_old = damping_work_old;
+        self.stats.contact_points = count;
+        self.stats.max_depth = max_depth;
+        self.stats.max_depth_run = self.stats.max_depth_run.max(max_depth);
+        self.stats.max_depth_fraction_run = max_frac;
+        elastic
+    }
+}
