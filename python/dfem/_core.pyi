@@ -400,6 +400,11 @@ class Simulation:
         """Counters and phase times: pairs, contact_points, builds, max_depth (m),
         max_depth_run (m), max_depth_fraction_run, times (dict, s), skin (m)."""
     @property
+    def memory(self) -> dict[str, int]:
+        """Bytes the engine holds for this simulation, by part (the allocations of its
+        arrays: model, node state, elements, contact shapes and forces, Verlet list,
+        grid, contact points, the rest)."""
+    @property
     def effects(self) -> _Effects:
         """Effects switched on, as a dict of booleans."""
     def save_state(self) -> bytes:

@@ -435,5 +435,6 @@ def _impact_summary(scene: Scene, sim: _core.Simulation, track: dict, plan: Laun
         # the contact stiffness the impact ran with, as a multiple of 0.1 E t (simulation.contact_penalty_scale)
         "penalty_scale": penalty,
         "engine_time_s": dict(sim.stats["times"]),
+        "engine_memory_bytes": dict(sim.memory),
         "energies": dict(sim.energies),
     }

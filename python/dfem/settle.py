@@ -265,6 +265,7 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         "deepest_wall_overlap_m": float(max(0.0, -vertices[..., 0].min(), vertices[..., 0].max() - scene.bed.width, -vertices[..., 1].min())),
         "max_overlap_fraction": float(sim.stats["max_depth_fraction_run"]),
         "engine_time_s": dict(sim.stats["times"]),
+        "engine_memory_bytes": dict(sim.memory),
         "ns_per_grain_step": 1e9 * sum(sim.stats["times"].values()) / max(1, len(model.triangles) * sim.step_count),
         "energies": dict(sim.energies),
         "rms_grain_speed_m_s": rms_speed(sim, masses),

@@ -148,6 +148,9 @@ fn main() {
     base.step(if quick { 500 } else { 4000 }).unwrap();
     let settled = base.save_state();
     let mem_per_grain = (peak_rss_kb().saturating_sub(rss0)) as f64 * 1024.0 / grains as f64;
+    // What the engine itself holds, by part (the peak above also has the model's
+    // construction and the checkpoint).
+    let engine_memory: Vec<(&str, f64)> = base.memory().into_iter().map(|(k, b)| (k, b as f64 / grains as f64)).collect();
     drop(base);
 
     let mut runs = vec![];
@@ -209,12 +212,21 @@ fn main() {
     }
 
     println!("dense bed: {grains} grains + 32-quad disk, {steps} steps per row; peak memory {:.0} B/grain", mem_per_grain);
+    let engine_total: f64 = engine_memory.iter().map(|p| p.1).sum();
+    println!(
+        "engine memory {engine_total:.0} B/grain: {}",
+        engine_memory.iter().map(|(k, b)| format!("{k} {b:.0}")).collect::<Vec<_>>().join(", ")
+    );
     println!(
         "{:<34} {:>3} {:>9} {:>8} {:>7} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>9}",
         "scenario", "thr", "ns/gr-st", "pts/gr", "pair/gr", "elem", "broad", "narrow", "scat", "integ", "ledger", "ns/contact"
     );
     let mut json = String::from("{\n  \"grains\": ");
-    json += &format!("{grains},\n  \"steps\": {steps},\n  \"peak_memory_bytes_per_grain\": {mem_per_grain:.0},\n  \"runs\": [\n");
+    json += &format!("{grains},\n  \"steps\": {steps},\n  \"peak_memory_bytes_per_grain\": {mem_per_grain:.0},\n");
+    json += &format!(
+        "  \"engine_memory_bytes_per_grain\": {{{}}},\n  \"runs\": [\n",
+        engine_memory.iter().map(|(k, b)| format!("\"{k}\": {b:.0}")).collect::<Vec<_>>().join(", ")
+    );
     for (k, r) in runs.iter().enumerate() {
         println!(
             "{:<34} {:>3} {:>9.1} {:>8.2} {:>7.2} {:>5.0}% {:>5.0}% {:>5.0}% {:>5.0}% {:>5.0}% {:>5.0}% {:>9.1}",

@@ -134,6 +134,26 @@ pub struct Model {
 }
 
 impl Model {
+    /// Bytes held by the model's arrays (reference nodes, elements, bodies, colliders,
+    /// the nodes' slot lists).
+    pub fn memory(&self) -> usize {
+        use crate::contact::broad_phase::bytes;
+        let bodies: usize = self.bodies.iter().map(|b| bytes(&b.nodes) + bytes(&b.elements)).sum();
+        bytes(&self.x0)
+            + bytes(&self.mass)
+            + bytes(&self.node_body)
+            + bytes(&self.tris)
+            + bytes(&self.quads)
+            + bytes(&self.elem_nodes)
+            + bytes(&self.elem_body)
+            + bytes(&self.elem_inradius)
+            + bytes(&self.bodies)
+            + bodies
+            + bytes(&self.colliders)
+            + bytes(&self.node_slot_offsets)
+            + bytes(&self.node_slots)
+    }
+
     /// Number of elements.
     pub fn n_elements(&self) -> usize {
         self.tris.len() + self.quads.len()

@@ -55,6 +55,12 @@ pub(crate) struct RigidBodies {
 }
 
 impl RigidBodies {
+    /// Bytes held by the rigid bodies' arrays.
+    pub fn memory(&self) -> usize {
+        use crate::contact::broad_phase::bytes;
+        bytes(&self.bodies) + bytes(&self.index) + bytes(&self.states) + bytes(&self.rot) + bytes(&self.sums)
+    }
+
     /// The rigid bodies of `model` (its flags), at rest at their reference centroids.
     pub fn new(model: &Model) -> Self {
         let mut r = Self { index: vec![u32::MAX; model.bodies.len()], ..Default::default() };

@@ -1,4 +1,5 @@
-//! Resource guards: a step below the floor (or zero) is refused with its name, and
+//! Resource guards: a step below the floor (or zero) is refused with its name, the
+//! engine's memory grows linearly with the bed, and
 //! the in-memory energy history stays within its limit on any run length.
 mod common;
 use common::*;
@@ -68,4 +69,37 @@ fn the_energy_history_is_thinned_to_its_limit_and_spans_the_run() {
     sim.step(20_000).unwrap();
     assert!(sim.energy_history().len() <= 16);
     assert!(Config { history_limit: 1, ..Config::default() }.validate().unwrap_err().message.contains("config.history_limit"));
+}
+
+/// A resting pile of `nx x ny` lattice grains in a bin after `steps` steps, and its
+/// grain count.
+fn pile(nx: usize, ny: usize, steps: u64) -> (Simulation, usize) {
+    let mut s = SceneBuilder::new();
+    let (x0, x1) = lattice_of_grains(&mut s, nx, ny, 0.0, 4.3e-3);
+    let config = Config::default();
+    let mut sim = Simulation::new(Model::new(&s.desc, &config).unwrap(), config).unwrap();
+    for o in bin(x0, x1) {
+        sim.add_obstacle(o).unwrap();
+    }
+    sim.step(steps).unwrap();
+    (sim, nx * ny)
+}
+
+#[test]
+fn engine_memory_is_linear_in_the_grains_and_counts_what_it_holds() {
+    let (small, n_small) = pile(40, 20, 200);
+    let (large, n_large) = pile(80, 40, 200);
+    let per_grain = |sim: &Simulation, n: usize| sim.memory().iter().map(|p| p.1).sum::<usize>() as f64 / n as f64;
+    let (a, b) = (per_grain(&small, n_small), per_grain(&large, n_large));
+    // Four times the grains, the same bytes per grain (walls and buffers of a fixed size
+    // aside): nothing grows with the square of the bed.
+    assert!((b - a).abs() < 0.1 * a, "bytes per grain: {a:.0} for {n_small} grains, {b:.0} for {n_large}");
+    // The Verlet list's part holds at least its pairs, the contact points' at least the points.
+    let parts: std::collections::HashMap<_, _> = large.memory().into_iter().collect();
+    let pairs = large.stats().pairs;
+    // The bottom row and the side columns are near the bin: pairs with its walls.
+    assert!(pairs >= 40, "{pairs} pairs");
+    assert!(parts["Verlet list"] >= pairs * std::mem::size_of::<dfem_core::contact::Pair>());
+    assert!(parts["contact points"] >= large.contacts().count() * std::mem::size_of::<dfem_core::contact::ContactPoint>());
+    assert!(parts["node state"] >= large.positions().len() * 4 * std::mem::size_of::<Vec2>());
 }

@@ -806,6 +806,18 @@ impl Simulation {
         Ok(d)
     }
 
+    /// Bytes the engine holds for this simulation, by part (a dict of ints; the
+    /// allocations of its arrays: model, node state, elements, contact shapes and
+    /// forces, Verlet list, grid, contact points, the rest).
+    #[getter]
+    fn memory<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (part, bytes) in self.inner.memory() {
+            d.set_item(part, bytes)?;
+        }
+        Ok(d)
+    }
+
     /// Effects switched on, as a dict of booleans.
     #[getter]
     fn effects<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {

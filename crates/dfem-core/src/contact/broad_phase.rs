@@ -19,6 +19,11 @@ use super::{Aabb, OBSTACLE_BIT, Pair, Polygon};
 use crate::math::Vec2;
 use crate::obstacle::Obstacle;
 
+/// Bytes of a vector's allocation.
+pub(crate) fn bytes<T>(v: &Vec<T>) -> usize {
+    v.capacity() * std::mem::size_of::<T>()
+}
+
 /// Shapes per parallel task in the rebuild.
 const BUILD_CHUNK: usize = 512;
 
@@ -29,8 +34,10 @@ pub struct BroadPhase {
     pub skin: f64,
     /// Candidate pairs, sorted by (a, b).
     pub pairs: Vec<Pair>,
+    /// The previous build's pairs (their history is merged into the new list).
     old: Vec<Pair>,
-    chunks: Vec<Vec<Pair>>,
+    /// Each build chunk's candidates, before they become pairs.
+    chunks: Vec<Vec<Candidate>>,
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
     cell_of: Vec<u32>,
@@ -38,6 +45,15 @@ pub struct BroadPhase {
     pub obstacle_at_build: Vec<Vec2>,
     /// Number of builds so far.
     pub builds: u64,
+}
+
+/// A candidate pair found by a build chunk: shapes `a < b` (or `OBSTACLE_BIT | obstacle`)
+/// and the separating axis found, if any.
+#[derive(Clone, Copy, Debug)]
+struct Candidate {
+    a: u32,
+    b: u32,
+    axis: u8,
 }
 
 /// What a rebuild needs to know about the shapes.
@@ -53,6 +69,13 @@ pub struct BuildInput<'a> {
 }
 
 impl BroadPhase {
+    /// Bytes held by the list (its pairs, the previous build's, the build's
+    /// per-chunk lists) and by the grid.
+    pub fn memory(&self) -> (usize, usize) {
+        let pairs = bytes(&self.pairs) + bytes(&self.old) + self.chunks.iter().map(bytes).sum::<usize>() + bytes(&self.chunks);
+        (pairs, bytes(&self.cell_start) + bytes(&self.cell_items) + bytes(&self.cell_of) + bytes(&self.obstacle_at_build))
+    }
+
     /// A broad phase with this skin (m).
     pub fn new(skin: f64) -> Self {
         Self { skin, ..Default::default() }
@@ -154,7 +177,7 @@ impl BroadPhase {
                                     // some node has moved half the skin.
                                     let (s, axis) = separation(&input.shapes[a], &input.shapes[b]);
                                     if s <= self.skin {
-                                        out.push(Pair { a: a as u32, b: b as u32, axis: if s > 0.0 { axis } else { NO_AXIS }, ..Default::default() });
+                                        out.push(Candidate { a: a as u32, b: b as u32, axis: if s > 0.0 { axis } else { NO_AXIS } });
                                     }
                                 }
                             }
@@ -163,7 +186,7 @@ impl BroadPhase {
                     out[start..].sort_unstable_by_key(|p| p.b);
                     for (o, obs) in input.obstacles.iter().enumerate() {
                         if obs.near(&input.shapes[a].aabb, self.skin, input.time) {
-                            out.push(Pair { a: a as u32, b: OBSTACLE_BIT | o as u32, axis: NO_AXIS, ..Default::default() });
+                            out.push(Candidate { a: a as u32, b: OBSTACLE_BIT | o as u32, axis: NO_AXIS });
                         }
                     }
                 }
@@ -173,7 +196,7 @@ impl BroadPhase {
         std::mem::swap(&mut self.pairs, &mut self.old);
         self.pairs.clear();
         for c in &self.chunks[..n_chunks] {
-            self.pairs.extend_from_slice(c);
+            self.pairs.extend(c.iter().map(|c| Pair { a: c.a, b: c.b, axis: c.axis, ..Default::default() }));
         }
         let mut k = 0;
         for p in self.pairs.iter_mut() {

@@ -2,6 +2,7 @@
 //! motion, obstacle reactions, counters, element stress and strain.
 
 use super::{Simulation, Stats};
+use crate::contact::broad_phase::bytes;
 use crate::config::Config;
 use crate::contact::{ContactPoint, OBSTACLE_BIT};
 use crate::math::{Vec2, cross};
@@ -148,6 +149,41 @@ impl Simulation {
     /// Rigid body states, in body order of the rigid bodies.
     pub fn rigid_states(&self) -> &[RigidState] {
         &self.rigid.states
+    }
+
+    /// Bytes the engine holds for this simulation, by part (the allocations of its
+    /// arrays; the thread pool and the process are not counted): the model, the node
+    /// state (positions, velocities, forces, masses, kinds), the element stage, the
+    /// contact shapes and bodies, the Verlet list, its grid, the contact points, and
+    /// the rest (ledger history, rigid bodies, integrator and obstacle buffers).
+    pub fn memory(&self) -> Vec<(&'static str, usize)> {
+        let e = &self.elements;
+        let c = &self.contact;
+        let l = &self.ledger;
+        let (pairs, grid) = c.broad.memory();
+        let points: usize = c.out.iter().map(|o| bytes(&o.points) + bytes(&o.on_disks)).sum::<usize>() + bytes(&c.out);
+        vec![
+            ("model", self.model.memory()),
+            (
+                "node state",
+                bytes(&self.x) + bytes(&self.v) + bytes(&self.x_next) + bytes(&self.v_next) + bytes(&self.node_force) + bytes(&self.inv_mass)
+                    + bytes(&self.node_kind) + bytes(&self.node_constraint) + bytes(&self.node_offset) + bytes(&self.inertia0),
+            ),
+            ("elements", bytes(&e.deformable) + bytes(&e.slot_force) + bytes(&e.slot_visc) + bytes(&e.quad_hg_visc) + bytes(&e.tri_sums) + bytes(&e.quad_sums)),
+            (
+                "contact shapes and forces",
+                bytes(&c.shapes) + bytes(&c.shape_info) + bytes(&c.shape_body) + bytes(&c.body_info) + bytes(&c.body_damping) + bytes(&c.node_damping)
+                    + bytes(&c.node_friction) + bytes(&c.contact_rows) + bytes(&c.laws) + bytes(&c.obstacle_laws) + bytes(&c.obstacle_now),
+            ),
+            ("Verlet list", pairs),
+            ("grid", grid),
+            ("contact points", points),
+            (
+                "ledger, rigid bodies, the rest",
+                bytes(&l.history) + bytes(&l.ledger_blocks) + bytes(&l.ledger_sums) + self.rigid.memory() + bytes(&self.integrator.node_sums)
+                    + bytes(&self.integrator.body_accel) + bytes(&c.reactions) + bytes(&c.obstacle_friction),
+            ),
+        ]
     }
 
     /// Skin distance of the Verlet list, m.
