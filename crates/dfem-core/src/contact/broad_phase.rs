@@ -41,6 +41,8 @@ pub struct BroadPhase {
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
     cell_of: Vec<u32>,
+    /// Scratch: the next free slot of each cell while it is filled.
+    cell_fill: Vec<u32>,
     /// Obstacle positions at the last build, m.
     pub obstacle_at_build: Vec<Vec2>,
     /// Number of builds so far.
@@ -73,7 +75,7 @@ impl BroadPhase {
     /// per-chunk lists) and by the grid.
     pub fn memory(&self) -> (usize, usize) {
         let pairs = bytes(&self.pairs) + bytes(&self.old) + self.chunks.iter().map(bytes).sum::<usize>() + bytes(&self.chunks);
-        (pairs, bytes(&self.cell_start) + bytes(&self.cell_items) + bytes(&self.cell_of) + bytes(&self.obstacle_at_build))
+        (pairs, bytes(&self.cell_start) + bytes(&self.cell_items) + bytes(&self.cell_of) + bytes(&self.cell_fill) + bytes(&self.obstacle_at_build))
     }
 
     /// A broad phase with this skin (m).
@@ -132,12 +134,11 @@ impl BroadPhase {
         }
         self.cell_items.clear();
         self.cell_items.resize(n, 0);
-        {
-            let mut fill: Vec<u32> = self.cell_start[..nx * ny].to_vec();
-            for (k, &c) in self.cell_of.iter().enumerate() {
-                self.cell_items[fill[c as usize] as usize] = k as u32;
-                fill[c as usize] += 1;
-            }
+        self.cell_fill.clear();
+        self.cell_fill.extend_from_slice(&self.cell_start[..nx * ny]);
+        for (k, &c) in self.cell_of.iter().enumerate() {
+            self.cell_items[self.cell_fill[c as usize] as usize] = k as u32;
+            self.cell_fill[c as usize] += 1;
         }
         // Candidates per chunk of shapes, in parallel; each chunk's list is sorted.
         let n_chunks = n.div_ceil(BUILD_CHUNK).max(1);
