@@ -403,7 +403,7 @@ class Simulation:
     def memory(self) -> dict[str, int]:
         """Bytes the engine holds for this simulation, by part (the allocations of its
         arrays: model, node state, elements, contact shapes and forces, Verlet list,
-        grid, contact points, the rest)."""
+        grid, contact history, contact points, the rest)."""
     @property
     def effects(self) -> _Effects:
         """Effects switched on, as a dict of booleans."""

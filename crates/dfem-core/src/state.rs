@@ -16,7 +16,7 @@
 //! a damaged state is an error, never a crash or a silently different run.
 //! Version 3 (no checksum) is still read.
 
-use crate::contact::{History, MAX_POINTS, Pair};
+use crate::contact::{History, MAX_POINTS, SavedPair};
 use crate::energy::{Accumulators, Energies};
 use crate::error::InputError;
 use crate::math::Vec2;
@@ -217,7 +217,7 @@ impl Simulation {
         for a in s.last.to_array() {
             w.f64(a);
         }
-        let with_history: Vec<&Pair> = s.pairs.iter().filter(|p| p.n_hist > 0).collect();
+        let with_history: Vec<&SavedPair> = s.pairs.iter().filter(|p| p.n_hist > 0).collect();
         w.u64(with_history.len() as u64);
         for p in with_history {
             w.u32(p.a);
@@ -354,7 +354,7 @@ impl Simulation {
         r.fits(np, PAIR_MIN_BYTES, "contact pairs")?;
         let mut pairs = Vec::with_capacity(np);
         for _ in 0..np {
-            let mut p = Pair { a: r.u32()?, b: r.u32()?, n_hist: r.u8()?, hist: [History::default(); MAX_POINTS], axis: crate::contact::narrow_phase::NO_AXIS };
+            let mut p = SavedPair { a: r.u32()?, b: r.u32()?, n_hist: r.u8()?, hist: [History::default(); MAX_POINTS] };
             if p.n_hist as usize > MAX_POINTS {
                 return Err(InputError::new(format!(
                     "state: contact pair ({}, {}) has {} history points, at most {MAX_POINTS} (the state is damaged)",

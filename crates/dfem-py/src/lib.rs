@@ -808,7 +808,7 @@ impl Simulation {
 
     /// Bytes the engine holds for this simulation, by part (a dict of ints; the
     /// allocations of its arrays: model, node state, elements, contact shapes and
-    /// forces, Verlet list, grid, contact points, the rest).
+    /// forces, Verlet list, grid, contact history, contact points, the rest).
     #[getter]
     fn memory<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);

@@ -34,7 +34,7 @@ pub struct BroadPhase {
     pub skin: f64,
     /// Candidate pairs, sorted by (a, b).
     pub pairs: Vec<Pair>,
-    /// The previous build's pairs (their history is merged into the new list).
+    /// The previous build's pairs (the caller merges their history into the new list).
     old: Vec<Pair>,
     /// Each build chunk's candidates, before they become pairs.
     chunks: Vec<Vec<Candidate>>,
@@ -193,25 +193,27 @@ impl BroadPhase {
                 }
             });
         });
-        // Concatenate, carrying the history of surviving pairs over.
+        // Concatenate; the previous list stays in `old` for the history's merge (see
+        // [`BroadPhase::previous`]).
         std::mem::swap(&mut self.pairs, &mut self.old);
         self.pairs.clear();
         for c in &self.chunks[..n_chunks] {
             self.pairs.extend(c.iter().map(|c| Pair { a: c.a, b: c.b, axis: c.axis, ..Default::default() }));
         }
-        let mut k = 0;
-        for p in self.pairs.iter_mut() {
-            while k < self.old.len() && (self.old[k].a, self.old[k].b) < (p.a, p.b) {
-                k += 1;
-            }
-            if k < self.old.len() && (self.old[k].a, self.old[k].b) == (p.a, p.b) {
-                p.n_hist = self.old[k].n_hist;
-                p.hist = self.old[k].hist;
-            }
-        }
         self.obstacle_at_build.clear();
         self.obstacle_at_build.extend(input.obstacles.iter().map(|o| o.position(input.time)));
         self.builds += 1;
+    }
+
+    /// The list before the last build, sorted by (a, b): the caller carries the history
+    /// of the pairs that survive it over (a new pair's `n_hist` is 0).
+    pub fn previous(&self) -> &[Pair] {
+        &self.old
+    }
+
+    /// The list before the last build and the list now (for the history's merge).
+    pub fn lists_mut(&mut self) -> (&[Pair], &mut [Pair]) {
+        (&self.old, &mut self.pairs)
     }
 
     /// Number of friction history entries held by the pairs of the list (the

@@ -254,18 +254,32 @@ pub struct History {
     pub rate: f64,
 }
 
-/// A candidate pair of the Verlet list, with the friction history of its points.
-/// Shapes are named by their index in the model's contact-element list.
+/// A candidate pair of the Verlet list. Shapes are named by their index in the model's
+/// contact-element list. The history of its points lives in the contact stage's store
+/// of the pair's chunk (`hist` entries from `hist_at`), where the narrow phase wrote it.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Pair {
     /// Contact shape A (the smaller index of a shape pair).
     pub a: u32,
     /// Contact shape B, or `OBSTACLE_BIT | obstacle index`.
     pub b: u32,
+    /// Where its history entries start in its chunk's store.
+    pub hist_at: u32,
     /// Number of history entries in use.
     pub n_hist: u8,
     /// Last separating axis found (a speed-up only; see `narrow_phase`).
     pub axis: u8,
+}
+
+/// A pair and the history of its points, as a checkpoint stores it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SavedPair {
+    /// Contact shape A.
+    pub a: u32,
+    /// Contact shape B, or `OBSTACLE_BIT | obstacle index`.
+    pub b: u32,
+    /// Number of history entries in use.
+    pub n_hist: u8,
     /// History entries.
     pub hist: [History; MAX_POINTS],
 }

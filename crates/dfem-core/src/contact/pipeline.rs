@@ -25,6 +25,10 @@ pub(crate) struct ChunkOut {
     pub(crate) max_depth_fraction: f64,
     /// Forces on disk grains, in point order (applied to their rigid motion).
     pub(crate) on_disks: Vec<DiskForce>,
+    /// The history of the chunk's pairs written this step (each pair's from its
+    /// `hist_at`), and the one of the step before, which this step reads.
+    pub(crate) hist: Vec<History>,
+    pub(crate) hist_prev: Vec<History>,
 }
 
 /// A contact's force on a disk grain, applied to its rigid motion (see `contact::circle`).
@@ -318,7 +322,7 @@ impl NarrowContext<'_> {
                 }
             }
         }
-        let mut hist = [History::default(); MAX_POINTS];
+        let hist_at = out.hist.len();
         let mut n_hist = 0;
         // The crossing factor only where the local dashpot damps the contact nodes' own
         // ringing: without it they ring at the elements' highest frequencies, and their
@@ -338,7 +342,8 @@ impl NarrowContext<'_> {
             }
             let mut xi = Vec2::zeros();
             let mut previous = None;
-            for h in &p.hist[..p.n_hist as usize] {
+            let last = if p.n_hist > 0 { &out.hist_prev[p.hist_at as usize..][..p.n_hist as usize] } else { &[] };
+            for h in last {
                 if h.key == pt.key {
                     xi = h.xi;
                     previous = Some((h.depth, h.rate));
@@ -353,7 +358,7 @@ impl NarrowContext<'_> {
             // History only for what uses it: the friction spring, the crossing factor.
             if friction || crossing_on {
                 let rate = previous.map_or(approach, |(last, _)| pt.depth - last);
-                hist[n_hist] = History { key: pt.key, xi: f.xi, depth: pt.depth, rate };
+                out.hist.push(History { key: pt.key, xi: f.xi, depth: pt.depth, rate });
                 n_hist += 1;
             }
             // The couple that puts the friction force's line of action through one point.
@@ -407,7 +412,7 @@ impl NarrowContext<'_> {
             };
             out.points.push(c);
         }
-        p.hist = hist;
+        p.hist_at = hist_at as u32;
         p.n_hist = n_hist as u8;
     }
 }

@@ -1,14 +1,27 @@
 //! What a checkpoint stores of a simulation, and putting it back (the file format
 //! is `crate::state`'s).
 
-use super::{CONSTRAINED, Simulation};
-use crate::contact::Pair;
+use super::{CONSTRAINED, PAIR_CHUNK, Simulation};
+use crate::contact::SavedPair;
 use crate::energy::{Accumulators, Energies};
 use crate::error::InputError;
 use crate::math::Vec2;
 use crate::rigid::RigidState;
 
 impl Simulation {
+    /// The pairs of the list that hold history, with it, in list order.
+    fn saved_pairs(&self) -> Vec<SavedPair> {
+        let c = &self.contact;
+        let mut saved = vec![];
+        for (i, p) in c.broad.pairs.iter().enumerate().filter(|(_, p)| p.n_hist > 0) {
+            let (n, at) = (p.n_hist as usize, p.hist_at as usize);
+            let mut q = SavedPair { a: p.a, b: p.b, n_hist: p.n_hist, ..Default::default() };
+            q.hist[..n].copy_from_slice(&c.out[i / PAIR_CHUNK].hist[at..at + n]);
+            saved.push(q);
+        }
+        saved
+    }
+
     /// A borrowed view of what a checkpoint stores of this simulation.
     pub(crate) fn state_parts(&self) -> StateParts<'_> {
         StateParts {
@@ -23,7 +36,7 @@ impl Simulation {
             rigid: &self.rigid.states,
             acc: self.ledger.acc,
             last: self.ledger.last,
-            pairs: &self.contact.broad.pairs,
+            pairs: self.saved_pairs(),
             max_depth_fraction_run: self.stats.max_depth_fraction_run,
             contact_dynamic: if self.contact_dynamic.is_finite() { self.contact_dynamic } else { f64::MAX },
         }
@@ -93,13 +106,16 @@ impl Simulation {
         self.contact.broad.builds = 0;
         self.rebuild();
         let mut k = 0;
-        for p in self.contact.broad.pairs.iter_mut() {
+        let c = &mut self.contact;
+        for (i, p) in c.broad.pairs.iter_mut().enumerate() {
             while k < r.pairs.len() && (r.pairs[k].a, r.pairs[k].b) < (p.a, p.b) {
                 k += 1;
             }
             if k < r.pairs.len() && (r.pairs[k].a, r.pairs[k].b) == (p.a, p.b) {
+                let to = &mut c.out[i / PAIR_CHUNK].hist;
+                p.hist_at = to.len() as u32;
                 p.n_hist = r.pairs[k].n_hist;
-                p.hist = r.pairs[k].hist;
+                to.extend_from_slice(&r.pairs[k].hist[..p.n_hist as usize]);
             }
         }
     }
@@ -118,7 +134,7 @@ pub(crate) struct StateParts<'a> {
     pub rigid: &'a [RigidState],
     pub acc: Accumulators,
     pub last: Energies,
-    pub pairs: &'a [Pair],
+    pub pairs: Vec<SavedPair>,
     pub max_depth_fraction_run: f64,
     pub contact_dynamic: f64,
 }
@@ -135,7 +151,7 @@ pub(crate) struct RestoredState {
     pub rigid: Vec<RigidState>,
     pub acc: Accumulators,
     pub last: Energies,
-    pub pairs: Vec<Pair>,
+    pub pairs: Vec<SavedPair>,
     pub max_depth_fraction_run: f64,
     pub contact_dynamic: f64,
     /// Restored into a model that extends the saved one.

@@ -9,7 +9,7 @@ use super::{ELEM_CHUNK, NODE_CHUNK, PAIR_CHUNK, RIGID, Simulation};
 use crate::contact::broad_phase::{BroadPhase, BuildInput};
 use crate::contact::law::PairLaw;
 use crate::contact::pipeline::{BodyInfo, ChunkOut, NarrowContext, ObstacleNow, ShapeInfo};
-use crate::contact::{NodeWeights, OBSTACLE_BIT, Polygon};
+use crate::contact::{History, MAX_POINTS, NodeWeights, OBSTACLE_BIT, Polygon};
 use crate::error::Failure;
 use crate::math::{Vec2, cross};
 use crate::obstacle::ObstacleShape;
@@ -155,6 +155,31 @@ impl Simulation {
         if self.contact.out.len() < n_chunks {
             self.contact.out.resize_with(n_chunks, ChunkOut::default);
         }
+        // The history of the pairs that survive the build, from the old list's chunk
+        // stores (the last written) into the new list's.
+        let c = &mut self.contact;
+        for o in c.out.iter_mut() {
+            o.hist_prev.clear();
+        }
+        let (old, pairs) = c.broad.lists_mut();
+        let mut k = 0;
+        for (i, p) in pairs.iter_mut().enumerate() {
+            while k < old.len() && (old[k].a, old[k].b) < (p.a, p.b) {
+                k += 1;
+            }
+            if k < old.len() && (old[k].a, old[k].b) == (p.a, p.b) && old[k].n_hist > 0 {
+                let (n, at) = (old[k].n_hist as usize, old[k].hist_at as usize);
+                let mut entries = [History::default(); MAX_POINTS];
+                entries[..n].copy_from_slice(&c.out[k / PAIR_CHUNK].hist[at..at + n]);
+                let to = &mut c.out[i / PAIR_CHUNK].hist_prev;
+                p.hist_at = to.len() as u32;
+                p.n_hist = n as u8;
+                to.extend_from_slice(&entries[..n]);
+            }
+        }
+        for o in c.out.iter_mut() {
+            std::mem::swap(&mut o.hist, &mut o.hist_prev);
+        }
         self.stats.pairs = self.contact.broad.pairs.len();
         self.stats.builds = self.contact.broad.builds;
     }
@@ -185,6 +210,9 @@ impl Simulation {
         let (pairs, out) = (&mut self.contact.broad.pairs, &mut self.contact.out[..n_chunks]);
         self.pool.install(|| {
             pairs.par_chunks_mut(PAIR_CHUNK).zip(out.par_iter_mut()).for_each(|(ps, o)| {
+                // This step writes the history anew; the last step's is read.
+                std::mem::swap(&mut o.hist, &mut o.hist_prev);
+                o.hist.clear();
                 o.points.clear();
                 o.on_disks.clear();
                 o.failure = None;

@@ -154,13 +154,15 @@ impl Simulation {
     /// Bytes the engine holds for this simulation, by part (the allocations of its
     /// arrays; the thread pool and the process are not counted): the model, the node
     /// state (positions, velocities, forces, masses, kinds), the element stage, the
-    /// contact shapes and bodies, the Verlet list, its grid, the contact points, and
+    /// contact shapes and bodies, the Verlet list, its grid, the contacts' friction and
+    /// overlap history, the contact points, and
     /// the rest (ledger history, rigid bodies, integrator and obstacle buffers).
     pub fn memory(&self) -> Vec<(&'static str, usize)> {
         let e = &self.elements;
         let c = &self.contact;
         let l = &self.ledger;
         let (pairs, grid) = c.broad.memory();
+        let history: usize = c.out.iter().map(|o| bytes(&o.hist) + bytes(&o.hist_prev)).sum();
         let points: usize = c.out.iter().map(|o| bytes(&o.points) + bytes(&o.on_disks)).sum::<usize>() + bytes(&c.out);
         vec![
             ("model", self.model.memory()),
@@ -176,6 +178,7 @@ impl Simulation {
                     + bytes(&c.node_friction) + bytes(&c.contact_rows) + bytes(&c.laws) + bytes(&c.obstacle_laws) + bytes(&c.obstacle_now),
             ),
             ("Verlet list", pairs),
+            ("contact history", history),
             ("grid", grid),
             ("contact points", points),
             (
