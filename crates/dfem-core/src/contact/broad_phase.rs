@@ -9,8 +9,9 @@
 //! largest node speed times the step, so no positions need keeping). Boxes are only the first filter: a pair whose polygons an edge
 //! normal separates by more than the skin is left out as well (along that axis
 //! neither can reach the other in time), which halves the list in a dense bed.
-//! The list is kept sorted by (a, b) and the friction history of the
-//! pairs that survive a rebuild is carried over by a merge.
+//! The list is kept sorted by (a, b), and the previous build's list is kept so that
+//! the contact stage can carry the history of the pairs that survive a rebuild over
+//! by a merge.
 
 use rayon::prelude::*;
 
@@ -194,7 +195,7 @@ impl BroadPhase {
             });
         });
         // Concatenate; the previous list stays in `old` for the history's merge (see
-        // [`BroadPhase::previous`]).
+        // [`BroadPhase::lists_mut`]).
         std::mem::swap(&mut self.pairs, &mut self.old);
         self.pairs.clear();
         for c in &self.chunks[..n_chunks] {
@@ -205,13 +206,9 @@ impl BroadPhase {
         self.builds += 1;
     }
 
-    /// The list before the last build, sorted by (a, b): the caller carries the history
-    /// of the pairs that survive it over (a new pair's `n_hist` is 0).
-    pub fn previous(&self) -> &[Pair] {
-        &self.old
-    }
-
-    /// The list before the last build and the list now (for the history's merge).
+    /// The list before the last build and the list now, both sorted by (a, b): the caller
+    /// carries the history of the pairs that survive the build over (a new pair's
+    /// `n_hist` is 0).
     pub fn lists_mut(&mut self) -> (&[Pair], &mut [Pair]) {
         (&self.old, &mut self.pairs)
     }
