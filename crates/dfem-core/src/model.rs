@@ -137,7 +137,7 @@ impl Model {
     /// Bytes held by the model's arrays (reference nodes, elements, bodies, colliders,
     /// the nodes' slot lists).
     pub fn memory(&self) -> usize {
-        use crate::contact::broad_phase::bytes;
+        use crate::resources::bytes;
         let bodies: usize = self.bodies.iter().map(|b| bytes(&b.nodes) + bytes(&b.elements)).sum();
         bytes(&self.x0)
             + bytes(&self.mass)

@@ -15,7 +15,7 @@
 //! set, else the kernel's `MemAvailable` (Linux `/proc/meminfo`); where
 //! neither can be read, no limit is applied.
 
-use crate::contact::{ContactPoint, MAX_POINTS, Pair, Polygon};
+use crate::contact::{ContactPoint, History, Pair, Polygon};
 use crate::element::quad4::Quad4;
 use crate::element::tri3::Tri3;
 use crate::error::InputError;
@@ -40,6 +40,11 @@ pub struct ModelCounts {
     pub bodies: usize,
 }
 
+/// Bytes of a vector's allocation (what [`crate::solver::Simulation::memory`] adds up).
+pub(crate) fn bytes<T>(v: &Vec<T>) -> usize {
+    v.capacity() * size_of::<T>()
+}
+
 /// Estimated bytes of model plus simulation for `c` (saturating; never overflows).
 pub fn estimate_bytes(c: ModelCounts) -> u64 {
     let v2 = size_of::<Vec2>() as u64;
@@ -57,7 +62,9 @@ pub fn estimate_bytes(c: ModelCounts) -> u64 {
     // Colliders: one per triangle grain, about four segments per quad on an outline.
     let shapes = elements;
     let per_shape = size_of::<Collider>() as u64 + size_of::<Polygon>() as u64 + 32
-        + PAIRS_PER_SHAPE as u64 * (size_of::<Pair>() as u64 + 2 * size_of::<ContactPoint>() as u64 + 8 * MAX_POINTS as u64);
+        // Each pair: this build's and the last build's, two contact points, and their
+        // history in the chunk stores of this step and the last (it is not in the pair).
+        + PAIRS_PER_SHAPE as u64 * (2 * size_of::<Pair>() as u64 + 2 * size_of::<ContactPoint>() as u64 + 4 * size_of::<History>() as u64);
     let n = c.nodes as u64;
     n.saturating_mul(per_node)
         .saturating_add(elements.saturating_mul(per_elem))

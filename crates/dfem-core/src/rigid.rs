@@ -57,7 +57,7 @@ pub(crate) struct RigidBodies {
 impl RigidBodies {
     /// Bytes held by the rigid bodies' arrays.
     pub fn memory(&self) -> usize {
-        use crate::contact::broad_phase::bytes;
+        use crate::resources::bytes;
         bytes(&self.bodies) + bytes(&self.index) + bytes(&self.states) + bytes(&self.rot) + bytes(&self.sums)
     }
 

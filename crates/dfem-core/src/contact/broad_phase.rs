@@ -19,11 +19,7 @@ use super::narrow_phase::{NO_AXIS, separation};
 use super::{Aabb, OBSTACLE_BIT, Pair, Polygon};
 use crate::math::Vec2;
 use crate::obstacle::Obstacle;
-
-/// Bytes of a vector's allocation.
-pub(crate) fn bytes<T>(v: &Vec<T>) -> usize {
-    v.capacity() * std::mem::size_of::<T>()
-}
+use crate::resources::bytes;
 
 /// Shapes per parallel task in the rebuild.
 const BUILD_CHUNK: usize = 512;

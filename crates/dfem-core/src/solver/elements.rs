@@ -33,8 +33,8 @@ pub(super) struct ElementStage {
 }
 
 impl ElementStage {
-    /// Buffers for `nt` triangles and `nq` quads with `n_slots` force slots, all deformable
-    /// as `deformable` says.
+    /// Buffers for `nt` triangles and `nq` quads with `n_slots` force slots; `deformable`
+    /// says which elements have forces.
     pub(super) fn new(deformable: Vec<bool>, n_slots: usize, nt: usize, nq: usize) -> Self {
         Self {
             deformable,

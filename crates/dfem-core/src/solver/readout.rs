@@ -2,7 +2,7 @@
 //! motion, obstacle reactions, counters, element stress and strain.
 
 use super::{Simulation, Stats};
-use crate::contact::broad_phase::bytes;
+use crate::resources::bytes;
 use crate::config::Config;
 use crate::contact::{ContactPoint, OBSTACLE_BIT};
 use crate::math::{Vec2, cross};

@@ -26,6 +26,17 @@ use crate::obstacle::Obstacle;
 use crate::rigid::{RigidBodies, RigidState};
 use crate::time_step::{StableStep, contact_estimate, resolution_estimate, rigid_point_mass};
 
+/// Checks that `rows` (named `what`) has one finite row per node of `n`.
+fn node_rows(what: &str, rows: &[Vec2], n: usize) -> Result<(), InputError> {
+    if rows.len() != n {
+        return Err(InputError::new(format!("{what} has {} rows, the model has {n} nodes", rows.len())));
+    }
+    match rows.iter().position(|p| !(p.x.is_finite() && p.y.is_finite())) {
+        Some(i) => Err(InputError::new(format!("{what}[{i}]: must be finite"))),
+        None => Ok(()),
+    }
+}
+
 /// Reference offset of each node from its body's centroid, m.
 fn node_offsets(model: &Model) -> Vec<Vec2> {
     (0..model.x0.len()).map(|n| model.x0[n] - model.bodies[model.node_body[n] as usize].centroid0).collect()
@@ -255,12 +266,7 @@ impl Simulation {
 
     /// Overwrites node velocities (m/s) of deformable bodies (rigid bodies keep theirs).
     pub fn set_velocities(&mut self, v: &[Vec2]) -> Result<(), InputError> {
-        if v.len() != self.v.len() {
-            return Err(InputError::new(format!("velocities has {} rows, the model has {} nodes", v.len(), self.v.len())));
-        }
-        if let Some(i) = v.iter().position(|p| !(p.x.is_finite() && p.y.is_finite())) {
-            return Err(InputError::new(format!("velocities[{i}]: must be finite")));
-        }
+        node_rows("velocities", v, self.v.len())?;
         for (i, p) in v.iter().enumerate() {
             if self.node_kind[i] != RIGID {
                 self.v[i] = *p;
@@ -273,12 +279,7 @@ impl Simulation {
     /// Overwrites node positions (m) of deformable bodies (rigid bodies keep theirs);
     /// the Verlet list is rebuilt at the next step.
     pub fn set_positions(&mut self, x: &[Vec2]) -> Result<(), InputError> {
-        if x.len() != self.x.len() {
-            return Err(InputError::new(format!("positions has {} rows, the model has {} nodes", x.len(), self.x.len())));
-        }
-        if let Some(i) = x.iter().position(|p| !(p.x.is_finite() && p.y.is_finite())) {
-            return Err(InputError::new(format!("positions[{i}]: must be finite")));
-        }
+        node_rows("positions", x, self.x.len())?;
         for (i, p) in x.iter().enumerate() {
             if self.node_kind[i] != RIGID {
                 self.x[i] = *p;
