@@ -375,7 +375,16 @@ def test_an_internal_error_is_one_line_and_a_traceback_only_with_debug(monkeypat
     assert "Traceback" in capsys.readouterr().err
 
 
-def test_interrupt_exits_130_with_one_line(monkeypatch, capsys):
+@pytest.mark.parametrize("argv, message", [
+    (["scene", "small"], "dfem: interrupted"),
+    (["impact", "bed.h5", "-o", "run.h5"], "dfem: interrupted; the output file is left readable (resume with --resume)"),
+    (["yield", "bed.h5", "-o", "push"], "dfem: interrupted; the push so far is in push (yield.json, force_curve.csv, "
+                                        "push_frames.h5; a push does not resume: run it again, or dfem.plate.reanalyse "
+                                        "on what was kept)"),
+    (["sweep", "bed.h5", "--angles", "30", "--speeds", "5", "-o", "sw"],
+     "dfem: interrupted; the rows in sw/results.csv are kept (run the same command again to continue)"),
+])
+def test_interrupt_exits_130_with_one_line_saying_what_was_kept(argv, message, monkeypatch, capsys):
     p = cli.parser()
 
     def interrupted(args):
@@ -388,12 +397,11 @@ def test_interrupt_exits_130_with_one_line(monkeypatch, capsys):
 
     old = signal.getsignal(signal.SIGINT)
     try:
-        assert cli.main(["scene", "small"]) == cli.EXIT_INTERRUPT
+        assert cli.main(argv) == cli.EXIT_INTERRUPT
     finally:
         signal.signal(signal.SIGINT, old)
     err = capsys.readouterr().err
-    assert [line for line in err.splitlines() if line] == [
-        "dfem: interrupted; the output file is left readable (resume with --resume)"]
+    assert [line for line in err.splitlines() if line] == [message]
 
 
 # ----- silent ones, now refused ----------------------------------------------------------

@@ -89,6 +89,33 @@ def test_dfem_yield_writes_its_outputs_and_the_threshold_can_be_read_back(tiny_b
             read_threshold(out / "yield.json")
 
 
+@pytest.mark.parametrize("failure", [KeyboardInterrupt(), RuntimeError("simulation failed at step 12: a test")])
+def test_a_push_that_fails_or_is_interrupted_keeps_what_it_measured(failure, tiny_bed, tmp_path, monkeypatch):
+    from dfem import plate
+
+    advance, calls = plate.PlatePush.advance, []
+
+    def failing(self, steps):
+        calls.append(steps)
+        if len(calls) == 40:
+            raise failure
+        return advance(self, steps)
+
+    monkeypatch.setattr(plate.PlatePush, "advance", failing)
+    out = tmp_path / "yield"
+    with pytest.raises(type(failure)):
+        plate.yield_test(tiny_bed, out, width=0.02, distance=0.001, rate=0.02, threads=1, quiet=True)
+    data = json.loads((out / "yield.json").read_text())
+    curve = np.loadtxt(out / "force_curve.csv", delimiter=",", skiprows=1)
+    assert data["run"]["complete"] is False
+    assert data["run"]["stopped"].startswith(type(failure).__name__)
+    assert len(curve) == 40  # the start and the 39 samples taken before the failure
+    assert f"at {1e3 * curve[-1, 0]:.3f} mm of travel" in data["run"]["stopped"]
+    assert curve[-1, 0] < 0.001
+    again = plate.reanalyse(out)  # what was kept can be analysed again without the engine
+    assert again["run"]["complete"] is False and again["max_force_n"] == pytest.approx(curve[:, 1].max())
+
+
 def test_bad_plate_pushes_are_refused_with_what_is_allowed(tiny_bed, tmp_path):
     with pytest.raises(ValueError, match=r"width = 0.05 m: the plate must be narrower than the bin \(0.04 m\)"):
         PlatePush(tiny_bed, width=0.05)

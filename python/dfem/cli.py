@@ -170,7 +170,12 @@ def skin_summary(skin: dict | None) -> str:
     if skin.get("valid", True):
         return f"mean skin depth {_mm(skin.get('mean_depth_m'))} ({thr})"
     if skin.get("saturated"):
-        return f"skin zone fills the bed ({thr}; {100 * (skin.get('strained_fraction') or 0):.1f} % of grains above it): no depth"
+        settled = skin.get("bed_settlement") or {}
+        why = (f"; away from the impact {settled['median_distortion']:.2g}, the bed compacted by {settled['strain']:.2g}"
+               if settled.get("median_distortion") is not None and settled["median_distortion"] >= 0.5 * skin["threshold"]
+               else "")
+        return (f"skin zone fills the bed ({thr}; {100 * (skin.get('strained_fraction') or 0):.1f} % of grains above it"
+                f"{why}): no depth")
     return f"no skin zone ({thr}): no depth"
 
 
@@ -493,9 +498,17 @@ def _failure(e: BaseException, args) -> tuple[int, str]:
 
     out = getattr(args, "output", None)
     if isinstance(e, KeyboardInterrupt):
-        if getattr(args, "command", None) == "sweep":
+        command = getattr(args, "command", None)
+        if command == "sweep":
             return EXIT_INTERRUPT, f"interrupted; the rows in {out}/results.csv are kept (run the same command again to continue)"
-        return EXIT_INTERRUPT, "interrupted; the output file is left readable (resume with --resume)"
+        if command == "study":
+            return EXIT_INTERRUPT, f"interrupted; the finished stages and runs in {out} are kept (run the same command again to continue)"
+        if command == "yield":
+            return EXIT_INTERRUPT, (f"interrupted; the push so far is in {out} (yield.json, force_curve.csv, push_frames.h5; "
+                                    "a push does not resume: run it again, or dfem.plate.reanalyse on what was kept)")
+        if command in ("settle", "impact"):
+            return EXIT_INTERRUPT, "interrupted; the output file is left readable (resume with --resume)"
+        return EXIT_INTERRUPT, "interrupted"
     if isinstance(e, _core.SimulationError):
         kept = f" (the output {out} is left readable up to the failure)" if out else ""
         return EXIT_RUN, f"run failed: {_one_line(e)}{kept}"

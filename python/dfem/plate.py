@@ -195,18 +195,26 @@ def yield_test(bed, out_dir, *, rate=DEFAULT_RATE, distance=paper.PLATE_PUSH_DIS
     frames, frame_travel = [push.vertices_ref], [0.0]
     progress = Progress(f"yield push {1e3 * push.rate:g} mm/s", t_end, quiet)
     n = 0
-    while sim.time < t_end:
-        f = push.advance(steps_per_sample)
-        progress.update(sim.step_count, sim.time, sim.dt)
-        n += 1
-        d = push.travel()
-        travel.append(d)
-        force.append(f)
-        times.append(sim.time)
-        if n % frame_every == 0:
-            frames.append(push.grains())
-            frame_travel.append(d)
-    progress.done(f"{travel[-1] * 1e3:.2f} mm pushed")
+    stopped = None
+    try:
+        while sim.time < t_end:
+            f = push.advance(steps_per_sample)
+            progress.update(sim.step_count, sim.time, sim.dt)
+            n += 1
+            d = push.travel()
+            travel.append(d)
+            force.append(f)
+            times.append(sim.time)
+            if n % frame_every == 0:
+                frames.append(push.grains())
+                frame_travel.append(d)
+    except (Exception, KeyboardInterrupt) as e:
+        # A failed or interrupted push keeps what it measured: the outputs below are
+        # written for the travel so far (yield.json says where and why it stopped).
+        stopped = e
+    progress.done(f"{travel[-1] * 1e3:.2f} mm pushed" + (" (stopped)" if stopped else ""))
+    if stopped is not None and len(travel) < 3:
+        raise stopped  # nothing measured yet worth keeping
     d, f = np.asarray(travel), np.asarray(force)
     frames_arr, ft = np.asarray(frames), np.asarray(frame_travel)
     plate = {"width_m": push.width, "x_m": push.x, "rate_m_s": push.rate, "distance_m": distance, "gap_m": push.gap,
@@ -214,9 +222,13 @@ def yield_test(bed, out_dir, *, rate=DEFAULT_RATE, distance=paper.PLATE_PUSH_DIS
     run = {"dt_s": sim.dt, "mass_scaling": push.mass_scaling, "sample_m": sample, "n_samples": int(d.size),
            "n_frames": int(len(frames_arr)), "threads": push.scene.numerics.threads,
            "steps": int(sim.step_count - push.step0), "wall_time_s": time.monotonic() - wall0,
-           "cpu_time_s": time.process_time() - cpu0}
+           "cpu_time_s": time.process_time() - cpu0, "complete": stopped is None,
+           "stopped": None if stopped is None else f"{type(stopped).__name__}: {stopped} "
+                                                   f"(at {1e3 * travel[-1]:.3f} mm of travel, t = {sim.time:.6f} s)"}
     result = _result(d, f, frames_arr, ft, push.x, push.width, bed, push.column_weight, plate, run)
     _write(out, result, d, f, np.asarray(times) - push.t0, frames_arr, ft)
+    if stopped is not None:
+        raise stopped
     return result
 
 

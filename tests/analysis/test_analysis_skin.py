@@ -1,6 +1,8 @@
 """The skin zone on synthetic displacement fields: a known strained layer gives its depth,
 a bed strained everywhere is reported saturated, with no depth, in metrics and figures."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -128,3 +130,53 @@ def test_the_printed_summary_gives_a_depth_only_for_a_valid_zone():
     assert "mm" not in text
     layer = measure(_record(v, sheared_above(v, (NY - 5) * A, 1e-2)), only=("strain",))["skin"]
     assert skin_summary(layer) == f"mean skin depth {1e3 * layer['mean_depth_m']:.2f} mm (threshold 0.0003, paper)"
+
+
+def compacted(v, strain):
+    """The bed shortened vertically by `strain` (u_y = -strain y, the floor at y = 0 still),
+    each grain moving rigidly with its centroid."""
+    w = v.copy()
+    w[..., 1] -= strain * v.mean(axis=1)[:, 1][:, None]
+    return w
+
+
+def test_the_bed_settlement_reads_a_uniform_compaction_and_leaves_out_the_crater_and_its_ejecta():
+    from dfem.analysis.skin import bed_settlement
+
+    v = lattice()
+    strain, xc, r = 1e-3, 0.5 * BOUNDS[1], 8e-3
+    w = compacted(v, strain)
+    c = v.mean(axis=1)
+    crater = np.abs(c[:, 0] - xc) < 3 * r
+    w[crater, :, 1] -= 2e-3 * np.exp(-((c[crater, 0] - xc) / r) ** 2)[:, None]  # a crater, strained far beyond
+    top = np.flatnonzero(~crater & (c[:, 1] > (NY - 1) * A))[::7]
+    w[top, :, 0] += 2 * A  # ejecta-like grains, moved sideways by more than a grain size
+    eps = grain_strain(v, w).distortion
+    s = bed_settlement(v, w, eps, BOUNDS, xc, 5 * r)
+    assert s.strain == pytest.approx(strain, rel=1e-9)  # the band medians of a linear field lie on it
+    assert s.surface_drop == pytest.approx(strain * c[:, 1].max(), rel=0.1)
+    assert s.distortion == pytest.approx(2 / 3 * strain, rel=1e-12)  # uniaxial: sqrt(2/3 e':e') = (2/3) |e|
+    assert s.median_distortion == pytest.approx(2 / 3 * strain, rel=0.01)  # what the strain measure reads there
+    moved_aside = np.zeros(len(v), bool)
+    moved_aside[top] = True
+    assert s.n_grains == int(((np.abs(c[:, 0] - xc) > 5 * r) & ~moved_aside).sum())
+    assert bed_settlement(v, v, eps, BOUNDS, xc, 0.6 * BOUNDS[1]) is None  # no far grains left
+    with pytest.raises(ValueError, match="clearance"):
+        bed_settlement(v, w, eps, BOUNDS, xc, -1.0)
+
+
+def test_a_zone_saturated_by_the_bed_compacting_as_a_whole_says_so_in_metrics_and_summary():
+    from dfem.cli import skin_summary
+
+    v = lattice()
+    # distortion 6.7e-4 everywhere, above the paper's 3e-4, aimed at the bin's middle
+    record = dataclasses.replace(_record(v, compacted(v, 1e-3)), aim_x=0.5 * BOUNDS[1])
+    m = measure(record, only=("strain",))
+    check_metrics(m)
+    s = m["skin"]
+    assert s["saturated"] and s["mean_depth_m"] is None
+    assert s["bed_settlement"]["strain"] == pytest.approx(1e-3, rel=1e-9)
+    assert "compacted vertically by 0.001" in s["reason"] and "median distortion of 0.00067" in s["reason"]
+    assert "the bed compacted by 0.001" in skin_summary(s)
+    still = measure(_record(v, sheared_above(v, (NY - 5) * A, 1e-2)), only=("strain",))["skin"]
+    assert still["bed_settlement"] is None  # no impact point (no aim, no contact): not measured

@@ -34,7 +34,7 @@ from .geometry import (
 )
 from .packing import ImpactSite, PackingChange, PackingStatistics, impact_site_packing, packing_change, packing_statistics
 from .report import FieldFrame, ImpactRecord, analyze, analyze_many, check_metrics, measure
-from .skin import SkinZone, moving_average, skin_zone
+from .skin import BedSettlement, SkinZone, bed_settlement, moving_average, skin_zone
 from .strain import (
     DisplacementGradient,
     StrainField,
@@ -55,7 +55,7 @@ __all__ = [
     "SurfaceProfile", "free_surface_profile", "grain_areas", "grain_centroids", "grain_size", "grain_vertices",
     "ImpactSite", "PackingChange", "PackingStatistics", "impact_site_packing", "packing_change", "packing_statistics",
     "FieldFrame", "ImpactRecord", "analyze", "analyze_many", "check_metrics", "measure",
-    "SkinZone", "moving_average", "skin_zone",
+    "BedSettlement", "SkinZone", "bed_settlement", "moving_average", "skin_zone",
     "DisplacementGradient", "StrainField", "almansi_strain", "displacement_gradient", "grain_displacements",
     "grain_strain", "von_mises_distortion",
     "ForceNetwork", "disk_kinetic_energy", "force_network", "normalised_von_mises", "von_mises_stress",

@@ -64,6 +64,11 @@ SKIN_SATURATED_FRACTION = 0.9
 # ... or when its lower line comes within this many grain sizes of the floor
 # in some column (dfem): the zone is then bounded by the bin, not by the bed.
 SKIN_FLOOR_MARGIN = 1.0
+# The bed's settlement as a whole (dfem.analysis.skin.bed_settlement) is read
+# from the grains farther than this many projectile radii, horizontally, from
+# the impact point (dfem): beyond the crater's rim (about 3.5 r in the paper bed).
+SKIN_SETTLEMENT_CLEARANCE = 5.0
+
 # Neighbourhood of the least-squares displacement-gradient fit, in grain sizes
 # (dfem; issue 4 asks for about 1.5-2): at phi ~ 0.8 a radius of 1.75 grain
 # sizes holds about 14 neighbouring centroids.

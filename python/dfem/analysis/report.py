@@ -44,7 +44,13 @@ that is not available (NaN, or a section not computed or not applicable) is
   ``area_m2`` (these five null unless valid), ``raw_mean_depth_m`` (the mean
   depth as measured, whatever its validity: diagnostics only),
   ``n_ill_conditioned`` (int), ``cutoff_m``, ``x_m``, ``depth_m``,
-  ``depth_smoothed_m`` (lists of floats, as measured)
+  ``depth_smoothed_m`` (lists of floats, as measured), ``bed_settlement`` (null
+  without an impact point or enough far grains; else how the bed compacted as a
+  whole beyond ``clearance_m`` of the impact: ``strain`` (vertical, positive when
+  it compacted), ``surface_drop_m``, ``distortion`` (that strain's own von Mises
+  distortion, what the measure reads in a bed that only compacted),
+  ``median_distortion`` (measured, of those grains), ``n_grains``; a saturated
+  zone's ``reason`` names them when the median is at least half the threshold)
 - ``stress``: null or ``frames``: list of {``time_s``,
   ``max_von_mises_over_e``, ``mean_von_mises_over_e``, ``n_contacts`` (int|null)}
 - ``energy``: null or ``kinetic_initial_j``, ``kinetic_max_j``, ``kinetic_final_j``
@@ -68,7 +74,7 @@ from .classify import Track, classify_impact, froude_number
 from .crater import surface_crater_depth, transient_crater_depth
 from .geometry import as_vertices, free_surface_profile, grain_size
 from .packing import impact_site_packing, packing_change, packing_statistics
-from .skin import skin_zone
+from .skin import bed_settlement, skin_zone
 from .strain import grain_strain
 from .stress import normalised_von_mises
 from .voronoi import set_voronoi
@@ -107,6 +113,8 @@ METRICS_SCHEMA = {
         "mean_depth_m": "float", "mean_depth_all_m": "float", "max_depth_m": "float",
         "width_m": "float", "area_m2": "float", "n_ill_conditioned": "int", "cutoff_m": "float",
         "x_m": "list[float]", "depth_m": "list[float]", "depth_smoothed_m": "list[float]",
+        "bed_settlement": {"strain": "float", "surface_drop_m": "float", "distortion": "float",
+                           "median_distortion": "float", "n_grains": "int", "clearance_m": "float"},
     },
     "stress": {"frames": "list[frame]"},
     "energy": {"kinetic_initial_j": "float", "kinetic_max_j": "float", "kinetic_final_j": "float",
@@ -312,6 +320,16 @@ def _compute(record, only, threshold=None, threshold_source=None):
     if "strain" in sections:
         strain = grain_strain(record.vertices_pre, record.vertices_post)
         skin = skin_zone(record.vertices_post, strain.distortion, record.bin_bounds, threshold=threshold)
+        settled = (bed_settlement(record.vertices_pre, record.vertices_post, strain.distortion, record.bin_bounds,
+                                  impact_x, defaults.SKIN_SETTLEMENT_CLEARANCE * r)
+                   if math.isfinite(impact_x) else None)
+        if skin.saturated and settled is not None and settled.median_distortion >= 0.5 * skin.threshold:
+            skin = skin._replace(reason=(
+                f"{skin.reason}; the bed beyond {settled.clearance * 1e3:.0f} mm of the impact reads a median "
+                f"distortion of {settled.median_distortion:.2g} ({settled.median_distortion / skin.threshold:.2g} x "
+                f"the threshold): it compacted vertically by {settled.strain:.2g} (its surface "
+                f"{settled.surface_drop * 1e6:.0f} um down; {settled.distortion:.2g} of distortion from that alone), "
+                "the rest is non-affine grain motion"))
         out.update(strain=strain, skin=skin)
         ok = skin.valid
         m["skin"] = {
@@ -326,6 +344,10 @@ def _compute(record, only, threshold=None, threshold_source=None):
             "n_ill_conditioned": int(strain.gradient.ill_conditioned.sum()), "cutoff_m": _f(strain.cutoff),
             "x_m": [float(v) for v in skin.x], "depth_m": [float(v) for v in skin.depth],
             "depth_smoothed_m": [float(v) for v in skin.depth_smoothed],
+            "bed_settlement": None if settled is None else {
+                "strain": _f(settled.strain), "surface_drop_m": _f(settled.surface_drop),
+                "distortion": _f(settled.distortion), "median_distortion": _f(settled.median_distortion),
+                "n_grains": settled.n_grains, "clearance_m": _f(settled.clearance)},
         }
 
     if "stress" in sections and record.fields:

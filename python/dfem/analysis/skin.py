@@ -38,6 +38,7 @@ from scipy.spatial import cKDTree
 
 from . import defaults
 from .geometry import as_vertices, free_surface_profile, grain_centroids, grain_size
+from .strain import von_mises_distortion
 
 
 class SkinZone(NamedTuple):
@@ -182,3 +183,70 @@ def skin_zone(vertices, distortion, bin_bounds, threshold=defaults.SKIN_STRAIN_T
         valid=not reasons,
         reason="; ".join(reasons),
     )
+
+
+class BedSettlement(NamedTuple):
+    """How the bed settled as a whole between two frames, away from the impact.
+
+    strain : vertical compaction strain, dimensionless (positive: the bed got shorter):
+        the least-squares slope, through the floor (which does not move), of the
+        downward displacement of the far grains against their height above the floor
+        (medians over ten height bands, so ejecta and stray grains do not weigh);
+    surface_drop : m, median downward displacement of the far grains within two grain
+        sizes of the far surface (measured, not from the slope);
+    distortion : von Mises distortion of that uniform vertical strain alone ((2/3) |strain|):
+        what the strain measure reads everywhere in a bed that only compacted;
+    median_distortion : median measured distortion of the far grains;
+    n_grains : far grains used; clearance : m, their least horizontal distance from the
+        impact point.
+    """
+
+    strain: float
+    surface_drop: float
+    distortion: float
+    median_distortion: float
+    n_grains: int
+    clearance: float
+
+
+def bed_settlement(vertices_ref, vertices_cur, distortion, bin_bounds, impact_x, clearance, min_grains=50):
+    """The bed's settlement as a whole, read from the grains farther than `clearance` (m)
+    horizontally from `impact_x` (m) that moved less than a grain size sideways (the
+    crater's ejecta and mound are left out). A skin zone can only be a zone where the
+    measure reads more than the bed's own compaction.
+
+    vertices_ref, vertices_cur : (n_grains, 3, 2) float64, m. distortion : (n_grains,) as
+    measured between them (NaN = no fit). bin_bounds : (x_min, x_max, y_floor), m.
+    Returns BedSettlement, or None when fewer than `min_grains` far grains are left.
+    """
+    v0, v1 = as_vertices(vertices_ref), as_vertices(vertices_cur)
+    if not (np.isfinite(impact_x) and np.isfinite(clearance) and clearance >= 0):
+        raise ValueError(f"impact_x = {impact_x}, clearance = {clearance}: must be finite (m), clearance >= 0")
+    x_min, x_max, y_floor = map(float, bin_bounds)
+    c0, c1 = grain_centroids(v0), grain_centroids(v1)
+    u = c1 - c0
+    size = grain_size(v0)
+    far = ((np.abs(c0[:, 0] - impact_x) > clearance) & (c0[:, 0] >= x_min) & (c0[:, 0] <= x_max)
+           & (np.abs(u[:, 0]) < size))
+    n = int(far.sum())
+    if n < min_grains:
+        return None
+    h = c0[far, 1] - y_floor
+    down = -u[far, 1]
+    top = float(h.max())
+    band = np.minimum((10 * h / top).astype(int), 9)
+    hs, ds, ns = [], [], []
+    for k in range(10):
+        inside = band == k
+        if inside.any():
+            hs.append(np.median(h[inside])), ds.append(np.median(down[inside])), ns.append(inside.sum())
+    hs, ds, ns = map(np.asarray, (hs, ds, ns))
+    strain = float((ns * hs * ds).sum() / (ns * hs * hs).sum())
+    near_top = h >= top - 2 * size
+    uniform = np.zeros((2, 2))
+    uniform[1, 1] = -strain
+    eps = np.asarray(distortion, dtype=float)[far]
+    return BedSettlement(strain=strain, surface_drop=float(np.median(down[near_top])),
+                         distortion=float(von_mises_distortion(uniform)),
+                         median_distortion=float(np.nanmedian(eps)) if np.isfinite(eps).any() else float("nan"),
+                         n_grains=n, clearance=float(clearance))
