@@ -74,7 +74,7 @@ def impact_record(path: str | Path, label: str | None = None) -> ImpactRecord:
             projectile_inertia=projectile_mass_properties(m, scene)[1],
             fields=tuple(fields),
             label=label or Path(path).stem,
-            bed_label=str(run.attrs.get("bed_source", "")) or None,
+            bed_label=Path(str(run.attrs.get("bed_source", ""))).stem or None,  # a name ("AA"), not a path
             rest_time=scene.run.rest_time,
             left_bin=str(decided_by if decided_by is not None else run.attrs.get("stop_reason", "")) == LEFT_BIN,
             decided_at=decided_at,

@@ -136,6 +136,17 @@ def test_analyze_many_from_metrics(runs, tmp_path):
     assert all(c.get_alpha() == 1.0 for c in pooled.collections)
 
 
+def test_analyze_many_writes_figures_of_beds_named_by_paths(runs, tmp_path):
+    # Impacts fired with dfem impact carry their bed's file name; a label that is a path
+    # (or has characters a file name cannot) still gives one file per bed in out_dir.
+    _, metrics = runs
+    named = [{**m, "bed_label": "/beds/deep/AA.h5" if m["bed_label"] == "AA" else "bed BB: v2"} for m in metrics]
+    figs = analyze_many(named, out_dir=str(tmp_path))
+    maps = sorted(k for k in figs if k.startswith("behaviour_map_") and k != "behaviour_map_uncertain")
+    assert maps == ["behaviour_map__beds_deep_AA.h5", "behaviour_map_bed_BB__v2"]
+    assert sorted(os.listdir(tmp_path)) == sorted(f"{k}.png" for k in figs)
+
+
 def test_analyze_many_from_records_matches(runs):
     recs, metrics = runs
     from_records = analyze_many(recs[:2])

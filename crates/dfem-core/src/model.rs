@@ -68,10 +68,6 @@ pub struct Body {
     pub inertia: f64,
     /// Reference centroid, m.
     pub centroid0: Vec2,
-    /// Its nodes, ascending.
-    pub nodes: Vec<u32>,
-    /// Its elements, ascending.
-    pub elements: Vec<u32>,
     /// Radius of a disk grain, m (0 for a body of polygons; see [`ModelDesc::disk_radius`]).
     pub radius: f64,
 }
@@ -122,8 +118,16 @@ pub struct Model {
     pub elem_body: Vec<u32>,
     /// Reference inradius of each element, m.
     pub elem_inradius: Vec<f64>,
-    /// Bodies.
+    /// Bodies (their nodes and elements: [`Model::body_nodes`], [`Model::body_elements`]).
     pub bodies: Vec<Body>,
+    /// Body `b`'s nodes, ascending, are `body_node_list[body_node_offsets[b]..body_node_offsets[b + 1]]`.
+    pub body_node_offsets: Vec<u32>,
+    /// Every body's nodes, body after body.
+    pub body_node_list: Vec<u32>,
+    /// Body `b`'s elements, ascending, are `body_element_list[body_element_offsets[b]..body_element_offsets[b + 1]]`.
+    pub body_element_offsets: Vec<u32>,
+    /// Every body's elements, body after body.
+    pub body_element_list: Vec<u32>,
     /// Contact shapes of the bodies with contact on: one-element bodies first-come by
     /// element, then boundary segments (see [`Collider`]), in element order.
     pub colliders: Vec<Collider>,
@@ -138,7 +142,6 @@ impl Model {
     /// the nodes' slot lists).
     pub fn memory(&self) -> usize {
         use crate::resources::bytes;
-        let bodies: usize = self.bodies.iter().map(|b| bytes(&b.nodes) + bytes(&b.elements)).sum();
         bytes(&self.x0)
             + bytes(&self.mass)
             + bytes(&self.node_body)
@@ -148,10 +151,25 @@ impl Model {
             + bytes(&self.elem_body)
             + bytes(&self.elem_inradius)
             + bytes(&self.bodies)
-            + bodies
+            + bytes(&self.body_node_offsets)
+            + bytes(&self.body_node_list)
+            + bytes(&self.body_element_offsets)
+            + bytes(&self.body_element_list)
             + bytes(&self.colliders)
             + bytes(&self.node_slot_offsets)
             + bytes(&self.node_slots)
+    }
+
+    /// Nodes of body `b`, ascending.
+    #[inline]
+    pub fn body_nodes(&self, b: usize) -> &[u32] {
+        &self.body_node_list[self.body_node_offsets[b] as usize..self.body_node_offsets[b + 1] as usize]
+    }
+
+    /// Elements of body `b`, ascending.
+    #[inline]
+    pub fn body_elements(&self, b: usize) -> &[u32] {
+        &self.body_element_list[self.body_element_offsets[b] as usize..self.body_element_offsets[b + 1] as usize]
     }
 
     /// Number of elements.
@@ -364,22 +382,19 @@ impl Model {
                 mass: 0.0,
                 inertia: 0.0,
                 centroid0: Vec2::zeros(),
-                nodes: vec![],
-                elements: vec![],
                 radius: d.disk_radius.get(i).copied().unwrap_or(0.0),
             })
             .collect();
         for (n, &b) in node_body.iter().enumerate() {
             let body = &mut bodies[b as usize];
-            body.nodes.push(n as u32);
             body.mass += mass[n];
             body.centroid0 += mass[n] * d.nodes[n];
         }
-        for (e, &b) in elem_body.iter().enumerate() {
-            bodies[b as usize].elements.push(e as u32);
-        }
+        let (body_node_offsets, body_node_list) = group_by(&node_body, bodies.len());
+        let (body_element_offsets, body_element_list) = group_by(&elem_body, bodies.len());
         for (i, b) in bodies.iter_mut().enumerate() {
-            if b.elements.is_empty() {
+            let elements = &body_element_list[body_element_offsets[i] as usize..body_element_offsets[i + 1] as usize];
+            if elements.is_empty() {
                 return Err(InputError::new(format!("bodies[{i}] has no elements: every body needs at least one")));
             }
             b.centroid0 /= b.mass;
@@ -389,7 +404,7 @@ impl Model {
             }
             let rho = d.materials[b.material as usize].density;
             // Exact polar moment of each polygon about the centroid.
-            for &e in &b.elements {
+            for &e in elements {
                 let en = &elem_nodes[e as usize];
                 let len = if (e as usize) < tris.len() { 3 } else { 4 };
                 let p: Vec<Vec2> = en[..len].iter().map(|&n| d.nodes[n as usize] - b.centroid0).collect();
@@ -418,11 +433,12 @@ impl Model {
         let mut to: HashMap<u32, u32> = HashMap::new();
         let mut free_edges = vec![];
         for (e, en) in elem_nodes.iter().enumerate() {
-            let body = &bodies[elem_body[e] as usize];
+            let b = elem_body[e] as usize;
+            let body = &bodies[b];
             if !body.contact {
                 continue;
             }
-            if body.elements.len() == 1 {
+            if body_element_offsets[b + 1] - body_element_offsets[b] == 1 {
                 colliders.push(Collider { element: e as u32, body: elem_body[e], nodes: *en, segment: false, disk: body.radius > 0.0 });
                 continue;
             }
@@ -462,6 +478,10 @@ impl Model {
             elem_body,
             elem_inradius,
             bodies,
+            body_node_offsets,
+            body_node_list,
+            body_element_offsets,
+            body_element_list,
             colliders,
             node_slot_offsets: vec![],
             node_slots: vec![],
@@ -488,4 +508,23 @@ impl Model {
         model.node_slots = slots;
         Ok(model)
     }
+}
+
+/// The items `0..owner.len()` grouped by their owner (`owner[i] < n_groups`), ascending
+/// within a group: CSR offsets (`n_groups + 1`) and the items, group after group.
+fn group_by(owner: &[u32], n_groups: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut offsets = vec![0u32; n_groups + 1];
+    for &g in owner {
+        offsets[g as usize + 1] += 1;
+    }
+    for g in 0..n_groups {
+        offsets[g + 1] += offsets[g];
+    }
+    let mut fill = offsets.clone();
+    let mut items = vec![0u32; owner.len()];
+    for (i, &g) in owner.iter().enumerate() {
+        items[fill[g as usize] as usize] = i as u32;
+        fill[g as usize] += 1;
+    }
+    (offsets, items)
 }

@@ -4,9 +4,10 @@
 //! The estimate sums the engine's per-node, per-element, per-body and
 //! per-collider arrays (their element sizes taken from the types themselves)
 //! and a Verlet list of [`PAIRS_PER_SHAPE`] candidate pairs per collider, each
-//! with its contact output. It errs on the high side: 5.6 kB per grain against
-//! 2.8 kB measured (resident memory of a resting pile of 100,000 grains), the
-//! margin being for the contact lists of a bed under impact. Its purpose is to
+//! with its contact output. It errs on the high side: about 5.5 kB per grain
+//! against the 2.1 kB the engine counts on the shipped bed under impact
+//! (`Simulation::memory`), the margin being for contact lists denser than a
+//! bed's. Its purpose is to
 //! refuse a model that cannot fit (ten million grains, a 100 m bin, a
 //! nanometre grain) with one line instead of letting the allocator kill the
 //! process.
@@ -56,9 +57,9 @@ pub fn estimate_bytes(c: ModelCounts) -> u64 {
     let per_elem = 16 + 4 + 8 + 2 * 4 * v2 + 1;
     let tri = size_of::<Tri3>() as u64;
     let quad = size_of::<Quad4>() as u64 + 4 * v2;
-    // A body's record with its node and element lists (a grain: 3 + 1 entries), its
-    // runtime info, damping and acceleration.
-    let per_body = size_of::<Body>() as u64 + 4 * 4 + 96 + 3 * v2;
+    // A body's record, its node and element lists (a grain: 3 + 1 entries) with their two
+    // offsets, its runtime info, damping and acceleration.
+    let per_body = size_of::<Body>() as u64 + 4 * 4 + 2 * 4 + 96 + 3 * v2;
     // Colliders: one per triangle grain, about four segments per quad on an outline.
     let shapes = elements;
     let per_shape = size_of::<Collider>() as u64 + size_of::<Polygon>() as u64 + 32

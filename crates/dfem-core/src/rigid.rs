@@ -114,7 +114,7 @@ impl RigidBodies {
                     let load = accel.map_or(Vec2::zeros(), |a| a[b]);
                     let mut force = body.mass * (g + load);
                     let mut torque = 0.0;
-                    for &n in &body.nodes {
+                    for &n in model.body_nodes(b) {
                         force += f[n as usize];
                         torque += cross(x[n as usize] - st.centre, f[n as usize]);
                     }
@@ -126,7 +126,7 @@ impl RigidBodies {
                         s.failure = Some(Failure {
                             kind: FailureKind::NonFinite,
                             element: None,
-                            node: Some(body.nodes[0] as usize),
+                            node: Some(model.body_nodes(b)[0] as usize),
                             quantity: "rigid body motion",
                             value: f64::NAN,
                             limit: f64::NAN,

@@ -121,7 +121,7 @@ fn an_oblique_frictional_collision_keeps_angular_momentum() {
                     let c = sim.body_centroid(k);
                     body.mass * (c.x * u.y - c.y * u.x) + body.inertia * w
                 } else {
-                    body.nodes.iter().map(|&n| m.mass[n as usize] * (x[n as usize].x * v[n as usize].y - x[n as usize].y * v[n as usize].x)).sum()
+                    m.body_nodes(k).iter().map(|&n| m.mass[n as usize] * (x[n as usize].x * v[n as usize].y - x[n as usize].y * v[n as usize].x)).sum()
                 }
             })
             .sum::<f64>()

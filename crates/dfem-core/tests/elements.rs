@@ -118,7 +118,7 @@ fn rotated_and_spinning_bodies_carry_no_strain_and_keep_angular_momentum() {
         let mut x = sim.positions().to_vec();
         for body in [grain, disk] {
             let c = sim.body_centroid(body);
-            for &n in &sim.model().bodies[body].nodes {
+            for &n in sim.model().body_nodes(body) {
                 x[n as usize] = rotate_about(x[n as usize], c, std::f64::consts::FRAC_PI_2);
             }
         }

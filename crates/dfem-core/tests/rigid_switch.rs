@@ -17,9 +17,9 @@ fn kinetic(sim: &Simulation) -> f64 {
 }
 
 fn edges(sim: &Simulation, body: usize) -> [f64; 3] {
-    let b = &sim.model().bodies[body];
+    let b = sim.model().body_nodes(body);
     let x = sim.positions();
-    let p = [x[b.nodes[0] as usize], x[b.nodes[1] as usize], x[b.nodes[2] as usize]];
+    let p = [x[b[0] as usize], x[b[1] as usize], x[b[2] as usize]];
     [(p[1] - p[0]).norm(), (p[2] - p[1]).norm(), (p[0] - p[2]).norm()]
 }
 

@@ -614,8 +614,7 @@ impl Simulation {
     /// Node indices of body `b` (ascending).
     fn body_nodes<'py>(&self, py: Python<'py>, body: i64) -> PyResult<Bound<'py, PyArray1<u32>>> {
         let m = self.inner.model();
-        let b = &m.bodies[index(body, "body", m.bodies.len())?];
-        Ok(PyArray1::from_slice(py, &b.nodes))
+        Ok(PyArray1::from_slice(py, m.body_nodes(index(body, "body", m.bodies.len())?)))
     }
 
     /// Mass (kg), polar moment of inertia (kg m²) and current centroid (m) of body `b`.

@@ -64,6 +64,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import os
 from dataclasses import dataclass
 
@@ -477,6 +478,11 @@ def check_metrics(metrics, schema=None, where="metrics"):
             raise AssertionError(f"unknown schema type {kind!r}")
 
 
+def _file_safe(name):
+    """`name` usable in a file name: characters other than letters, digits, '.', '-' and '_' become '_'."""
+    return re.sub(r"[^\w.-]", "_", str(name))
+
+
 def _group(metrics, key):
     groups = {}
     for m in metrics:
@@ -530,7 +536,7 @@ def analyze_many(items, out_dir=None, dpi=150):
     for bed, runs in by_bed.items():
         classified = [m for m in runs if m.get("class")]
         if classified:
-            name = "behaviour_map" if len(by_bed) == 1 else f"behaviour_map_{bed}"
+            name = "behaviour_map" if len(by_bed) == 1 else "behaviour_map_" + _file_safe(bed)
             i0 = classified[0]["impact"]
             figs[name] = figures.behaviour_map(
                 [m["impact"]["angle_deg"] for m in classified], [m["impact"]["speed_m_s"] for m in classified],

@@ -318,10 +318,6 @@ pub struct ContactPoint {
     pub a: u32,
     /// Element B or `OBSTACLE_BIT | obstacle`.
     pub b: u32,
-    /// Body of A.
-    pub body_a: u32,
-    /// Body of B (`u32::MAX` for an obstacle).
-    pub body_b: u32,
     /// Arm of the normal about A's centre of mass, `(p_a - c_a) x n`, m: the dashpot's
     /// normal force `f` acts at the point on A, so its torque on A is `f arm_a`.
     pub arm_a: f64,

@@ -393,8 +393,6 @@ impl NarrowContext<'_> {
             let c = ContactPoint {
                 a: ia.element,
                 b: eb,
-                body_a: ia.body,
-                body_b: if obstacle { u32::MAX } else { self.info[p.b as usize].body },
                 arm_a: arm[k].0,
                 arm_b: arm[k].1,
                 on_a: on_a[k],

@@ -52,7 +52,7 @@ impl Simulation {
         if on.is_empty() && off.is_empty() {
             return Ok(());
         }
-        if let Some(b) = on.iter().find(|&&b| self.model.bodies[b].nodes.iter().any(|&n| self.node_kind[n as usize] == CONSTRAINED)) {
+        if let Some(b) = on.iter().find(|&&b| self.model.body_nodes(b).iter().any(|&n| self.node_kind[n as usize] == CONSTRAINED)) {
             return Err(InputError::new(format!("state: body {b} was rigid, but has constrained nodes in this model")));
         }
         let keep = self.rigid.by_body(self.model.bodies.len());
@@ -80,7 +80,7 @@ impl Simulation {
         // stored the rigid set): their motion fitted to their restored nodes.
         for j in k..self.rigid.states.len() {
             let b = self.rigid.bodies[j] as usize;
-            if self.model.bodies[b].nodes.iter().all(|&node| (node as usize) < n) {
+            if self.model.body_nodes(b).iter().all(|&node| (node as usize) < n) {
                 self.rigid.states[j] = self.fitted_rigid_motion(b);
             }
         }

@@ -113,11 +113,11 @@ impl Simulation {
                     if body.rigid {
                         let r = &rigid[rigid_index[b] as usize];
                         (bi.centre, bi.velocity, bi.spin) = (r.centre, r.velocity, r.spin);
-                        bi.polar = body.nodes.iter().map(|&n| m.mass[n as usize] * (x[n as usize] - r.centre).norm_squared()).sum();
+                        bi.polar = m.body_nodes(b).iter().map(|&n| m.mass[n as usize] * (x[n as usize] - r.centre).norm_squared()).sum();
                         continue;
                     }
                     let (mut c, mut p) = (Vec2::zeros(), Vec2::zeros());
-                    for &n in &body.nodes {
+                    for &n in m.body_nodes(b) {
                         let (mass, n) = (m.mass[n as usize], n as usize);
                         c += mass * x[n];
                         p += mass * v[n];
@@ -125,7 +125,7 @@ impl Simulation {
                     c *= bi.inv_mass;
                     p *= bi.inv_mass;
                     let (mut l, mut j) = (0.0, 0.0);
-                    for &n in &body.nodes {
+                    for &n in m.body_nodes(b) {
                         let (mass, n) = (m.mass[n as usize], n as usize);
                         let r = x[n] - c;
                         l += mass * cross(r, v[n] - p);
@@ -333,11 +333,11 @@ impl Simulation {
                     // The bodies' dashpot, less the local one's reaction (see `contact::damping`).
                     let fd = c.damping_force() - c.fn_local;
                     if fd != 0.0 {
-                        let a = &mut bd[c.body_a as usize];
+                        let a = &mut bd[self.model.elem_body[c.a as usize] as usize];
                         a.0 += fd * c.normal;
                         a.1 += fd * c.arm_a;
-                        if c.body_b != u32::MAX {
-                            let b = &mut bd[c.body_b as usize];
+                        if c.b & OBSTACLE_BIT == 0 {
+                            let b = &mut bd[self.model.elem_body[c.b as usize] as usize];
                             b.0 -= fd * c.normal;
                             b.1 -= fd * c.arm_b;
                         }
@@ -353,7 +353,7 @@ impl Simulation {
         for o in &self.contact.out[..self.contact.n_out] {
             for d in &o.on_disks {
                 let info = &self.contact.body_info[d.body as usize];
-                for &n in &self.model.bodies[d.body as usize].nodes {
+                for &n in self.model.body_nodes(d.body as usize) {
                     let n = n as usize;
                     let share = |f: Vec2, tau: f64| rigid_share(self.model.mass[n], self.x[n], info, f, tau);
                     let fr = share(d.friction, d.torque);
@@ -378,7 +378,7 @@ impl Simulation {
                     continue;
                 }
                 let info = &bodies[b];
-                for &n in &m.bodies[b].nodes {
+                for &n in m.body_nodes(b) {
                     let n = n as usize;
                     let d = rigid_share(m.mass[n], x[n], info, f, tau);
                     nd[n] += d;

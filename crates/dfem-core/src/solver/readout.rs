@@ -66,7 +66,7 @@ impl Simulation {
     pub fn body_centroid(&self, body: usize) -> Vec2 {
         let b = &self.model.bodies[body];
         let mut c = Vec2::zeros();
-        for &n in &b.nodes {
+        for &n in self.model.body_nodes(body) {
             c += self.model.mass[n as usize] * self.x[n as usize];
         }
         c / b.mass
@@ -119,16 +119,15 @@ impl Simulation {
     /// nodes: `omega = sum m r x v / sum m |r|^2` (exact for a rigid motion).
     pub fn body_motion(&self, body: usize) -> (Vec2, f64) {
         let m = &self.model;
-        let b = &m.bodies[body];
         let c = self.body_centroid(body);
         let (mut p, mut l, mut j) = (Vec2::zeros(), 0.0, 0.0);
-        for &n in &b.nodes {
+        for &n in m.body_nodes(body) {
             let (mass, r, v) = (m.mass[n as usize], self.x[n as usize] - c, self.v[n as usize]);
             p += mass * v;
             l += mass * cross(r, v);
             j += mass * r.norm_squared();
         }
-        (p / b.mass, if j > 0.0 { l / j } else { 0.0 })
+        (p / m.bodies[body].mass, if j > 0.0 { l / j } else { 0.0 })
     }
 
     /// Force exerted by the bodies on each obstacle at the last step, N.

@@ -72,8 +72,8 @@ impl Simulation {
         let nn = model.x0.len();
         let ne = model.n_elements();
         let mut node_kind = vec![FREE; nn];
-        for body in model.bodies.iter().filter(|b| b.rigid) {
-            for &n in &body.nodes {
+        for b in (0..model.bodies.len()).filter(|&b| model.bodies[b].rigid) {
+            for &n in model.body_nodes(b) {
                 node_kind[n as usize] = RIGID;
             }
         }
@@ -250,9 +250,8 @@ impl Simulation {
         if !(v.x.is_finite() && v.y.is_finite() && omega.is_finite()) {
             return Err(InputError::new("body velocity: must be finite"));
         }
-        let b = &self.model.bodies[body];
         let c = self.body_centroid(body);
-        for &n in &b.nodes {
+        for &n in self.model.body_nodes(body) {
             let r = self.x[n as usize] - c;
             self.v[n as usize] = v + omega * Vec2::new(-r.y, r.x);
             self.v_next[n as usize] = self.v[n as usize];
@@ -313,7 +312,7 @@ impl Simulation {
             if !rigid && self.model.bodies[b].radius > 0.0 {
                 return Err(InputError::new(format!("body {b} is a disk grain: a disk grain is always rigid")));
             }
-            let constrained = self.model.bodies[b].nodes.iter().find(|&&n| self.node_kind[n as usize] == CONSTRAINED);
+            let constrained = self.model.body_nodes(b).iter().find(|&&n| self.node_kind[n as usize] == CONSTRAINED);
             if let (true, Some(&n)) = (rigid, constrained) {
                 return Err(InputError::new(format!(
                     "body {b}: node {n} has a prescribed velocity; a body with constrained nodes cannot be made rigid"
@@ -351,7 +350,7 @@ impl Simulation {
             let body = &self.model.bodies[b];
             if let (true, Some(st)) = (rigid, states[b]) {
                 let r = rotation(st.angle.cos(), st.angle.sin());
-                for &n in &body.nodes {
+                for &n in self.model.body_nodes(b) {
                     let n = n as usize;
                     let off = r * (self.model.x0[n] - body.centroid0);
                     self.x[n] = st.centre + off;
@@ -359,7 +358,7 @@ impl Simulation {
                     self.v_next[n] = self.v[n];
                 }
                 // No stale element forces on a rigid body's nodes.
-                for &e in &body.elements {
+                for &e in self.model.body_elements(b) {
                     let e = e as usize;
                     let slots = self.model.slot(e, 0)..self.model.slot(e, 0) + self.model.element_len(e);
                     self.elements.slot_force[slots.clone()].fill(Vec2::zeros());
@@ -369,16 +368,16 @@ impl Simulation {
                     }
                 }
             }
-            for &n in &body.nodes {
+            for &n in self.model.body_nodes(b) {
                 self.node_kind[n as usize] = if rigid { RIGID } else { FREE };
             }
-            for &e in &body.elements {
+            for &e in self.model.body_elements(b) {
                 self.elements.deformable[e as usize] = !rigid;
             }
             // Rigid: the polar moment of its lumped masses, the one it has as a deformable body.
             // Deformable again: the model's own (as a body built deformable has).
             let inertia = if rigid {
-                body.nodes.iter().map(|&n| self.model.mass[n as usize] * (self.model.x0[n as usize] - body.centroid0).norm_squared()).sum()
+                self.model.body_nodes(b).iter().map(|&n| self.model.mass[n as usize] * (self.model.x0[n as usize] - body.centroid0).norm_squared()).sum()
             } else {
                 self.inertia0[b]
             };
@@ -419,7 +418,7 @@ impl Simulation {
         let (velocity, _) = self.body_motion(body);
         let centre = self.body_centroid(body);
         let (mut s, mut c, mut l, mut j) = (0.0, 0.0, 0.0, 0.0);
-        for &n in &b.nodes {
+        for &n in m.body_nodes(body) {
             let n = n as usize;
             let (o, r) = (m.x0[n] - b.centroid0, self.x[n] - centre);
             s += m.mass[n] * cross(o, r);
@@ -470,7 +469,7 @@ impl Simulation {
         for c in &m.colliders {
             let body = &m.bodies[c.body as usize];
             if body.rigid {
-                let r2 = body.nodes.iter().map(|&n| (m.x0[n as usize] - body.centroid0).norm_squared()).fold(0.0, f64::max);
+                let r2 = m.body_nodes(c.body as usize).iter().map(|&n| (m.x0[n as usize] - body.centroid0).norm_squared()).fold(0.0, f64::max);
                 m_min = m_min.min(rigid_point_mass(body.mass, body.inertia, r2));
             } else {
                 let len = if c.segment { 2 } else { m.element_len(c.element as usize) };

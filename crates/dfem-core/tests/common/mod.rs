@@ -113,7 +113,7 @@ pub fn body_velocity(sim: &Simulation, body: usize) -> Vec2 {
     let m = sim.model();
     let b = &m.bodies[body];
     let mut p = Vec2::zeros();
-    for &n in &b.nodes {
+    for &n in m.body_nodes(body) {
         p += m.mass[n as usize] * sim.velocities()[n as usize];
     }
     p / b.mass
