@@ -337,5 +337,24 @@ def test_a_run_can_go_on_until_the_bed_is_at_rest_and_keeps_the_class_it_decided
         assert s["bed_rms_speed_at_end_m_s"] < 2e-3
     else:
         assert "before the bed came to rest" in s["stop_reason"] and s["simulated_time_s"] >= 0.05
+    assert isinstance(s["grains_out_of_bin"], int) and s["grains_out_of_bin"] >= 0
     m = measure(impact_record(tmp_path / "rest.h5"), only=["class"])
     assert m["class"]["label"] == "ricochet" and m["class"]["reason"] == s["class_reason"]
+
+
+def test_grains_thrown_over_a_wall_are_not_the_bed_whose_rest_is_awaited():
+    # A grain that left the bin falls for ever: counted, it would keep the bed's rms speed
+    # up (one grain of 8,533 falling for 0.2 s is 0.02 m/s rms) and no run would end at rest.
+    from types import SimpleNamespace
+
+    from dfem.impact import in_bin
+    from dfem.settle import rms_speed
+
+    x = np.array([[0.01, 0.05], [0.15, 0.02], [-0.02, -0.3], [0.21, -1.0], [0.2, 0.4]])
+    v = np.array([[1e-5, 0.0], [0.0, -1e-5], [0.0, -3.0], [0.5, -4.0], [0.0, -1e-5]])
+    sim = SimpleNamespace(positions=x, velocities=v)
+    masses = np.array([1.0, 2.0, 1.0, 1.0, 1.0])
+    kept = in_bin(sim, masses, 0.2)
+    np.testing.assert_array_equal(kept, [1.0, 2.0, 0.0, 0.0, 1.0])  # the walls at x = 0 and 0.2; above the bin counts
+    assert rms_speed(sim, kept) == pytest.approx(1e-5)
+    assert rms_speed(sim, masses) > 1.0

@@ -66,6 +66,17 @@ BED_MATERIAL_FIELDS = (
 )
 
 
+def _inside(x: np.ndarray, width: float) -> np.ndarray:
+    """Mask of the points x (n, 2), m, between the bin's walls (0 <= x <= width)."""
+    return (x[:, 0] >= 0.0) & (x[:, 0] <= width)
+
+
+def in_bin(sim, masses: np.ndarray, width: float) -> np.ndarray:
+    """`masses` with the nodes outside the bin's walls set to 0: grains thrown over a
+    wall fall for ever and are no longer the bed whose rest is awaited."""
+    return np.where(_inside(sim.positions, width), masses, 0.0)
+
+
 def check_bed_materials(scene: Scene, bed_scene: Scene, bed_path: str | Path = "the bed") -> None:
     """Raises ValueError naming every field of :data:`BED_MATERIAL_FIELDS` where the impact `scene`
     differs from the scene the bed was settled with (`bed_scene`), with both values."""
@@ -317,7 +328,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
                 # Decided: go on until the bed is at rest (its last frame is what the analysis reads).
                 if not decided:
                     decided_at, decided, reason = t, reason, None
-                bed_speed = rms_speed(sim, bed_masses)
+                bed_speed = rms_speed(sim, in_bin(sim, bed_masses, scene.bed.width))
                 bed_rest_since = held_since(bed_rest_since, t, bed_speed < run.bed_rest_speed)
                 if t - bed_rest_since >= run.rest_time:  # False while NaN (not at rest)
                     reason = f"{decided}; then the bed at rest (rms grain speed {bed_speed:.2e} m/s < {run.bed_rest_speed:g} m/s)"
@@ -341,7 +352,9 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
     summary["stop_reason"] = reason
     summary["decided_at_s"] = decided_at if decided else None
     summary["class_decided_by"] = decided or None
-    summary["bed_rms_speed_at_end_m_s"] = rms_speed(sim, bed_masses)
+    summary["bed_rms_speed_at_end_m_s"] = rms_speed(sim, in_bin(sim, bed_masses, scene.bed.width))
+    nodes_out = np.asarray(sim.node_body)[(bed_masses > 0) & ~_inside(sim.positions, scene.bed.width)]
+    summary["grains_out_of_bin"] = int(np.unique(nodes_out).size)
     summary["energy_balance_relative_max"] = float(np.nanmax(balance)) if balance is not None and len(balance) else None
     summary.update(bed_quality)
     writer.write_summary(summary)

@@ -58,6 +58,22 @@ def test_packing_change_map(record, tessellated, limit):
     assert len(coloured.get_array()) == np.isfinite(delta).sum()
 
 
+def test_packing_maps_within_the_bin_count_the_grains_that_left_it(record, tessellated):
+    # Ejecta thrown over a wall would stretch the map to wherever they fly: with the bin's
+    # bounds the axes stay on the bin and a note counts the grains left out.
+    pre, post = tessellated
+    v = record.vertices_post.copy()
+    v[:3, :, 0] += 10.0  # three grains far outside the bin
+    x_min, x_max, y_floor = record.bin_bounds
+    for fig in (figures.packing_change_map(v, post.phi - pre.phi, bounds=record.bin_bounds),
+                figures.packing_map(v, post.phi, bounds=record.bin_bounds)):
+        ax = fig.axes[0]
+        assert ax.get_xlim() == (x_min, x_max) and ax.get_ylim()[0] == y_floor
+        assert [t.get_text() for t in ax.texts] == ["3 grains outside the bin not shown"]
+    assert figures.packing_map(v, post.phi).axes[0].get_xlim()[1] > 10.0  # without bounds: every grain
+    assert not figures.packing_map(record.vertices_post, post.phi, bounds=record.bin_bounds).axes[0].texts
+
+
 def test_default_change_limit_is_the_papers():
     import inspect
 

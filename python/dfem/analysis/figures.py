@@ -56,11 +56,23 @@ def _new_axes(ax=None, figsize=(8.0, 4.5)):
     return fig, fig.subplots()
 
 
-def _bed_axes(ax, vertices):
+def _bed_axes(ax, vertices, bounds=None):
+    """Equal axes around the grains; with `bounds` (x_min, x_max, y_floor, m) around the bin,
+    the grains whose centroid has left it (ejecta over a wall) counted in a note."""
     v = as_vertices(vertices)
     ax.set_aspect("equal")
-    ax.set_xlim(v[:, :, 0].min(), v[:, :, 0].max())
-    ax.set_ylim(v[:, :, 1].min(), v[:, :, 1].max())
+    if bounds is None:
+        ax.set_xlim(v[:, :, 0].min(), v[:, :, 0].max())
+        ax.set_ylim(v[:, :, 1].min(), v[:, :, 1].max())
+    else:
+        x_min, x_max, y_floor = map(float, bounds)
+        c = v.mean(axis=1)
+        inside = (c[:, 0] >= x_min) & (c[:, 0] <= x_max)
+        ax.set_xlim(x_min, x_max)
+        ax.set_ylim(y_floor, v[inside, :, 1].max() if inside.any() else v[:, :, 1].max())
+        if not inside.all():
+            ax.text(0.99, 0.99, f"{int((~inside).sum())} grains outside the bin not shown", transform=ax.transAxes,
+                    ha="right", va="top", fontsize=8)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
 
@@ -74,11 +86,12 @@ def _grain_collection(vertices, values, mask, cmap, norm):
     return coloured, grey
 
 
-def packing_map(vertices, phi, valid=None, ax=None, vmin=0.5, vmax=1.0, cmap="viridis", title=None):
+def packing_map(vertices, phi, valid=None, ax=None, vmin=0.5, vmax=1.0, cmap="viridis", title=None, bounds=None):
     """Map of the local packing fraction of every grain (paper Fig. 5a).
 
     vertices : (n_grains, 3, 2) float64, metres. phi : (n_grains,) float64.
     valid : (n_grains,) bool, grains to colour (others grey; default finite phi).
+    bounds : (x_min, x_max, y_floor), m: draw the bin only (default: every grain).
     Returns Figure (two PolyCollections and a colour bar).
     """
     phi = np.asarray(phi, dtype=float)
@@ -88,7 +101,7 @@ def packing_map(vertices, phi, valid=None, ax=None, vmin=0.5, vmax=1.0, cmap="vi
     ax.add_collection(grey)
     ax.add_collection(coloured)
     fig.colorbar(coloured, ax=ax, label=r"local packing fraction $\phi$")
-    _bed_axes(ax, vertices)
+    _bed_axes(ax, vertices, bounds)
     ax.set_title(title or "Set Voronoi local packing fraction")
     return fig
 
@@ -119,11 +132,12 @@ def packing_histogram(phi_pre, phi_post=None, pre_valid=None, post_valid=None, b
 
 
 def packing_change_map(vertices, delta, valid=None, limit=defaults.PACKING_CHANGE_LIMIT, ax=None, cmap="RdBu_r",
-                       title=None):
+                       title=None, bounds=None):
     """Map of the per-grain change of packing fraction, post - pre (paper Figs. 7, 8).
 
     vertices : (n_grains, 3, 2) float64, metres (drawn in this frame, normally post-impact).
     delta : (n_grains,) float64. limit : colour limit, +-limit (paper: 0.087).
+    bounds : (x_min, x_max, y_floor), m: draw the bin only (default: every grain).
     Returns Figure.
     """
     delta = np.asarray(delta, dtype=float)
@@ -133,7 +147,7 @@ def packing_change_map(vertices, delta, valid=None, limit=defaults.PACKING_CHANG
     ax.add_collection(grey)
     ax.add_collection(coloured)
     fig.colorbar(coloured, ax=ax, label=r"$\Delta\phi$ = $\phi_{post} - \phi_{pre}$", extend="both")
-    _bed_axes(ax, vertices)
+    _bed_axes(ax, vertices, bounds)
     ax.set_title(title or "relative packing change (positive: tighter)")
     return fig
 

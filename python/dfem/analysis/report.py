@@ -399,11 +399,14 @@ def analyze(record, out_dir, only=None, dpi=150, threshold=None, threshold_sourc
     if "voronoi_pre" in out:
         pre, post, change = out["voronoi_pre"], out["voronoi_post"], out["change"]
         figs["packing_map_pre"] = figures.packing_map(record.vertices_pre, pre.phi, pre.valid,
-                                                      title="pre-impact local packing fraction")
+                                                      title="pre-impact local packing fraction",
+                                                      bounds=record.bin_bounds)
         figs["packing_map_post"] = figures.packing_map(record.vertices_post, post.phi, post.valid,
-                                                       title="post-impact local packing fraction")
+                                                       title="post-impact local packing fraction",
+                                                       bounds=record.bin_bounds)
         figs["packing_histogram"] = figures.packing_histogram(pre.phi, post.phi, pre.valid, post.valid)
-        figs["packing_change_map"] = figures.packing_change_map(record.vertices_post, change.delta, change.valid)
+        figs["packing_change_map"] = figures.packing_change_map(record.vertices_post, change.delta, change.valid,
+                                                                bounds=record.bin_bounds)
     if "skin" in out:
         skin = out["skin"]
         figs["strain_contour"] = figures.strain_contour(skin)
