@@ -235,12 +235,10 @@ def bed_settlement(vertices_ref, vertices_cur, distortion, bin_bounds, impact_x,
     down = -u[far, 1]
     top = float(h.max())
     band = np.minimum((10 * h / top).astype(int), 9)
-    hs, ds, ns = [], [], []
-    for k in range(10):
-        inside = band == k
-        if inside.any():
-            hs.append(np.median(h[inside])), ds.append(np.median(down[inside])), ns.append(inside.sum())
-    hs, ds, ns = map(np.asarray, (hs, ds, ns))
+    bands = [band == k for k in range(10) if (band == k).any()]
+    hs = np.array([np.median(h[b]) for b in bands])
+    ds = np.array([np.median(down[b]) for b in bands])
+    ns = np.array([b.sum() for b in bands])
     strain = float((ns * hs * ds).sum() / (ns * hs * hs).sum())
     near_top = h >= top - 2 * size
     uniform = np.zeros((2, 2))
