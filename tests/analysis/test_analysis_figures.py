@@ -117,6 +117,7 @@ def test_depth_versus_speed():
     assert msd30.get_marker() == "s" and msd30.get_color() == "red"  # paper: 30 deg red squares
     assert msd60.get_marker() == "o" and msd60.get_color() == "blue"  # 60 deg blue circles
     assert tcd30.get_linestyle() == "--" and tcd60.get_linestyle() == "--"
+    assert tcd30.get_marker() == "."  # a series of one speed still shows its TCD
     np.testing.assert_allclose(msd30.get_xdata(), [2.0, 4.0, 6.0])
     np.testing.assert_allclose(tcd60.get_ydata(), np.array([2.0, 4.0, 6.0]) * 3.0)
 

@@ -242,7 +242,8 @@ def depth_versus_speed(series, ax=None, title=None):
         s = np.asarray(speed, dtype=float)[order]
         ax.plot(s, np.asarray(msd, dtype=float)[order] * 1e3, ls="none", marker=marker, color=colour,
                 label=f"MSD {label}")
-        ax.plot(s, np.asarray(tcd, dtype=float)[order] * 1e3, ls="--", color=colour, label=f"TCD {label}")
+        # with dots too: a series of one speed has no line to draw
+        ax.plot(s, np.asarray(tcd, dtype=float)[order] * 1e3, ls="--", marker=".", color=colour, label=f"TCD {label}")
     ax.set_xlabel("impact speed (m/s)")
     ax.set_ylabel("depth (mm)")
     ax.legend(fontsize="small")
