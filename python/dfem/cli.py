@@ -164,6 +164,8 @@ def _threshold(args) -> tuple[float | None, str | None]:
 
 def skin_summary(skin: dict | None) -> str:
     """One phrase on the skin zone of a metrics dict's ``skin`` section: its mean depth, or why there is none."""
+    from .analysis.defaults import SKIN_SETTLEMENT_NOTE
+
     if not skin:
         return "skin zone not analysed"
     thr = f"threshold {skin['threshold']:.2g}, {'paper' if str(skin.get('threshold_source', '')).startswith('paper') else 'dfem yield'}"
@@ -172,7 +174,7 @@ def skin_summary(skin: dict | None) -> str:
     if skin.get("saturated"):
         settled = skin.get("bed_settlement") or {}
         why = (f"; away from the impact {settled['median_distortion']:.2g}, the bed compacted by {settled['strain']:.2g}"
-               if settled.get("median_distortion") is not None and settled["median_distortion"] >= 0.5 * skin["threshold"]
+               if settled.get("median_distortion") is not None and settled["median_distortion"] >= SKIN_SETTLEMENT_NOTE * skin["threshold"]
                else "")
         return (f"skin zone fills the bed ({thr}; {100 * (skin.get('strained_fraction') or 0):.1f} % of grains above it"
                 f"{why}): no depth")

@@ -52,7 +52,7 @@ from .analysis.geometry import free_surface_profile
 from .analysis.track import Track
 from .projectile import Launch, ballistic_state, impact_gravity, launch, mesh, outline
 from .scene import Scene, from_toml, to_toml
-from .settle import rms_speed
+from .settle import in_bin, rms_speed
 from .simulation import (bin_obstacles, contact_penalty_scale, file_kept_on_stop, make_simulation, next_frame_time,
                          record_frame, resumed_scene, set_grains_rigid, started)
 
@@ -64,17 +64,6 @@ BED_MATERIAL_FIELDS = (
     "materials.grain.density", "materials.grain.youngs_modulus", "materials.grain.poisson_ratio",
     "materials.friction", "materials.restitution", "materials.wall_friction", "materials.wall_restitution",
 )
-
-
-def _inside(x: np.ndarray, width: float) -> np.ndarray:
-    """Mask of the points x (n, 2), m, between the bin's walls (0 <= x <= width)."""
-    return (x[:, 0] >= 0.0) & (x[:, 0] <= width)
-
-
-def in_bin(sim, masses: np.ndarray, width: float) -> np.ndarray:
-    """`masses` with the nodes outside the bin's walls set to 0: grains thrown over a
-    wall fall for ever and are no longer the bed whose rest is awaited."""
-    return np.where(_inside(sim.positions, width), masses, 0.0)
 
 
 def check_bed_materials(scene: Scene, bed_scene: Scene, bed_path: str | Path = "the bed") -> None:
@@ -328,7 +317,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
                 # Decided: go on until the bed is at rest (its last frame is what the analysis reads).
                 if not decided:
                     decided_at, decided, reason = t, reason, None
-                bed_speed = rms_speed(sim, in_bin(sim, bed_masses, scene.bed.width))
+                bed_speed = rms_speed(sim, bed_masses, scene.bed.width)
                 bed_rest_since = held_since(bed_rest_since, t, bed_speed < run.bed_rest_speed)
                 if t - bed_rest_since >= run.rest_time:  # False while NaN (not at rest)
                     reason = f"{decided}; then the bed at rest (rms grain speed {bed_speed:.2e} m/s < {run.bed_rest_speed:g} m/s)"
@@ -352,9 +341,9 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
     summary["stop_reason"] = reason
     summary["decided_at_s"] = decided_at if decided else None
     summary["class_decided_by"] = decided or None
-    summary["bed_rms_speed_at_end_m_s"] = rms_speed(sim, in_bin(sim, bed_masses, scene.bed.width))
-    nodes_out = np.asarray(sim.node_body)[(bed_masses > 0) & ~_inside(sim.positions, scene.bed.width)]
-    summary["grains_out_of_bin"] = int(np.unique(nodes_out).size)
+    summary["bed_rms_speed_at_end_m_s"] = rms_speed(sim, bed_masses, scene.bed.width)
+    out_of_bin = (bed_masses > 0) & ~in_bin(sim.positions, scene.bed.width)
+    summary["grains_out_of_bin"] = int(np.unique(np.asarray(sim.node_body)[out_of_bin]).size)
     summary["energy_balance_relative_max"] = float(np.nanmax(balance)) if balance is not None and len(balance) else None
     summary.update(bed_quality)
     writer.write_summary(summary)

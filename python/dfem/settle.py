@@ -65,9 +65,18 @@ def bed_model(scene: Scene) -> ModelInfo:
     )
 
 
-def rms_speed(sim: _core.Simulation, masses: np.ndarray) -> float:
-    """sqrt(sum m |v|^2 / sum m) over all nodes, m/s."""
+def in_bin(x: np.ndarray, width: float) -> np.ndarray:
+    """Mask of the points x (n, 2), m, between the bin's walls (0 <= x <= width, m)."""
+    return (x[:, 0] >= 0.0) & (x[:, 0] <= width)
+
+
+def rms_speed(sim: _core.Simulation, masses: np.ndarray, width: float | None = None) -> float:
+    """sqrt(sum m |v|^2 / sum m) over the nodes, m/s; given the bin's `width` (m), over the
+    nodes between its walls only: a grain thrown over a wall falls for ever and is no
+    longer the bed whose rest is awaited."""
     v = sim.velocities
+    if width is not None:
+        masses = np.where(in_bin(sim.positions, width), masses, 0.0)
     return math.sqrt(float((masses * (v * v).sum(axis=1)).sum() / masses.sum()))
 
 
@@ -203,7 +212,7 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         while reason is None:
             stop.absorb(sim.step, check_steps, progress=lambda st, t, dt: progress.update(st, t, dt, phase.name), every=check_steps)
             t = sim.time
-            speed = rms_speed(sim, masses)
+            speed = rms_speed(sim, masses, scene.bed.width)
             # Landing is judged at rest_speed, the finished bed at final_rest_speed. An unloaded
             # (mass-scaled) bed ends at rest_speed too: the unloading makes frictional contacts
             # slip and it creeps for a long time (the paper bed: about 2e-4 m/s rms 0.25 s later).
@@ -268,7 +277,7 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         "engine_memory_bytes": dict(sim.memory),
         "ns_per_grain_step": 1e9 * sum(sim.stats["times"].values()) / max(1, len(model.triangles) * sim.step_count),
         "energies": dict(sim.energies),
-        "rms_grain_speed_m_s": rms_speed(sim, masses),
+        "rms_grain_speed_m_s": rms_speed(sim, masses, scene.bed.width),
     }
     writer.write_summary(summary)
     writer.set_status("complete", reason)

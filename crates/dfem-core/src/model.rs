@@ -392,8 +392,9 @@ impl Model {
         }
         let (body_node_offsets, body_node_list) = group_by(&node_body, bodies.len());
         let (body_element_offsets, body_element_list) = group_by(&elem_body, bodies.len());
+        let elements_of = |b: usize| &body_element_list[body_element_offsets[b] as usize..body_element_offsets[b + 1] as usize];
         for (i, b) in bodies.iter_mut().enumerate() {
-            let elements = &body_element_list[body_element_offsets[i] as usize..body_element_offsets[i + 1] as usize];
+            let elements = elements_of(i);
             if elements.is_empty() {
                 return Err(InputError::new(format!("bodies[{i}] has no elements: every body needs at least one")));
             }
@@ -438,7 +439,7 @@ impl Model {
             if !body.contact {
                 continue;
             }
-            if body_element_offsets[b + 1] - body_element_offsets[b] == 1 {
+            if elements_of(b).len() == 1 {
                 colliders.push(Collider { element: e as u32, body: elem_body[e], nodes: *en, segment: false, disk: body.radius > 0.0 });
                 continue;
             }
@@ -486,26 +487,11 @@ impl Model {
             node_slot_offsets: vec![],
             node_slots: vec![],
         };
-        let mut count = vec![0u32; nn + 1];
-        for e in 0..model.n_elements() {
-            for k in 0..model.element_len(e) {
-                count[model.elem_nodes[e][k] as usize + 1] += 1;
-            }
-        }
-        for i in 0..nn {
-            count[i + 1] += count[i];
-        }
-        let mut slots = vec![0u32; model.n_slots()];
-        let mut fill = count.clone();
-        for e in 0..model.n_elements() {
-            for k in 0..model.element_len(e) {
-                let n = model.elem_nodes[e][k] as usize;
-                slots[fill[n] as usize] = model.slot(e, k) as u32;
-                fill[n] += 1;
-            }
-        }
-        model.node_slot_offsets = count;
-        model.node_slots = slots;
+        // The node of each slot, in slot order (element by element, its nodes in turn).
+        let slot_node: Vec<u32> =
+            (0..model.n_elements()).flat_map(|e| model.elem_nodes[e][..model.element_len(e)].to_vec()).collect();
+        debug_assert_eq!(slot_node.len(), model.n_slots());
+        (model.node_slot_offsets, model.node_slots) = group_by(&slot_node, nn);
         Ok(model)
     }
 }

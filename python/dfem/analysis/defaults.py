@@ -68,6 +68,9 @@ SKIN_FLOOR_MARGIN = 1.0
 # from the grains farther than this many projectile radii, horizontally, from
 # the impact point (dfem): beyond the crater's rim (about 3.5 r in the paper bed).
 SKIN_SETTLEMENT_CLEARANCE = 5.0
+# A saturated zone's reason (and the printed summary) names the settlement when
+# the far grains read at least this fraction of the threshold (dfem).
+SKIN_SETTLEMENT_NOTE = 0.5
 
 # Neighbourhood of the least-squares displacement-gradient fit, in grain sizes
 # (dfem; issue 4 asks for about 1.5-2): at phi ~ 0.8 a radius of 1.75 grain

@@ -27,7 +27,7 @@ from .classify import (
     UNRESOLVED,
     froude_number,
 )
-from .geometry import as_vertices, grain_centroids
+from .geometry import as_vertices, grain_centroids, inside_bin
 from .stress import force_network, normalised_von_mises
 
 #: Marker style of each impact class: the paper's Fig. 3 (red squares ricochet,
@@ -66,8 +66,7 @@ def _bed_axes(ax, vertices, bounds=None):
         ax.set_ylim(v[:, :, 1].min(), v[:, :, 1].max())
     else:
         x_min, x_max, y_floor = map(float, bounds)
-        c = v.mean(axis=1)
-        inside = (c[:, 0] >= x_min) & (c[:, 0] <= x_max)
+        inside = inside_bin(grain_centroids(v), bounds)
         ax.set_xlim(x_min, x_max)
         ax.set_ylim(y_floor, v[inside, :, 1].max() if inside.any() else v[:, :, 1].max())
         if not inside.all():

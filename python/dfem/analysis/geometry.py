@@ -48,6 +48,14 @@ def grain_centroids(vertices):
     return as_vertices(vertices).mean(axis=1)
 
 
+def inside_bin(points, bin_bounds):
+    """Mask of the points (n, 2), m (e.g. grain centroids), between the bin's walls and above
+    its floor; bin_bounds = (x_min, x_max, y_floor), m."""
+    x_min, x_max, y_floor = map(float, bin_bounds)
+    p = np.asarray(points, dtype=float)
+    return (p[:, 0] >= x_min) & (p[:, 0] <= x_max) & (p[:, 1] >= y_floor)
+
+
 def grain_incentres(vertices):
     """Incentre (centre of the inscribed circle) of every grain, (n_grains, 2), metres."""
     v = as_vertices(vertices)

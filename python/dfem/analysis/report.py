@@ -64,8 +64,8 @@ from __future__ import annotations
 
 import json
 import math
-import re
 import os
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -324,7 +324,7 @@ def _compute(record, only, threshold=None, threshold_source=None):
         settled = (bed_settlement(record.vertices_pre, record.vertices_post, strain.distortion, record.bin_bounds,
                                   impact_x, defaults.SKIN_SETTLEMENT_CLEARANCE * r)
                    if math.isfinite(impact_x) else None)
-        if skin.saturated and settled is not None and settled.median_distortion >= 0.5 * skin.threshold:
+        if skin.saturated and settled is not None and settled.median_distortion >= defaults.SKIN_SETTLEMENT_NOTE * skin.threshold:
             skin = skin._replace(reason=(
                 f"{skin.reason}; the bed beyond {settled.clearance * 1e3:.0f} mm of the impact reads a median "
                 f"distortion of {settled.median_distortion:.2g} ({settled.median_distortion / skin.threshold:.2g} x "

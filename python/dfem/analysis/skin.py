@@ -37,7 +37,7 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from . import defaults
-from .geometry import as_vertices, free_surface_profile, grain_centroids, grain_size
+from .geometry import as_vertices, free_surface_profile, grain_centroids, grain_size, inside_bin
 from .strain import von_mises_distortion
 
 
@@ -117,7 +117,7 @@ def skin_zone(vertices, distortion, bin_bounds, threshold=defaults.SKIN_STRAIN_T
     floor_margin = defaults.SKIN_FLOOR_MARGIN * size if floor_margin is None else float(floor_margin)
     x_min, x_max, y_floor = map(float, bin_bounds)
     c = grain_centroids(v)
-    inside = (c[:, 0] >= x_min) & (c[:, 0] <= x_max) & (c[:, 1] >= y_floor)
+    inside = inside_bin(c, bin_bounds)
     profile = free_surface_profile(v[inside], x_min, x_max, dx=pitch)
     x = profile.x
     dx = x[1] - x[0] if x.size > 1 else pitch
@@ -222,12 +222,11 @@ def bed_settlement(vertices_ref, vertices_cur, distortion, bin_bounds, impact_x,
     v0, v1 = as_vertices(vertices_ref), as_vertices(vertices_cur)
     if not (np.isfinite(impact_x) and np.isfinite(clearance) and clearance >= 0):
         raise ValueError(f"impact_x = {impact_x}, clearance = {clearance}: must be finite (m), clearance >= 0")
-    x_min, x_max, y_floor = map(float, bin_bounds)
+    y_floor = float(bin_bounds[2])
     c0, c1 = grain_centroids(v0), grain_centroids(v1)
     u = c1 - c0
     size = grain_size(v0)
-    far = ((np.abs(c0[:, 0] - impact_x) > clearance) & (c0[:, 0] >= x_min) & (c0[:, 0] <= x_max)
-           & (np.abs(u[:, 0]) < size))
+    far = (np.abs(c0[:, 0] - impact_x) > clearance) & inside_bin(c0, bin_bounds) & (np.abs(u[:, 0]) < size)
     n = int(far.sum())
     if n < min_grains:
         return None
