@@ -15,9 +15,9 @@ import pytest
 
 from dfem import io
 from dfem.bed import touch_height
-from dfem.impact import contact_velocity, impact
+from dfem.impact import aim_from_start, contact_velocity, impact
 from dfem.projectile import launch, rise_time
-from dfem.scene import from_dict, from_toml, preset
+from dfem.scene import SceneError, from_dict, from_toml, preset
 from dfem.settle import settle
 from tiny import interrupt_after
 
@@ -115,6 +115,53 @@ def test_a_start_outside_the_bin_is_named():
         launch(scene(20.0, 1.0, aim_x=0.02), 0.05)
 
 
+def _shipped_bed():
+    from importlib.resources import files
+
+    with io.open_run(files("dfem") / "data" / "small_bed.h5") as b:
+        return from_toml(b.scene_text), b.grain_vertices(-1)
+
+
+@pytest.mark.parametrize("at", ["start", "contact"])
+@pytest.mark.parametrize("kind", ["velocity", "impulse"])
+def test_a_fixed_start_moves_the_aim_with_the_angle(at, kind):
+    # projectile.start_x: every shot leaves from one x (the reference study's set-up), so its
+    # aim moves downrange as the angle flattens, by start_height / tan(angle) on the straight path.
+    base, vertices = _shipped_bed()
+    aims = []
+    for angle in (20.0, 30.0, 45.0, 60.0, 70.0):
+        sc = from_dict({"projectile": {"angle_deg": angle, "speed": 3.0, "launch": kind, "launch_at": at,
+                                       "aim_x": None, "start_x": 0.03}}, base=base)
+        p, th = sc.projectile, math.radians(angle)
+        aim, (plan, *_rest) = aim_from_start(sc, vertices)
+        vx, impulse = p.speed * math.cos(th), p.launch_duration if kind == "impulse" else 0.0
+        if at == "start":
+            # The straight path through the aim point, start_height above it (and half the
+            # impulse's run further back).
+            run = p.start_height / math.tan(th)
+        else:
+            # The ballistic path that rises start_height from the touch in rise_time.
+            run = vx * rise_time(p.speed, angle, G, p.start_height)
+        assert aim - 0.03 == pytest.approx(run + 0.5 * vx * impulse, abs=1e-12)
+        assert abs(plan.start[0] - 0.03) < 1e-12
+        aims.append(aim)
+    assert all(a > b for a, b in zip(aims, aims[1:])), aims
+
+
+def test_a_fixed_start_that_cannot_be_is_named():
+    base, vertices = _shipped_bed()
+    with pytest.raises(SceneError, match="start_x .* and projectile.aim_x"):
+        from_dict({"projectile": {"aim_x": 0.05, "start_x": 0.03}}, base=base)
+    with pytest.raises(SceneError, match="start_x = 0.2: must be inside the bin"):
+        from_dict({"projectile": {"aim_x": None, "start_x": 0.2}}, base=base)
+    shallow = from_dict({"projectile": {"angle_deg": 10.0, "aim_x": None, "start_x": 0.12}}, base=base)
+    with pytest.raises(ValueError, match="the path meets the surface at x = .* outside the bin"):
+        aim_from_start(shallow, vertices)
+    wall = from_dict({"projectile": {"aim_x": None, "start_x": 0.005}}, base=base)
+    with pytest.raises(ValueError, match="left edge"):
+        aim_from_start(wall, vertices)
+
+
 def test_touch_height_is_exact_for_an_edge_and_a_vertex():
     r = 0.008
     flat = np.array([[[-1.0, 0.0], [1.0, 0.0], [0.0, -1.0]]])
@@ -196,6 +243,17 @@ def test_the_start_mode_launches_on_the_straight_line_in_the_engine(tiny_bed, tm
     np.testing.assert_allclose(x0, [0.04 - back * math.cos(th), s["surface_y_m"] + r + sc.projectile.start_height],
                                rtol=0, atol=1e-9)
     assert s["angle_at_contact_deg"] > 70.0 and s["speed_at_contact_m_s"] > 3.0
+
+
+def test_a_shot_from_a_fixed_start_starts_there_in_the_engine(tiny_bed, tmp_path):
+    sc = from_dict({"projectile": {"angle_deg": 60.0, "speed": 3.0, "launch_at": "start", "aim_x": None, "start_x": 0.02},
+                    "run": {"duration": 0.012}, "outputs": {"frame_interval": 0.02}}, base=from_toml(TINY))
+    s = impact(tiny_bed, tmp_path / "fixed.h5", sc, quiet=True)
+    with io.open_run(tmp_path / "fixed.h5") as run:
+        x0, attrs = np.asarray(run.track["position"][0]), dict(run.track.attrs)
+    assert x0[0] == pytest.approx(0.02, abs=1e-9) and attrs["start_x"] == pytest.approx(0.02, abs=1e-9)
+    assert attrs["aim_x"] == pytest.approx(0.02 + sc.projectile.start_height / math.tan(math.radians(60.0)), abs=1e-12)
+    assert s["first_contact_s"] is not None
 
 
 def test_an_impact_scene_that_changes_the_beds_materials_is_refused(tiny_bed, tmp_path):

@@ -74,6 +74,8 @@ def test_dfem_yield_writes_its_outputs_and_the_threshold_can_be_read_back(tiny_b
                        "--rate", "0.02", "--threads", "1", "--quiet"])
     data = json.loads((out / "yield.json").read_text())
     assert data["schema"] == SCHEMA
+    # The rule is stated with its numbers (no template left unfilled).
+    assert "10% below the tangent" in data["rule"]["yield"] and not any("{" in t for t in data["rule"].values())
     assert {p.name for p in out.iterdir()} >= {"yield.json", "force_curve.csv", "push_frames.h5",
                                                "force_displacement.png"}
     curve = np.loadtxt(out / "force_curve.csv", delimiter=",", skiprows=1)

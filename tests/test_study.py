@@ -2,12 +2,14 @@
 that recomputes nothing."""
 
 import json
+import math
 
 import pytest
 
 from dfem import cli
 from dfem.scene import from_dict, from_toml
 from dfem.study import StudyPlan, study
+from dfem.sweep import read_results
 from tiny import TINY
 
 distributed = pytest.importorskip("distributed")
@@ -50,6 +52,12 @@ def test_every_stage_writes_its_outputs(tiny_study):
     metrics = json.loads((series_run / "metrics.json").read_text())
     assert metrics["skin"]["threshold"] == pytest.approx(y["threshold"])
     assert json.loads((out / "study.json").read_text())["schema"] == "dfem.study/1"
+    # Every impact leaves from the paper's fixed start (0.024 m here, not the scene's aim of
+    # 0.03 m): its aim is about start_height / tan(70) downrange (the first touch moves it a little).
+    start = 0.40625 * from_toml(TINY).bed.width
+    for row in read_results(out / "map" / "results.csv"):
+        if row["status"] == "ok":
+            assert float(row["aim_x_m"]) == pytest.approx(start + 0.002 / math.tan(math.radians(70)), abs=2e-3), row
 
 
 def test_a_rerun_recomputes_nothing(tiny_study, client):

@@ -73,6 +73,16 @@ def test_replicates_move_the_aim_symmetrically(tiny_bed, shot):
         plan([tiny_bed.with_name("missing.h5")], "70", "2", scene=shot)
 
 
+def test_replicates_of_a_fixed_start_move_the_start(tiny_bed, shot):
+    fixed = from_dict({"projectile": {"aim_x": None, "start_x": 0.02}}, base=shot)
+    specs = plan([tiny_bed], "70", "2", replicates=3, aim_spacing=0.004, scene=fixed)
+    scenes = [from_toml(s.scene_toml).projectile for s in specs]
+    assert [p.start_x for p in scenes] == pytest.approx([0.02, 0.024, 0.016], abs=1e-12)
+    assert all(p.aim_x is None for p in scenes) and all(s.aim_x_m is None for s in specs)
+    with pytest.raises(SweepError, match="replicate 3 starts at x = .* outside the bin"):
+        plan([tiny_bed], "70", "2", replicates=5, aim_spacing=0.01, scene=fixed)
+
+
 def _ok(rows):
     return [r for r in rows if r["status"] == "ok"]
 

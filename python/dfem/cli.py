@@ -18,6 +18,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse  # noqa: E402
 import json  # noqa: E402
 import logging  # noqa: E402
+import math  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
@@ -40,14 +41,20 @@ def _scene_with(args, base):
     scene = load(args.scene) if getattr(args, "scene", None) else base
     over: dict = {"projectile": {}, "run": {}, "numerics": {}}
     for key, section, name in [
-        ("angle", "projectile", "angle_deg"), ("speed", "projectile", "speed"), ("aim_x", "projectile", "aim_x"),
+        ("angle", "projectile", "angle_deg"), ("speed", "projectile", "speed"),
         ("launch", "projectile", "launch"), ("launch_at", "projectile", "launch_at"), ("duration", "run", "duration"),
         ("threads", "numerics", "threads"), ("rigid_grains", "run", "grains_rigid"),
     ]:
         value = getattr(args, key, None)
         if value is not None:
             over[section][name] = value
-    return from_dict({k: v for k, v in over.items() if v}, base=scene)
+    scene = from_dict({k: v for k, v in over.items() if v}, base=scene)
+    # An aim point and a fixed start exclude each other: the one given replaces the scene's.
+    aim_x, start_x = getattr(args, "aim_x", None), getattr(args, "start_x", None)
+    if aim_x is not None or start_x is not None:
+        scene.projectile.aim_x, scene.projectile.start_x = aim_x, start_x
+        scene.validate()
+    return scene
 
 
 def cmd_scene(args) -> int:
@@ -136,7 +143,8 @@ def cmd_study(args) -> int:
     plan = StudyPlan(scene=args.scene, seeds=seeds, map_angles=args.map_angles, map_speeds=args.map_speeds,
                      replicates=args.replicates, series_angles=args.series_angles, series_speeds=args.series_speeds,
                      yield_options=None if args.no_yield else {},
-                     series_bed_rest_speed=args.series_bed_rest if args.series_bed_rest > 0 else None)
+                     series_bed_rest_speed=args.series_bed_rest if args.series_bed_rest > 0 else None,
+                     start_x=None if args.start_x == "aim" else args.start_x)
     m = study(args.output, plan, scheduler=args.scheduler, n_workers=args.workers, quiet=args.quiet)
     st = m["stages"]
     if not args.quiet:
@@ -340,6 +348,19 @@ def _threads(text: str) -> int:
     return v
 
 
+def _start_x(text: str) -> float | str:
+    """A study's --start-x: a finite x (m), 'paper' or 'aim'."""
+    if text in ("paper", "aim"):
+        return text
+    try:
+        x = float(text)
+    except ValueError:
+        x = math.nan
+    if not math.isfinite(x):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be an x in m, 'paper' or 'aim'")
+    return x
+
+
 def _seed(text: str) -> int:
     try:
         v = int(text)
@@ -402,7 +423,10 @@ def parser() -> argparse.ArgumentParser:
     im.add_argument("-o", "--output", required=True)
     im.add_argument("--angle", type=float, help="degrees below the horizontal (at contact, or at launch: --launch-at)")
     im.add_argument("--speed", type=float, help="m/s (at contact, or at launch: --launch-at)")
-    im.add_argument("--aim-x", type=float, dest="aim_x", help="m, where the path meets the surface")
+    aim = im.add_mutually_exclusive_group()
+    aim.add_argument("--aim-x", type=float, dest="aim_x", help="m, where the path meets the surface")
+    aim.add_argument("--start-x", type=float, dest="start_x",
+                     help="m, where the disk starts instead (the study's fixed start: the aim moves with the angle)")
     im.add_argument("--launch", choices=["velocity", "impulse"])
     im.add_argument("--launch-at", dest="launch_at", choices=["contact", "start"],
                     help="angle and speed at first contact (default) or at launch on the straight path (the study's)")
@@ -444,6 +468,10 @@ def parser() -> argparse.ArgumentParser:
     sd.add_argument("--series-bed-rest", dest="series_bed_rest", type=float, default=1e-4, metavar="M_S",
                     help="series runs go on until the bed's rms grain speed is below this (default 1e-4 m/s; 0: stop "
                          "when the class is decided)")
+    sd.add_argument("--start-x", dest="start_x", type=_start_x, default="paper", metavar="M|paper|aim",
+                    help="m, every impact starts at this x, so its site moves with the angle as in the paper (default "
+                         "'paper': 0.40625 of the bin's width, 0.13 m on the paper's bin); 'aim': aim every shot at the "
+                         "scene's aim point instead")
     sd.add_argument("--no-yield", dest="no_yield", action="store_true",
                     help="skip the plate push and use the paper's threshold 3e-4 (the study says so)")
     sd.add_argument("--scheduler", help="address of a running Dask scheduler for the sweeps (default: a local cluster)")

@@ -111,6 +111,58 @@ def impact_model(bed_model: ModelInfo, scene: Scene, start: tuple[float, float],
     )
 
 
+def aimed(scene: Scene, vertices, aim_x: float, to_first_touch: bool = True) -> tuple[Launch, float, float, float]:
+    """The launch of a shot at aim point `aim_x` (m) on the bed of grain `vertices` (m):
+    its plan, the surface height there (the analysis' zero of depths), and the disk
+    centre's height and x where it touches the grains, m.
+
+    With ``launch_at = "contact"`` and `to_first_touch`, the touch is where the disk's own
+    polygon (its mesh, inside the circle) first meets a grain along the path: a grain
+    standing up before the aim point is met earlier, a hollow later. Each move translates
+    the path; repeated until the planned touch is the first one. Without it the touch is
+    the disk above the aim point, whatever the path meets before."""
+    r = 0.5 * scene.projectile.diameter
+    surface_y = surface_height(vertices, aim_x, scene.bed.width)
+    touch_y = touch_height(vertices, aim_x, r)
+    plan = launch(scene, surface_y, touch_y, aim_x=aim_x)
+    touch_x = aim_x
+    if scene.projectile.launch_at == "contact" and to_first_touch:
+        disk = outline(scene)
+        for _ in range(20):
+            u = first_touch(vertices, plan.touch, plan.touch_velocity, plan.gravity, plan.flight_time, disk)
+            if abs(u) * scene.projectile.speed < 1e-7:
+                break
+            (touch_x, touch_y), _ = ballistic_state(plan.touch, plan.touch_velocity, plan.gravity, u)
+            plan = launch(scene, surface_y, touch_y, touch_x, aim_x)
+    return plan, surface_y, touch_y, touch_x
+
+
+def aim_from_start(scene: Scene, vertices) -> tuple[float, tuple[Launch, float, float, float]]:
+    """The aim point (m) of a shot that leaves from ``projectile.start_x``, and its
+    :func:`aimed` launch. Such a shot is not moved to its first touch: like the reference
+    study's, it meets whatever lies on its path (a grain standing up before the aim point
+    is met a little earlier, at a speed and angle the run's summary reports). Its start is
+    then the aim point less a fixed run (the path's flight over start_height), so the aim
+    is found in one move. Raises ValueError when the path meets the surface outside the bin."""
+    p, width = scene.projectile, scene.bed.width
+    r = 0.5 * p.diameter
+    if p.start_x - r < 0.0:
+        raise ValueError(f"projectile.start_x = {p.start_x!r}: puts the disk outside the bin (its left edge at "
+                         f"{p.start_x - r:.4f} m < 0): start it at least one radius ({r:g} m) from the left wall")
+    aim = p.start_x + p.start_height / math.tan(math.radians(p.angle_deg))
+    for _ in range(3):
+        if not 0.0 < aim < width:
+            raise ValueError(
+                f"projectile.start_x = {p.start_x!r} at projectile.angle_deg = {p.angle_deg!r}: the path meets the surface "
+                f"at x = {aim:.4f} m, outside the bin (0, {width:g}) m; start further left or steepen the angle")
+        shot = aimed(scene, vertices, aim, to_first_touch=False)
+        miss = p.start_x - shot[0].start[0]
+        if abs(miss) <= 1e-9:
+            break
+        aim += miss
+    return aim, shot
+
+
 def held_since(since: float, t: float, holds: bool) -> float:
     """When a condition that holds at time `t` (s) began: `since` if it already held
     (not NaN), else `t`; NaN when it does not hold."""
@@ -178,24 +230,13 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
                 "and skin-zone results include the bed's own motion: settle with mass_scaling = 1 for those",
                 RuntimeWarning, stacklevel=2)
         r = 0.5 * scene.projectile.diameter
-        aim_x = scene.projectile.aim_x if scene.projectile.aim_x is not None else 0.5 * scene.bed.width
-        surface_y = surface_height(vertices, aim_x, scene.bed.width)  # the analysis' zero of depths
+        if scene.projectile.start_x is not None:
+            aim_x, (plan, surface_y, touch_y, touch_x) = aim_from_start(scene, vertices)
+        else:
+            aim_x = scene.projectile.aim_x if scene.projectile.aim_x is not None else 0.5 * scene.bed.width
+            plan, surface_y, touch_y, touch_x = aimed(scene, vertices, aim_x)
         _, prof = surface_profile(vertices, scene.bed.width)
         top = float(np.max(prof))
-        touch_y = touch_height(vertices, aim_x, r)
-        plan = launch(scene, surface_y, touch_y)
-        touch_x = aim_x
-        if scene.projectile.launch_at == "contact":
-            # Where the disk's own polygon (its mesh, inside the circle) first meets a grain along
-            # the path: a grain standing up before the aim point is met earlier, a hollow later.
-            # Each move translates the path; repeated until the planned touch is the first one.
-            disk = outline(scene)
-            for _ in range(20):
-                u = first_touch(vertices, plan.touch, plan.touch_velocity, plan.gravity, plan.flight_time, disk)
-                if abs(u) * scene.projectile.speed < 1e-7:
-                    break
-                (touch_x, touch_y), _ = ballistic_state(plan.touch, plan.touch_velocity, plan.gravity, u)
-                plan = launch(scene, surface_y, touch_y, touch_x)
         clear_y = touch_height(vertices, plan.start[0], r)  # the lowest the disk's centre can be there
         if plan.start[1] < clear_y:
             raise ValueError(
@@ -212,7 +253,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         )
         track_attrs = dict(radius=r, angle_deg=scene.projectile.angle_deg, speed=scene.projectile.speed, aim_x=aim_x,
                            surface_y=surface_y, touch_y=touch_y, touch_x=touch_x, launch=scene.projectile.launch,
-                           launch_at=scene.projectile.launch_at)
+                           launch_at=scene.projectile.launch_at, start_x=float(plan.start[0]))
         writer.set_track_attrs(**track_attrs)
         first_contact, rest_since = math.nan, math.nan
         free_run, free_x0 = 0, math.nan
@@ -225,8 +266,8 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
     g = impact_gravity(scene)
     sim.set_gravity([0.0], [[0.0, -g]])
     # the same plan on resume: it depends on the scene, surface_y and the touch point only
-    plan = (launch(scene, surface_y, track_attrs.get("touch_y"), track_attrs.get("touch_x")) if resume
-            else launch(scene, surface_y, touch_y, touch_x))
+    plan = (launch(scene, surface_y, track_attrs.get("touch_y"), track_attrs.get("touch_x"), track_attrs.get("aim_x"))
+            if resume else launch(scene, surface_y, touch_y, touch_x, aim_x))
     if resume:
         if p.launch == "impulse":
             sim.add_body_load(pb, plan.acceleration, 0.0, p.launch_duration)

@@ -23,6 +23,10 @@ FRICTION = 0.84  # between all grains and the impactor (coarse gravel, Wright 20
 GRAVITY = 9.81  # m/s^2
 START_HEIGHT = 0.022  # m, projectile start "about 2.2 cm above the bed"
 LAUNCH_DURATION = 1.0e-3  # s, the "one millisecond impulse"
+# Every shot leaves from one start (its site moves with the angle, about START_HEIGHT / tan(angle)
+# downrange: 0.8 to 6.0 cm over 70 to 20 deg). The paper does not give its x: dfem's choice, as a
+# fraction of the bin's width, puts those sites about the middle of the bin (0.13 m of 0.32 m).
+START_X_FRACTION = 0.40625
 
 # Table 2 (the shake applied during settling) lives in the engine only:
 # dfem-core load::paper_shake_schedule, read from Python by dfem.scene.shake_rows.

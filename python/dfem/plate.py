@@ -245,7 +245,7 @@ def _result(d, f, frames, ft, x_c, width, bed, weight, plate, run):
             "yield": "end of the elastic rise: force smoothed over "
                      f"{defaults.YIELD_SMOOTHING:g} m; elastic tangent fitted between {defaults.YIELD_RISE_LOW:g} and "
                      f"{defaults.YIELD_RISE_HIGH:g} of the first peak that reaches the weight of the grain column "
-                     "under the plate; yield where the force falls {defaults.YIELD_DEPARTURE:.0%} below the tangent "
+                     f"under the plate; yield where the force falls {defaults.YIELD_DEPARTURE:.0%} below the tangent "
                      "(dfem.analysis.yielding.yield_point)",
             "strain": "median von Mises distortion (Almansi, centroid displacements) between the frame before the "
                       "push and the yield (the paper's procedure), over grains with centroid under the plate and "

@@ -134,7 +134,8 @@ def rise_time(speed: float, angle_deg: float, g: float, height: float) -> float:
     return 2.0 * height / (vs + math.sqrt(disc))
 
 
-def launch(scene: Scene, surface_y: float, touch_y: float | None = None, touch_x: float | None = None) -> Launch:
+def launch(scene: Scene, surface_y: float, touch_y: float | None = None, touch_x: float | None = None,
+           aim_x: float | None = None) -> Launch:
     """Start point and velocity for an impact on a surface at height `surface_y` (m).
 
     The disk travels toward +x; ``launch_at = "contact"`` puts it on the ballistic path
@@ -143,7 +144,8 @@ def launch(scene: Scene, surface_y: float, touch_y: float | None = None, touch_x
     at which the disk above the aim point touches the bed (:func:`dfem.bed.touch_height`;
     default ``surface_y + r``), `touch_x` (m) where the disk first touches (default: the aim
     point; see :func:`dfem.bed.first_touch`); the ``"start"`` mode always uses the aim point
-    and ``surface_y + r``.
+    and ``surface_y + r``. `aim_x` (m) is the aim point (default: ``projectile.aim_x``, else
+    mid-bin; a shot from ``projectile.start_x`` is aimed by :func:`dfem.impact.aim_from_start`).
     Raises ValueError when the start puts the disk outside the bin, or when a shot
     without gravity cannot rise to ``start_height``.
     """
@@ -151,7 +153,8 @@ def launch(scene: Scene, surface_y: float, touch_y: float | None = None, touch_x
     r = 0.5 * p.diameter
     theta = math.radians(p.angle_deg)
     d = (math.cos(theta), -math.sin(theta))
-    aim_x = p.aim_x if p.aim_x is not None else 0.5 * scene.bed.width
+    if aim_x is None:
+        aim_x = p.aim_x if p.aim_x is not None else 0.5 * scene.bed.width
     touch = (aim_x, surface_y + r)  # centre when the bottom reaches the surface
     g = impact_gravity(scene)
     if p.launch_at == "contact" and touch_y is not None:

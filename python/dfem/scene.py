@@ -180,6 +180,10 @@ class Projectile:
     angle_deg: float = 30.0  #: degrees below the horizontal, in (0, 90], at contact or at launch (see launch_at)
     speed: float = 5.0  #: m/s, at contact or at launch (see launch_at)
     aim_x: float | None = None  #: m, where the path meets the surface (default: mid-bin)
+    #: m, x of the disk's centre at its start, instead of aim_x: every shot leaves from one point, as in
+    #: the reference study, and meets the surface where its path from there does (the aim point then moves
+    #: with the angle: about start_height / tan(angle_deg) downrange)
+    start_x: float | None = None
     #: what speed and angle_deg mean: "contact" (the velocity when the disk first touches the bed at aim_x;
     #: it starts on the ballistic path under gravity that gets it there) or "start" (the launch velocity
     #: on the straight path through aim_x, start_height above the surface: the reference study's set-up,
@@ -418,6 +422,7 @@ _RULES: dict[str, tuple[str, Any]] = {
     "projectile.angle_deg": ("must be in (0, 90]", lambda v: 0 < v <= 90),
     "projectile.speed": ("must be finite and >= 0 (m/s)", _nonneg),
     "projectile.aim_x": ("must be None or finite (m)", lambda v: v is None or math.isfinite(v)),
+    "projectile.start_x": ("must be None or finite (m)", lambda v: v is None or math.isfinite(v)),
     "projectile.launch": ("must be 'velocity' or 'impulse'", lambda v: v in ("velocity", "impulse")),
     "projectile.launch_at": ("must be 'contact' (speed and angle at first contact) or 'start' (at launch, "
                              "on the straight path)", lambda v: v in ("contact", "start")),
@@ -534,6 +539,11 @@ def check(scene: Scene) -> list[str]:
     p = scene.projectile
     if p.aim_x is not None and not (0 < p.aim_x < scene.bed.width):
         problems.append(f"projectile.aim_x = {p.aim_x!r}: must be inside the bin, in (0, {scene.bed.width!r})")
+    if p.start_x is not None and p.aim_x is not None:
+        problems.append(f"projectile.start_x = {p.start_x!r} and projectile.aim_x = {p.aim_x!r}: give one of them "
+                        "(start_x fixes where the shot leaves, aim_x where it meets the surface)")
+    if p.start_x is not None and not (0 < p.start_x < scene.bed.width):
+        problems.append(f"projectile.start_x = {p.start_x!r}: must be inside the bin, in (0, {scene.bed.width!r})")
     return problems
 
 

@@ -50,7 +50,11 @@ class StudyPlan:
     yield_options : keyword arguments of :func:`dfem.plate.yield_test` (None: skip the push
     and use the paper's threshold). series_bed_rest_speed : m/s, the series runs go on after
     their class is decided until the bed's rms grain speed is below it (``run.bed_rest_speed``),
-    so that the skin zone is read from a bed at rest; None: they stop at the decision."""
+    so that the skin zone is read from a bed at rest; None: they stop at the decision.
+    start_x : m, every impact leaves from this x (``projectile.start_x``), so that its site moves
+    with the angle as in the paper and site packing can vary with it; "paper" (default) is
+    :data:`dfem.paper.START_X_FRACTION` of the bin's width; None aims every shot at the scene's
+    aim point instead."""
 
     scene: object = "paper"
     seeds: list[int] = field(default_factory=lambda: [1, 2])
@@ -61,6 +65,7 @@ class StudyPlan:
     series_speeds: object = PAPER_SERIES_SPEEDS
     yield_options: dict | None = field(default_factory=dict)
     series_bed_rest_speed: float | None = 1e-4
+    start_x: float | str | None = "paper"
 
 
 def _load(path: Path) -> dict:
@@ -153,6 +158,13 @@ def study(out_dir, plan: StudyPlan | None = None, *, client=None, scheduler: str
         from .sweep import read_results, sweep
 
         scene = base.copy()
+        if plan.start_x is not None:
+            from . import paper
+
+            scene.projectile.aim_x = None
+            scene.projectile.start_x = (paper.START_X_FRACTION * scene.bed.width if plan.start_x == "paper"
+                                        else float(plan.start_x))
+            scene.validate()
         scene.effects.stress_output = stress
         scene.run.bed_rest_speed = bed_rest
         d = out / name

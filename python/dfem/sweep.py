@@ -12,7 +12,9 @@ client process writes them).
 Replicates move the aim point along the surface: replicate ``k`` aims at
 ``aim_x + o_k * aim_spacing`` with ``o_k = 0, +1, -1, +2, -2, ...`` (replicate 0
 is the scene's own aim; :func:`replicate_offset`), ``aim_spacing`` by default
-one projectile radius. The grid is therefore deterministic: the same command
+one projectile radius. A scene that fires from a fixed start (``projectile.start_x``,
+the reference study's set-up, where the aim moves with the angle) moves the start
+instead, and each row's ``aim_x_m`` is where its run was aimed. The grid is therefore deterministic: the same command
 gives the same runs.
 
 Rerunning the same sweep into the same ``DIR`` skips every run whose file is
@@ -109,7 +111,7 @@ class RunSpec:
     angle_deg: float
     speed_m_s: float
     replicate: int
-    aim_x_m: float
+    aim_x_m: float | None  #: None for shots from ``projectile.start_x``: the row takes its run's aim
     scene_toml: str = field(repr=False)
 
     @property
@@ -179,21 +181,25 @@ def plan(beds, angles, speeds, replicates: int = 1, aim_spacing: float | None = 
         base.bed, base.materials.grain = bed_scene.bed, bed_scene.materials.grain
         base.numerics.threads = engine_threads
         r = 0.5 * base.projectile.diameter
-        aim0 = base.projectile.aim_x if base.projectile.aim_x is not None else 0.5 * base.bed.width
+        # Replicates move the aim point, or the start of a shot from a fixed start.
+        key, verb = ("start_x", "starts") if base.projectile.start_x is not None else ("aim_x", "aims")
+        x0 = getattr(base.projectile, key)
+        x0 = x0 if x0 is not None else 0.5 * base.bed.width
         spacing = r if aim_spacing is None else float(aim_spacing)
         problems = []
         for k in range(replicates):
-            aim = round(aim0 + replicate_offset(k) * spacing, 12)
-            if not 0 < aim < base.bed.width:
-                problems.append(f"replicate {k} aims at x = {aim:g} m, outside the bin (0, {base.bed.width:g}) m of bed "
+            x = round(x0 + replicate_offset(k) * spacing, 12)
+            if not 0 < x < base.bed.width:
+                problems.append(f"replicate {k} {verb} at x = {x:g} m, outside the bin (0, {base.bed.width:g}) m of bed "
                                 f"{bed}: fewer replicates or a smaller aim spacing ({spacing:g} m)")
         if problems:
             raise SweepError("; ".join(problems))
         for a in angles:
             for v in speeds:
                 for k in range(replicates):
-                    aim = round(aim0 + replicate_offset(k) * spacing, 12)
-                    over = {"projectile": {"angle_deg": a, "speed": v, "aim_x": aim}}
+                    x = round(x0 + replicate_offset(k) * spacing, 12)
+                    aim = x if key == "aim_x" else None
+                    over = {"projectile": {"angle_deg": a, "speed": v, key: x}}
                     try:
                         s = from_dict(over, base=base)
                     except SceneError as e:
@@ -286,6 +292,7 @@ def measure_run(path, bed: str, summary: dict | None = None, site_packing: bool 
         "angle_at_contact_deg": _float(angle),
         "crater_depth_m": _float((m.get("crater") or {}).get("transient_depth_m")),
         "site_packing": _float(site),
+        "aim_x_m": _float(m["impact"]["aim_x_m"]),
         "energy_balance_relative_max": _float(summary.get("energy_balance_relative_max")),
     }
 
@@ -467,7 +474,7 @@ def _check_directory(out_dir: Path, specs: list[RunSpec]) -> None:
             old = json.loads(path.read_text()).get("scenes", {})
         except ValueError:
             old = {}
-        ignore = ("projectile.angle_deg", "projectile.speed", "projectile.aim_x", "numerics.threads")
+        ignore = ("projectile.angle_deg", "projectile.speed", "projectile.aim_x", "projectile.start_x", "numerics.threads")
         for label, text in scenes.items():
             if label in old:
                 diff = differences(from_toml(text), from_toml(old[label]), ignore=ignore)
