@@ -100,14 +100,16 @@ struct Run {
     rebuilds: u64,
 }
 
-fn measure(label: &str, sim: &mut Simulation, grains: usize, steps: u64, threads: usize) -> Run {
+/// Runs `steps` steps and measures them; an engine failure is returned (the comparison
+/// rows report it instead of stopping the benchmark).
+fn measure(label: &str, sim: &mut Simulation, grains: usize, steps: u64, threads: usize) -> Result<Run, SimError> {
     let s0 = sim.stats();
     let t = Instant::now();
     let mut points = 0usize;
     let chunk = (steps / 10).max(1);
     let mut done = 0;
     while done < steps {
-        sim.step(chunk).unwrap();
+        sim.step(chunk)?;
         points += sim.stats().contact_points;
         done += chunk;
     }
@@ -123,7 +125,7 @@ fn measure(label: &str, sim: &mut Simulation, grains: usize, steps: u64, threads
     ];
     let total: f64 = times.iter().sum();
     let mean_points = points as f64 / (steps / chunk) as f64;
-    Run {
+    Ok(Run {
         label: label.into(),
         threads,
         ns_per_grain_step: wall * 1e9 / (grains as f64 * steps as f64),
@@ -133,7 +135,7 @@ fn measure(label: &str, sim: &mut Simulation, grains: usize, steps: u64, threads
         ns_per_contact_narrow: times[2] * 1e9 / (mean_points.max(1.0) * steps as f64),
         dt: sim.dt(),
         rebuilds: s1.builds - s0.builds,
-    }
+    })
 }
 
 fn main() {
@@ -171,7 +173,7 @@ fn main() {
             if label.starts_with("loaded") {
                 sim.step(steps / 2).unwrap(); // let the load build up
             }
-            runs.push(measure(label, &mut sim, grains, steps, threads));
+            runs.push(measure(label, &mut sim, grains, steps, threads).expect("the default contact on the dense bed"));
         }
     }
     // Narrow phase: parry2d's general path on the loaded bed, 1 thread.
@@ -182,8 +184,8 @@ fn main() {
         sim.load_state(&settled, false).unwrap();
         sim.set_gravity(Schedule::constant(Vec2::new(0.0, -9.81 * 50.0)));
         // parry2d's manifolds are a comparison only: a failure is reported, not fatal.
-        match sim.step(steps / 2) {
-            Ok(()) => runs.push(measure("loaded, parry2d manifolds", &mut sim, grains, steps, 1)),
+        match sim.step(steps / 2).and_then(|()| measure("loaded, parry2d manifolds", &mut sim, grains, steps, 1)) {
+            Ok(run) => runs.push(run),
             Err(e) => {
                 println!("loaded, parry2d manifolds: stopped ({e})");
                 notes.push(format!("parry2d manifolds on the loaded bed stopped: {e}"));
@@ -208,7 +210,7 @@ fn main() {
         sim.load_state(&settled, false).unwrap();
         sim.set_gravity(Schedule::constant(Vec2::new(0.0, -9.81 * 50.0)));
         sim.step(steps / 2).unwrap();
-        runs.push(measure(label, &mut sim, grains, steps, 1));
+        runs.push(measure(label, &mut sim, grains, steps, 1).expect("the dense bed with an effect off"));
     }
 
     println!("dense bed: {grains} grains + 32-quad disk, {steps} steps per row; peak memory {:.0} B/grain", mem_per_grain);

@@ -7,6 +7,10 @@ fn scene(threads: usize) -> Simulation {
     let mut s = SceneBuilder::new();
     let (x0, x1) = lattice_of_grains(&mut s, 20, 10, 0.2e-3, 4.3e-3);
     s.disk(Vec2::new(0.045, 0.07), 8.075e-3, 0, false);
+    // Disk grains on the lattice: their forces are spread over their nodes as rigid motions.
+    for k in 0..4 {
+        s.disk_grain(Vec2::new(0.012 + 0.02 * k as f64, 0.047), 1.2e-3);
+    }
     let mut cfg = Config::default();
     cfg.threads = threads;
     let mut sim = s.build(cfg);
@@ -20,14 +24,18 @@ fn scene(threads: usize) -> Simulation {
 }
 
 #[test]
-fn one_and_two_threads_give_bitwise_identical_runs() {
-    let (mut a, mut b) = (scene(1), scene(2));
+fn one_two_and_three_threads_give_bitwise_identical_runs() {
+    // Three threads: the scatter's node ranges then have a middle one.
+    let mut a = scene(1);
     a.step(6000).unwrap();
-    b.step(6000).unwrap();
     assert!(a.stats().contact_points > 20, "the test must exercise contacts: {:?} t={}", a.stats(), a.time());
-    assert_eq!(a.positions(), b.positions());
-    assert_eq!(a.velocities(), b.velocities());
-    assert_eq!(a.energies(), b.energies());
+    for threads in [2, 3] {
+        let mut b = scene(threads);
+        b.step(6000).unwrap();
+        assert_eq!(a.positions(), b.positions(), "{threads} threads");
+        assert_eq!(a.velocities(), b.velocities(), "{threads} threads");
+        assert_eq!(a.energies(), b.energies(), "{threads} threads");
+    }
 }
 
 #[test]
