@@ -72,24 +72,20 @@ impl Aabb {
 /// can tell which of them is nearer to a point inside the body. A segment owns
 /// its start node: that node makes the body's contacts, so each boundary node
 /// makes one, never two.
-///
-/// Laid out in three cache lines: the box, count, radius and nodes first, so that a
-/// candidate pair whose boxes are apart (most of them) reads one line of each shape.
 #[derive(Clone, Copy, Debug)]
-#[repr(C, align(64))]
 pub struct Polygon {
-    /// Bounding box (of the segment alone for segments).
-    pub aabb: Aabb,
     /// Number of vertices (3 or 4; 2 for a boundary segment).
     pub n: usize,
-    /// Radius of a circle, m (0 otherwise).
-    pub radius: f64,
-    /// Global node index of each vertex (`u32::MAX` for obstacles; a circle: its triangle's).
-    pub nodes: [u32; MAX_VERTICES],
     /// Vertices, m (segments: start, end, previous start, next end).
     pub v: [Vec2; MAX_VERTICES],
     /// Outward unit normals of the edges (segments: its own, the previous, the next).
     pub normal: [Vec2; MAX_VERTICES],
+    /// Bounding box (of the segment alone for segments).
+    pub aabb: Aabb,
+    /// Global node index of each vertex (`u32::MAX` for obstacles; a circle: its triangle's).
+    pub nodes: [u32; MAX_VERTICES],
+    /// Radius of a circle, m (0 otherwise).
+    pub radius: f64,
 }
 
 impl Default for Polygon {
