@@ -405,13 +405,14 @@ def test_grains_thrown_over_a_wall_are_not_the_bed_whose_rest_is_awaited():
     # up (one grain of 8,533 falling for 0.2 s is 0.02 m/s rms) and no run would end at rest.
     from types import SimpleNamespace
 
-    from dfem.settle import in_bin, rms_speed
+    from dfem.analysis.geometry import inside_bin
+    from dfem.settle import rms_speed
 
     x = np.array([[0.01, 0.05], [0.15, 0.02], [-0.02, -0.3], [0.21, -1.0], [0.2, 0.4]])
     v = np.array([[1e-5, 0.0], [0.0, -1e-5], [0.0, -3.0], [0.5, -4.0], [0.0, -1e-5]])
     sim = SimpleNamespace(positions=x, velocities=v)
     masses = np.array([1.0, 2.0, 1.0, 1.0, 1.0])
     # the walls at x = 0 and 0.2 (a wall's own line is inside); above the bin counts
-    np.testing.assert_array_equal(in_bin(x, 0.2), [True, True, False, False, True])
+    np.testing.assert_array_equal(inside_bin(x, (0.0, 0.2, -math.inf)), [True, True, False, False, True])
     assert rms_speed(sim, masses, 0.2) == pytest.approx(1e-5)
     assert rms_speed(sim, masses) > 1.0  # all nodes

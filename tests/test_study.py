@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from dfem import cli
+from dfem import cli, paper
 from dfem.scene import from_dict, from_toml
 from dfem.study import StudyPlan, study
 from dfem.sweep import read_results
@@ -54,7 +54,7 @@ def test_every_stage_writes_its_outputs(tiny_study):
     assert json.loads((out / "study.json").read_text())["schema"] == "dfem.study/1"
     # Every impact leaves from the paper's fixed start (0.024 m here, not the scene's aim of
     # 0.03 m): its aim is about start_height / tan(70) downrange (the first touch moves it a little).
-    start = 0.40625 * from_toml(TINY).bed.width
+    start = paper.START_X_FRACTION * from_toml(TINY).bed.width
     for row in read_results(out / "map" / "results.csv"):
         if row["status"] == "ok":
             assert float(row["aim_x_m"]) == pytest.approx(start + 0.002 / math.tan(math.radians(70)), abs=2e-3), row

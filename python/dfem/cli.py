@@ -25,7 +25,7 @@ import warnings  # noqa: E402
 from importlib import resources  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from . import __version__  # noqa: E402
+from . import __version__, paper  # noqa: E402
 
 EXIT_INPUT, EXIT_RUN, EXIT_INTERRUPT = 2, 3, 130
 
@@ -470,7 +470,8 @@ def parser() -> argparse.ArgumentParser:
                          "when the class is decided)")
     sd.add_argument("--start-x", dest="start_x", type=_start_x, default="paper", metavar="M|paper|aim",
                     help="m, every impact starts at this x, so its site moves with the angle as in the paper (default "
-                         "'paper': 0.40625 of the bin's width, 0.13 m on the paper's bin); 'aim': aim every shot at the "
+                         f"'paper': {paper.START_X_FRACTION:g} of the bin's width, "
+                         f"{paper.START_X_FRACTION * paper.BED_WIDTH:g} m on the paper's bin); 'aim': aim every shot at the "
                          "scene's aim point instead")
     sd.add_argument("--no-yield", dest="no_yield", action="store_true",
                     help="skip the plate push and use the paper's threshold 3e-4 (the study says so)")

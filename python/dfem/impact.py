@@ -48,11 +48,11 @@ from .model import ModelInfo
 from .progress import Interruptible, Progress
 from .analysis import defaults as class_defaults
 from .analysis.classify import classify_impact
-from .analysis.geometry import free_surface_profile
+from .analysis.geometry import free_surface_profile, inside_bin
 from .analysis.track import Track
 from .projectile import Launch, ballistic_state, impact_gravity, launch, mesh, outline
 from .scene import Scene, from_toml, to_toml
-from .settle import in_bin, rms_speed
+from .settle import rms_speed
 from .simulation import (bin_obstacles, contact_penalty_scale, file_kept_on_stop, make_simulation, next_frame_time,
                          record_frame, resumed_scene, set_grains_rigid, started)
 
@@ -142,25 +142,25 @@ def aim_from_start(scene: Scene, vertices) -> tuple[float, tuple[Launch, float, 
     :func:`aimed` launch. Such a shot is not moved to its first touch: like the reference
     study's, it meets whatever lies on its path (a grain standing up before the aim point
     is met a little earlier, at a speed and angle the run's summary reports). Its start is
-    then the aim point less a fixed run (the path's flight over start_height), so the aim
-    is found in one move. Raises ValueError when the path meets the surface outside the bin."""
+    then the aim point less a run that depends on the launch alone (speed, angle, gravity,
+    start_height), not on the surface: one probe measures it. Raises ValueError when the
+    path meets the surface outside the bin."""
     p, width = scene.projectile, scene.bed.width
     r = 0.5 * p.diameter
     if p.start_x - r < 0.0:
         raise ValueError(f"projectile.start_x = {p.start_x!r}: puts the disk outside the bin (its left edge at "
                          f"{p.start_x - r:.4f} m < 0): start it at least one radius ({r:g} m) from the left wall")
-    aim = p.start_x + p.start_height / math.tan(math.radians(p.angle_deg))
-    for _ in range(3):
+
+    def shot_at(aim: float):
         if not 0.0 < aim < width:
             raise ValueError(
                 f"projectile.start_x = {p.start_x!r} at projectile.angle_deg = {p.angle_deg!r}: the path meets the surface "
                 f"at x = {aim:.4f} m, outside the bin (0, {width:g}) m; start further left or steepen the angle")
-        shot = aimed(scene, vertices, aim, to_first_touch=False)
-        miss = p.start_x - shot[0].start[0]
-        if abs(miss) <= 1e-9:
-            break
-        aim += miss
-    return aim, shot
+        return aimed(scene, vertices, aim, to_first_touch=False)
+
+    probe = p.start_x + p.start_height / math.tan(math.radians(p.angle_deg))  # the straight path's aim
+    aim = probe + p.start_x - shot_at(probe)[0].start[0]
+    return aim, shot_at(aim)
 
 
 def held_since(since: float, t: float, holds: bool) -> float:
@@ -383,7 +383,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
     summary["decided_at_s"] = decided_at if decided else None
     summary["class_decided_by"] = decided or None
     summary["bed_rms_speed_at_end_m_s"] = rms_speed(sim, bed_masses, scene.bed.width)
-    out_of_bin = (bed_masses > 0) & ~in_bin(sim.positions, scene.bed.width)
+    out_of_bin = (bed_masses > 0) & ~inside_bin(sim.positions, (0.0, scene.bed.width, -math.inf))
     summary["grains_out_of_bin"] = int(np.unique(np.asarray(sim.node_body)[out_of_bin]).size)
     summary["energy_balance_relative_max"] = float(np.nanmax(balance)) if balance is not None and len(balance) else None
     summary.update(bed_quality)

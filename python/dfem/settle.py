@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _core
+from .analysis.geometry import inside_bin
 from .bed import bulk_packing, lattice_top, pour, surface_profile
 from .io import RunWriter, check_resumable, open_run, repair_truncated
 from .model import ModelInfo
@@ -65,18 +66,13 @@ def bed_model(scene: Scene) -> ModelInfo:
     )
 
 
-def in_bin(x: np.ndarray, width: float) -> np.ndarray:
-    """Mask of the points x (n, 2), m, between the bin's walls (0 <= x <= width, m)."""
-    return (x[:, 0] >= 0.0) & (x[:, 0] <= width)
-
-
 def rms_speed(sim: _core.Simulation, masses: np.ndarray, width: float | None = None) -> float:
     """sqrt(sum m |v|^2 / sum m) over the nodes, m/s; given the bin's `width` (m), over the
     nodes between its walls only: a grain thrown over a wall falls for ever and is no
     longer the bed whose rest is awaited."""
     v = sim.velocities
     if width is not None:
-        masses = np.where(in_bin(sim.positions, width), masses, 0.0)
+        masses = np.where(inside_bin(sim.positions, (0.0, width, -math.inf)), masses, 0.0)
     return math.sqrt(float((masses * (v * v).sum(axis=1)).sum() / masses.sum()))
 
 

@@ -163,13 +163,13 @@ impl Model {
     /// Nodes of body `b`, ascending.
     #[inline]
     pub fn body_nodes(&self, b: usize) -> &[u32] {
-        &self.body_node_list[self.body_node_offsets[b] as usize..self.body_node_offsets[b + 1] as usize]
+        group(&self.body_node_offsets, &self.body_node_list, b)
     }
 
     /// Elements of body `b`, ascending.
     #[inline]
     pub fn body_elements(&self, b: usize) -> &[u32] {
-        &self.body_element_list[self.body_element_offsets[b] as usize..self.body_element_offsets[b + 1] as usize]
+        group(&self.body_element_offsets, &self.body_element_list, b)
     }
 
     /// Number of elements.
@@ -392,7 +392,7 @@ impl Model {
         }
         let (body_node_offsets, body_node_list) = group_by(&node_body, bodies.len());
         let (body_element_offsets, body_element_list) = group_by(&elem_body, bodies.len());
-        let elements_of = |b: usize| &body_element_list[body_element_offsets[b] as usize..body_element_offsets[b + 1] as usize];
+        let elements_of = |b: usize| group(&body_element_offsets, &body_element_list, b);
         for (i, b) in bodies.iter_mut().enumerate() {
             let elements = elements_of(i);
             if elements.is_empty() {
@@ -489,11 +489,17 @@ impl Model {
         };
         // The node of each slot, in slot order (element by element, its nodes in turn).
         let slot_node: Vec<u32> =
-            (0..model.n_elements()).flat_map(|e| model.elem_nodes[e][..model.element_len(e)].to_vec()).collect();
+            (0..model.n_elements()).flat_map(|e| model.elem_nodes[e][..model.element_len(e)].iter().copied()).collect();
         debug_assert_eq!(slot_node.len(), model.n_slots());
         (model.node_slot_offsets, model.node_slots) = group_by(&slot_node, nn);
         Ok(model)
     }
+}
+
+/// Group `g` of a CSR list made by [`group_by`].
+#[inline]
+fn group<'a>(offsets: &[u32], items: &'a [u32], g: usize) -> &'a [u32] {
+    &items[offsets[g] as usize..offsets[g + 1] as usize]
 }
 
 /// The items `0..owner.len()` grouped by their owner (`owner[i] < n_groups`), ascending

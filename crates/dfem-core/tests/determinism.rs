@@ -18,6 +18,10 @@ fn scene(threads: usize) -> Simulation {
         sim.add_obstacle(o).unwrap();
     }
     sim.set_body_velocity(200, Vec2::new(1.0, -3.0), 0.0).unwrap();
+    // The lattice falls as a whole at first: the disk grains are thrown at it to meet it.
+    for body in 201..205 {
+        sim.set_body_velocity(body, Vec2::new(0.0, -3.0), 0.0).unwrap();
+    }
     // Strong gravity packs the lattice within the short run.
     sim.set_gravity(Schedule::constant(Vec2::new(0.0, -2000.0)));
     sim
@@ -25,10 +29,17 @@ fn scene(threads: usize) -> Simulation {
 
 #[test]
 fn one_two_and_three_threads_give_bitwise_identical_runs() {
-    // Three threads: the scatter's node ranges then have a middle one.
+    // Three threads: chunk counts that do not split evenly between the threads.
     let mut a = scene(1);
     a.step(6000).unwrap();
     assert!(a.stats().contact_points > 20, "the test must exercise contacts: {:?} t={}", a.stats(), a.time());
+    // The disk grains must have met the lattice (their contact forces spread over their
+    // nodes): untouched they would move at 3 m/s + g t by now (the lattice itself still falls).
+    let free = 3.0 + 2000.0 * a.time();
+    for body in 201..205 {
+        let v = body_velocity(&a, body).norm();
+        assert!(v < free - 1.0, "disk grain {body} at {v} m/s: never touched (untouched {free} m/s)");
+    }
     for threads in [2, 3] {
         let mut b = scene(threads);
         b.step(6000).unwrap();
@@ -57,3 +68,4 @@ fn checkpoint_restore_continues_bit_for_bit() {
     let mut c = other.build(Config::default());
     assert!(c.load_state(&saved, false).is_err());
 }
+

@@ -1,4 +1,8 @@
-"""Skin zone of the four bed-AA series runs at bed AA's own threshold (from the 1 cm push)."""
+"""Skin zone of the bed-AA series runs (series/*/runs/*.h5 in the study folder, plus run
+files given after the threshold and its source) at bed AA's own threshold, from the 1 cm push:
+
+    python skin_at_aa.py 0.0992 "bed AA's own plate push at 20 mm/s (1 cm)" /path/to/aa_60_2.h5
+"""
 import json
 import sys
 from pathlib import Path
@@ -7,7 +11,7 @@ from dfem.analysis import measure
 from dfem.records import impact_record
 
 thr, src = float(sys.argv[1]), sys.argv[2]
-runs = sorted(Path("series").glob("*/runs/*.h5")) + [Path("/work/ab/aa_60_2.h5")]
+runs = sorted(Path("series").glob("*/runs/*.h5")) + [Path(p) for p in sys.argv[3:]]
 rows = []
 for run in runs:
     rec = impact_record(run)
