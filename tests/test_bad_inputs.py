@@ -399,11 +399,12 @@ def test_interrupt_exits_130_with_one_line_saying_what_was_kept(argv, message, m
     monkeypatch.setattr(cli, "parser", lambda: p)
     import signal
 
-    old = signal.getsignal(signal.SIGINT)
+    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         assert cli.main(argv) == cli.EXIT_INTERRUPT
     finally:
-        signal.signal(signal.SIGINT, old)
+        for s, handler in old.items():
+            signal.signal(s, handler)
     err = capsys.readouterr().err
     assert [line for line in err.splitlines() if line] == [message]
 

@@ -10,6 +10,7 @@ import os
 import signal
 import threading
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import pytest
@@ -231,3 +232,53 @@ def test_a_second_sweep_into_a_busy_directory_is_refused(tiny_bed, shot, tmp_pat
             sweep([tiny_bed], "70", "2", out, scene=shot, quiet=True)
     finally:
         os.close(fd)
+
+
+def _frames(path):
+    with open_run(path) as run:
+        run.verify()
+        return [(f.step, f.positions, f.velocities) for f in (run.frame(i) for i in range(run.n_frames))]
+
+
+def test_a_task_cut_short_is_resumed_from_its_checkpoint_and_ends_as_if_never_stopped(tiny_bed, shot, tmp_path, monkeypatch):
+    """A SIGTERM at a job's time limit (here raised from inside the run, as the
+    command line's handler does) leaves the task's .tmp with a checkpoint; the next try
+    of the task continues it and ends with the frames of a run never stopped."""
+    import dfem.impact
+    from dfem.progress import Progress, Terminated
+    from dfem.sweep import run_impact
+
+    spec = asdict(plan([tiny_bed], [70], [3], scene=shot)[0])
+    whole = run_impact(spec, str(tmp_path / "whole"))
+    assert whole["status"] == "ok" and whole["resumed_at_s"] is None
+
+    class StoppedMidway(Progress):
+        def update(self, step, t, dt, note=""):
+            if t > 0.5 * shot.run.duration:
+                raise Terminated
+
+    out = tmp_path / "cut"
+    monkeypatch.setattr(dfem.impact, "Progress", StoppedMidway)
+    with pytest.raises(Terminated):
+        run_impact(spec, str(out))
+    monkeypatch.undo()
+    tmp = out / "runs" / f"{spec['run_id']}.h5.tmp"
+    with open_run(tmp) as run:
+        assert run.status == "running" and run.attrs["stop_reason"].startswith("terminated (SIGTERM) at t = ")
+        cut_at = float(run.checkpoint[1]["time"])
+    assert 0 < cut_at < shot.run.duration
+
+    row = run_impact(spec, str(out))
+    assert row["status"] == "ok" and row["resumed_at_s"] == cut_at and not tmp.exists()
+    a, b = _frames(out / row["file"]), _frames(tmp_path / "whole" / whole["file"])
+    assert len(a) == len(b)
+    for (sa, xa, va), (sb, xb, vb) in zip(a, b):
+        assert sa == sb and (xa == xb).all() and (va == vb).all()
+    assert {k: v for k, v in row.items() if k not in ("wall_time_s", "resumed_at_s")} == \
+        {k: v for k, v in whole.items() if k not in ("wall_time_s", "resumed_at_s")}
+
+    # A .tmp that cannot be resumed (damaged) is started again.
+    (out / row["file"]).unlink()
+    tmp.write_bytes(b"not an HDF5 file")
+    again = run_impact(spec, str(out))
+    assert again["status"] == "ok" and again["resumed_at_s"] is None and _frames(out / again["file"])[-1][0] == b[-1][0]

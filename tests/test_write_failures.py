@@ -381,14 +381,17 @@ def test_a_second_writer_is_refused_while_the_first_holds_the_file(bed, full, tm
     assert cli.main(shot_args(bed, path)) == 0  # free again once the first has closed
 
 
-def test_a_burst_of_ctrl_c_exits_130_with_one_line_and_a_resumable_file(bed, full, tmp_path):
+@pytest.mark.parametrize("signame, status, how", [("SIGINT", cli.EXIT_INTERRUPT, "interrupted"),
+                                                   ("SIGTERM", cli.EXIT_TERMINATED, "terminated (SIGTERM)")])
+def test_a_burst_of_stop_signals_exits_with_one_line_and_a_resumable_file(bed, full, tmp_path, signame, status, how):
+    """Ctrl-C, or a batch scheduler's SIGTERM at a job's time limit: the run stops at a
+    safe point with its checkpoint, and resuming it gives the uninterrupted run."""
     import signal
     import time
 
     copy_scene(full, tmp_path)
     path = tmp_path / "run.h5"
     args = shot_args(bed, path)
-    args[args.index("--duration") + 1] = "0.3"
     code = "import sys; from dfem.cli import main; sys.exit(main(sys.argv[1:]))"
     p = subprocess.Popen([sys.executable, "-c", code] + args, cwd=tmp_path, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
@@ -401,17 +404,20 @@ def test_a_burst_of_ctrl_c_exits_130_with_one_line_and_a_resumable_file(bed, ful
             pass
         time.sleep(0.05)
     if p.poll() is not None:
-        pytest.skip("the run ended before it could be interrupted")
+        pytest.skip("the run ended before it could be stopped")
     for _ in range(8):
-        p.send_signal(signal.SIGINT)
+        p.send_signal(getattr(signal, signame))
         time.sleep(0.01)
     _, err = p.communicate(timeout=60)
-    assert p.returncode == cli.EXIT_INTERRUPT, err
+    assert p.returncode == status, err
     lines = [line for line in err.splitlines() if line.strip()]
-    assert lines == ["dfem: interrupted; the output file is left readable (resume with --resume)"], err
+    assert lines == [f"dfem: {how}; the output file is left readable (resume with --resume)"], err
     with io.open_run(path) as run:
         assert run.status == "running" and run.checkpoint is not None
+        assert run.attrs["stop_reason"].startswith(f"{how} at t = ")
         run.verify()
+    assert cli.main(shot_args(bed, path) + ["--resume"]) == 0
+    same_frames(frames_of(path), frames_of(full))
 
 
 def test_info_shows_a_damaged_checkpoint_instead_of_failing(full, tmp_path, capsys):

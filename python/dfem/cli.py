@@ -27,7 +27,8 @@ from pathlib import Path  # noqa: E402
 
 from . import __version__, paper  # noqa: E402
 
-EXIT_INPUT, EXIT_RUN, EXIT_INTERRUPT = 2, 3, 130
+#: Exit statuses: bad input, run failure, Ctrl-C (128 + SIGINT), SIGTERM (128 + SIGTERM).
+EXIT_INPUT, EXIT_RUN, EXIT_INTERRUPT, EXIT_TERMINATED = 2, 3, 130, 143
 
 
 class UsageError(ValueError):
@@ -522,24 +523,26 @@ def _one_line(text: str) -> str:
 
 
 def _failure(e: BaseException, args) -> tuple[int, str]:
-    """(exit status, message) of a failure: 2 input, 3 run failure, 130 interrupt."""
+    """(exit status, message) of a failure: 2 input, 3 run failure, 130 Ctrl-C, 143 SIGTERM."""
     from . import _core
     from .io import RunWriteError
+    from .progress import Terminated
     from .scene import SceneError
 
     out = getattr(args, "output", None)
     if isinstance(e, KeyboardInterrupt):
+        status, how = (EXIT_TERMINATED, "terminated (SIGTERM)") if isinstance(e, Terminated) else (EXIT_INTERRUPT, "interrupted")
         command = getattr(args, "command", None)
         if command == "sweep":
-            return EXIT_INTERRUPT, f"interrupted; the rows in {out}/results.csv are kept (run the same command again to continue)"
+            return status, f"{how}; the rows in {out}/results.csv are kept (run the same command again to continue)"
         if command == "study":
-            return EXIT_INTERRUPT, f"interrupted; the finished stages and runs in {out} are kept (run the same command again to continue)"
+            return status, f"{how}; the finished stages and runs in {out} are kept (run the same command again to continue)"
         if command == "yield":
-            return EXIT_INTERRUPT, (f"interrupted; the push so far is in {out} (yield.json, force_curve.csv, push_frames.h5; "
-                                    "a push does not resume: run it again, or dfem.plate.reanalyse on what was kept)")
+            return status, (f"{how}; the push so far is in {out} (yield.json, force_curve.csv, push_frames.h5; "
+                            "a push does not resume: run it again, or dfem.plate.reanalyse on what was kept)")
         if command in ("settle", "impact"):
-            return EXIT_INTERRUPT, "interrupted; the output file is left readable (resume with --resume)"
-        return EXIT_INTERRUPT, "interrupted"
+            return status, f"{how}; the output file is left readable (resume with --resume)"
+        return status, how
     if isinstance(e, _core.SimulationError):
         kept = f" (the output {out} is left readable up to the failure)" if out else ""
         return EXIT_RUN, f"run failed: {_one_line(e)}{kept}"
@@ -557,10 +560,13 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``dfem`` command; returns the exit status.
 
     Every failure ends here: one line on stderr naming the file, field or value, and
-    the exit status 2 (bad input), 3 (run failure) or 130 (interrupt); ``--debug``
-    adds the traceback.
+    the exit status 2 (bad input), 3 (run failure), 130 (Ctrl-C) or 143 (SIGTERM, as a
+    batch scheduler sends at a job's time limit: a run stops on it as on Ctrl-C, with
+    its checkpoint); ``--debug`` adds the traceback.
     """
     import signal
+
+    from .progress import STOP_SIGNALS, stops_raise
 
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s: %(message)s")
     warnings.formatwarning = lambda message, *_, **__: f"dfem: warning: {message}\n"
@@ -569,18 +575,20 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args([a for a in argv if a != "--debug"])
     args.debug = debug
     try:
-        return args.func(args)
+        with stops_raise():
+            return args.func(args)
     except BaseException as e:  # noqa: BLE001 (the one error path)
         if isinstance(e, (SystemExit, GeneratorExit)):
             raise
         if isinstance(e, KeyboardInterrupt) and threading_main():
-            signal.signal(signal.SIGINT, signal.SIG_IGN)  # a burst of Ctrl-C ends here too
+            for sig in STOP_SIGNALS:  # a burst of signals ends here too
+                signal.signal(sig, signal.SIG_IGN)
         status, message = _failure(e, args)
         if getattr(args, "debug", False):
             import traceback
 
             traceback.print_exception(e)
-        print(("\n" if status == EXIT_INTERRUPT else "") + f"dfem: {message}", file=sys.stderr)
+        print(("\n" if status in (EXIT_INTERRUPT, EXIT_TERMINATED) else "") + f"dfem: {message}", file=sys.stderr)
         from .io import broken_files
 
         if broken_files():  # HDF5 cannot close these without crashing: leave at once

@@ -369,7 +369,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
                 next_frame = next_frame_time(t, next_frame, o.frame_interval)
                 write_checkpoint(write_frame())
             if stop.requested and reason is None:
-                raise KeyboardInterrupt
+                raise stop.exception()
     with open_run(path) as done:
         tr = done.track
         balance = done.energies.get("balance_relative")

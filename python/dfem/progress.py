@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 import time
+from contextlib import contextmanager
+from typing import Iterator
 
 
 class Progress:
@@ -58,42 +62,91 @@ class Progress:
         self.stream.flush()
 
 
-class Interruptible:
-    """Turns Ctrl-C into a request honoured at the next safe point of a run loop.
+class Terminated(KeyboardInterrupt):
+    """A SIGTERM (a batch scheduler ending the job at its time limit, ``kill``): a run
+    stops on it as on Ctrl-C, at the next safe point, with its checkpoint written."""
 
-    Inside ``with Interruptible() as stop:`` a SIGINT only sets ``stop.requested``
+
+#: The signals that stop a run at a safe point: Ctrl-C and a scheduler's SIGTERM.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+def stop_exception(signum: int) -> KeyboardInterrupt:
+    """The exception a stop by signal `signum` raises: Terminated for SIGTERM, else KeyboardInterrupt."""
+    return Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def _raise_stop(signum, frame):
+    raise stop_exception(signum)
+
+
+@contextmanager
+def stops_raise() -> Iterator[None]:
+    """Inside, a SIGTERM raises :class:`Terminated` as Ctrl-C raises KeyboardInterrupt
+    (main thread only; elsewhere a no-op): the command-line's handler for both."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGTERM, _raise_stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+@contextmanager
+def stops_ignored() -> Iterator[None]:
+    """Ctrl-C and SIGTERM ignored inside (main thread only; elsewhere a no-op): for
+    writes that a burst of signals must not cut short."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {sig: signal.signal(sig, signal.SIG_IGN) for sig in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+class Interruptible:
+    """Turns Ctrl-C or a SIGTERM into a request honoured at the next safe point of a run loop.
+
+    Inside ``with Interruptible() as stop:`` either signal only sets ``stop.requested``
     (main thread only); the loop finishes the step it is in, writes its checkpoint
-    and then raises :class:`KeyboardInterrupt` itself, so the file can be resumed
-    exactly. A ``KeyboardInterrupt`` raised from inside the engine (by a progress
-    callback) is folded into the same request with :meth:`absorb`.
+    and then raises :meth:`exception` itself (KeyboardInterrupt, or
+    :class:`Terminated` for a SIGTERM), so the file can be resumed exactly. A
+    ``KeyboardInterrupt`` raised from inside the engine (by a progress callback) is
+    folded into the same request with :meth:`absorb`.
     """
 
     def __init__(self):
         self.requested = False
-        self._old = None
+        self.signum = None
+        self._old = {}
 
     def __enter__(self):
-        import signal
-        import threading
-
         if threading.current_thread() is threading.main_thread():
-            self._old = signal.signal(signal.SIGINT, self._handler)
+            self._old = {sig: signal.signal(sig, self._handler) for sig in STOP_SIGNALS}
         return self
 
     def _handler(self, signum, frame):
         self.requested = True
+        self.signum = self.signum or signum
+
+    def exception(self) -> KeyboardInterrupt:
+        """What the loop raises once it has stopped: Terminated after a SIGTERM, else KeyboardInterrupt."""
+        return stop_exception(self.signum or signal.SIGINT)
 
     def absorb(self, call, *args, **kwargs):
         """Runs `call`, turning a KeyboardInterrupt into a request."""
         try:
             return call(*args, **kwargs)
-        except KeyboardInterrupt:
-            self.requested = True
+        except KeyboardInterrupt as e:
+            self._handler(signal.SIGTERM if isinstance(e, Terminated) else signal.SIGINT, None)
             return None
 
     def __exit__(self, *exc):
-        import signal
-
-        if self._old is not None:
-            signal.signal(signal.SIGINT, self._old)
+        for sig, handler in self._old.items():
+            signal.signal(sig, handler)
         return False

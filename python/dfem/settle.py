@@ -242,7 +242,7 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
                 next_frame = next_frame_time(t, next_frame, s.frame_interval)
                 write_checkpoint(write_frame())
             if stop.requested and reason is None:
-                raise KeyboardInterrupt
+                raise stop.exception()
     vertices = sim.positions[model.triangles]
     centroids = vertices.mean(axis=1)
     x, y = surface_profile(vertices, scene.bed.width, scene.bed.grain.size)

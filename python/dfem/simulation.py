@@ -17,6 +17,7 @@ import numpy as np
 
 from . import _core
 from .model import ModelInfo
+from .progress import Terminated, stops_ignored
 from .projectile import mesh, mesh_mass_properties
 from .scene import Scene
 
@@ -226,36 +227,21 @@ def next_frame_time(t: float, next_frame: float, interval: float) -> float:
 
 
 @contextmanager
-def _sigint_ignored() -> Iterator[None]:
-    """SIGINT ignored inside (main thread only; elsewhere a no-op)."""
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, old)
-
-
-@contextmanager
 def file_kept_on_stop(writer, sim: _core.Simulation, write_checkpoint: Callable[[int], None],
                       write_frame: Callable[[], int], flush: Callable[[], None] = lambda: None) -> Iterator[None]:
     """Runs the body of a settle or impact loop so that a stop leaves its file readable.
 
-    Ctrl-C: a checkpoint at the last frame, status "running" (resumable). A run
+    Ctrl-C or SIGTERM: a checkpoint at the last frame, status "running" (resumable). A run
     failure: `flush` (buffered samples), the energies so far and the failing state as
     a last frame to look at, status "failed: ...". Both close `writer` and re-raise.
     """
     try:
         yield
-    except KeyboardInterrupt:
-        with _sigint_ignored():  # a burst of Ctrl-C must not cut the checkpoint short
+    except KeyboardInterrupt as e:
+        how = "terminated (SIGTERM)" if isinstance(e, Terminated) else "interrupted"
+        with stops_ignored():  # a burst of signals must not cut the checkpoint short
             write_checkpoint(max(writer.n_frames - 1, 0))
-            writer.set_status("running", f"interrupted at t = {sim.time:.6g} s (resume with --resume)")
+            writer.set_status("running", f"{how} at t = {sim.time:.6g} s (resume with --resume)")
             writer.close()
         raise
     except _core.SimulationError as e:

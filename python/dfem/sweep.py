@@ -49,7 +49,7 @@ from pathlib import Path
 COLUMNS = (
     "run_id", "bed", "angle_deg", "speed_m_s", "replicate", "aim_x_m", "status", "class", "froude",
     "speed_at_contact_m_s", "angle_at_contact_deg", "crater_depth_m", "site_packing",
-    "energy_balance_relative_max", "wall_time_s", "error", "file",
+    "energy_balance_relative_max", "wall_time_s", "resumed_at_s", "error", "file",
 )
 #: Environment of the workers of the default LocalCluster: numerical libraries on one thread.
 PINNED_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
@@ -300,24 +300,46 @@ def measure_run(path, bed: str, summary: dict | None = None, site_packing: bool 
 def run_impact(spec: dict, out_dir: str, site_packing: bool = True) -> dict:
     """The task of one run (``spec`` is :class:`RunSpec` as a dict): the impact written to
     ``runs/<run_id>.h5.tmp`` and renamed when complete (a complete file already there is
-    measured, not simulated again), then its row (:data:`COLUMNS`). Never raises for a
-    failed run: the row has ``status = "failed"`` and the error message."""
-    from .impact import impact
-    from .scene import from_toml
-
+    measured, not simulated again), then its row (:data:`COLUMNS`). A ``.tmp`` left by an
+    earlier try cut short (a stopped sweep, a job's time limit, a killed worker) is resumed
+    from its last checkpoint, and the row's ``resumed_at_s`` says from which simulated time
+    (s); one that cannot be resumed is started again. Never raises for a failed run: the
+    row has ``status = "failed"`` and the error message."""
     t0 = time.monotonic()
     final = Path(out_dir) / RUNS / f"{spec['run_id']}.h5"
     tmp = final.with_name(final.name + ".tmp")
     try:
-        summary = None
+        summary, resumed_at = None, None
         if not file_complete(final):
             final.parent.mkdir(parents=True, exist_ok=True)
-            summary = impact(spec["bed"], tmp, from_toml(spec["scene_toml"]), quiet=True)
+            if not file_complete(tmp):  # a complete .tmp only missed its rename
+                summary, resumed_at = _impact_into(tmp, spec)
             os.replace(tmp, final)
         values = measure_run(final, spec["bed"], summary, site_packing)
-        return _row(spec, status="ok", wall_time_s=time.monotonic() - t0, **values)
+        return _row(spec, status="ok", wall_time_s=time.monotonic() - t0, resumed_at_s=resumed_at, **values)
     except Exception as e:  # noqa: BLE001 (a failed run is a row, not the sweep's end)
         return _row(spec, status="failed", wall_time_s=time.monotonic() - t0, error=f"{type(e).__name__}: {_one_line(e)}")
+
+
+def _impact_into(tmp: Path, spec: dict) -> tuple[dict, float | None]:
+    """The run of `spec` into `tmp`, resumed from its checkpoint when an earlier try left one:
+    (summary, simulated time resumed from in s, or None when run from the start)."""
+    from .impact import impact
+    from .io import FileInUseError, RunFileError, open_run
+    from .scene import from_toml
+
+    scene = from_toml(spec["scene_toml"])
+    if tmp.exists():
+        try:
+            with open_run(tmp) as old:
+                cp = old.checkpoint
+            if cp is not None:
+                return impact(spec["bed"], tmp, scene, quiet=True, resume=True), float(cp[1]["time"])
+        except FileInUseError:
+            raise  # another try of this task is still writing it
+        except (RunFileError, OSError, ValueError, KeyError):
+            pass  # damaged, failed or of another scene: start again
+    return impact(spec["bed"], tmp, scene, quiet=True), None
 
 
 # ----- the results table -----------------------------------------------------------
