@@ -136,6 +136,25 @@ def test_analyze_many_from_metrics(runs, tmp_path):
     assert all(c.get_alpha() == 1.0 for c in pooled.collections)
 
 
+def test_cross_run_figures_name_their_threshold_and_flag_mixed_ones_and_unresolved_runs(runs):
+    _, metrics = runs
+    thirty = [json.loads(json.dumps(m)) for m in metrics if m["impact"]["angle_deg"] == 30.0]
+    thr = thirty[0]["skin"]["threshold"]
+    figs = analyze_many(thirty)
+    assert f"threshold {thr:.3g}" in figs["skin_depth_curves_30deg"].axes[0].get_title()
+    assert f"threshold {thr:.3g}" in figs["depth_versus_speed"].axes[0].get_title()
+    # Depths read at two thresholds do not compare: the titles say so.
+    thirty[0]["skin"]["threshold"] = 2 * thr
+    mixed = analyze_many(thirty)
+    for name in ("skin_depth_curves_30deg", "depth_versus_speed"):
+        assert "MIXED thresholds" in mixed[name].axes[0].get_title()
+    # A run that ended with its class undecided is named as such in the legend.
+    thirty[0]["skin"]["threshold"] = thr
+    thirty[0]["class"] = {**thirty[0]["class"], "label": "unresolved"}
+    labels = [line.get_label() for line in analyze_many(thirty)["skin_depth_curves_30deg"].axes[0].get_lines()]
+    assert sum("unresolved" in label for label in labels) == 1
+
+
 def test_analyze_many_writes_figures_of_beds_named_by_paths(runs, tmp_path):
     # Impacts fired with dfem impact carry their bed's file name; a label that is a path
     # (or has characters a file name cannot) still gives one file per bed in out_dir.

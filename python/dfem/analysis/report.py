@@ -493,6 +493,26 @@ def _group(metrics, key):
     return dict(sorted(groups.items(), key=lambda kv: (kv[0] is None, str(kv[0]))))
 
 
+def _threshold_note(metrics) -> str:
+    """The skin threshold the runs' depths were read at, for a figure's title ("threshold
+    0.0992"); "MIXED thresholds ..." when they differ (such depths do not compare); ""
+    without skin zones."""
+    thr = sorted({float(m["skin"]["threshold"]) for m in metrics if m.get("skin") and m["skin"].get("threshold")})
+    if not thr:
+        return ""
+    if len(thr) == 1:
+        return f"threshold {thr[0]:.3g}"
+    return "MIXED thresholds " + ", ".join(f"{t:.3g}" for t in thr) + ": depths not comparable"
+
+
+def _run_label(m) -> str:
+    """A run's legend entry: its speed, and a warning when its class was not decided by the
+    end of the run (its skin zone was read while the disk still moved)."""
+    label = f"{m['impact']['speed_m_s']:g} m/s"
+    cls = m.get("class") or {}
+    return label + " (unresolved: disk still moving)" if cls.get("label") == "unresolved" else label
+
+
 def analyze_many(items, out_dir=None, dpi=150):
     """Cross-run figures from a set of impacts.
 
@@ -511,28 +531,28 @@ def analyze_many(items, out_dir=None, dpi=150):
                for it in items]
     figs = {}
     by_angle = _group(metrics, lambda m: m["impact"]["angle_deg"])
+    skin_note = _threshold_note(metrics)
     series = []
     for angle, runs in by_angle.items():
         runs = sorted(runs, key=lambda m: m["impact"]["speed_m_s"])
-        curves = [(f"{m['impact']['speed_m_s']:g} m/s", m["skin"]["x_m"], m["skin"]["depth_smoothed_m"])
+        curves = [(_run_label(m), m["skin"]["x_m"], m["skin"]["depth_smoothed_m"])
                   for m in runs if m.get("skin") and m["skin"].get("valid", True)]
         n_bad = sum(1 for m in runs if m.get("skin") and not m["skin"].get("valid", True))
+        title = f"skin depth, {angle:g} deg impacts" + (f", {skin_note}" if skin_note else "")
         if n_bad and not curves:
             figs[f"skin_depth_curves_{angle:g}deg"] = figures.skin_depth_curves(
-                [], title=f"skin depth, {angle:g} deg impacts",
-                invalid=f"{n_bad} run(s): the skin zone fills the bed, no depth")
+                [], title=title, invalid=f"{n_bad} run(s): the skin zone fills the bed, no depth")
             curves = None
         if curves:
             figs[f"skin_depth_curves_{angle:g}deg"] = figures.skin_depth_curves(
-                curves, title=f"skin depth, {angle:g} deg impacts" + (f" ({n_bad} saturated run(s) left out)"
-                                                                      if n_bad else ""))
+                curves, title=title + (f" ({n_bad} saturated run(s) left out)" if n_bad else ""))
         pts = [(m["impact"]["speed_m_s"], _nan(m["skin"]["mean_depth_m"]) if m.get("skin") else np.nan,
                 _nan(m["crater"]["transient_depth_m"]) if m.get("crater") else np.nan) for m in runs]
         if any(np.isfinite(p[1]) or np.isfinite(p[2]) for p in pts):
             s, msd, tcd = (np.array(c, dtype=float) for c in zip(*pts))
             series.append((f"{angle:g} deg", s, msd, tcd))
     if series:
-        figs["depth_versus_speed"] = figures.depth_versus_speed(series)
+        figs["depth_versus_speed"] = figures.depth_versus_speed(series, title=f"MSD at {skin_note}" if skin_note else None)
 
     by_bed = _group(metrics, lambda m: m.get("bed_label"))
     site_series = []

@@ -1,7 +1,7 @@
 """Analyses the series runs on bed AA (series/*/runs/*.h5, plus run files given on the command
-line): the full analysis (figures, metrics.json) at the small bed's own threshold, and the skin
-zone alone at the paper's threshold and at bed AA's lower bound; writes analysis/ and
-analysis/series_table.json, and prints the table."""
+line): the full analysis (figures, metrics.json) at bed AA's own threshold (its 1 cm plate push at
+20 mm/s), and the skin zone alone at the paper's threshold, the small bed's and bed AA's bound
+from the 10 mm/s push; writes analysis/ and analysis/series_table.json, and prints the table."""
 import json
 import sys
 from pathlib import Path
@@ -10,8 +10,9 @@ from dfem.analysis import analyze, analyze_many, measure
 from dfem.records import impact_record
 
 runs = sorted(Path("series").glob("*/runs/*.h5")) + [Path(p) for p in sys.argv[1:]]
-MAIN = (2.83e-2, "small bed's plate push at 10 mm/s (benchmarks/results/yield_rate.json)")
-OTHERS = [(3e-4, "paper"), (0.118, "bed AA's lower bound (no yield within 5 mm at 10 mm/s)")]
+MAIN = (0.0992, "bed AA's own plate push, 1 cm at 20 mm/s (paper_series/yield_1cm/yield.json)")
+OTHERS = [(3e-4, "paper"), (2.83e-2, "small bed's plate push at 10 mm/s (benchmarks/results/yield_rate.json)"),
+          (0.118, "bed AA's lower bound (no yield within 5 mm at 10 mm/s)")]
 table, metrics = [], []
 for run in runs:
     rec = impact_record(run)
