@@ -151,8 +151,15 @@ def test_cross_run_figures_name_their_threshold_and_flag_mixed_ones_and_unresolv
     # A run that ended with its class undecided is named as such in the legend.
     thirty[0]["skin"]["threshold"] = thr
     thirty[0]["class"] = {**thirty[0]["class"], "label": "unresolved"}
-    labels = [line.get_label() for line in analyze_many(thirty)["skin_depth_curves_30deg"].axes[0].get_lines()]
+    flagged = analyze_many(thirty)
+    labels = [line.get_label() for line in flagged["skin_depth_curves_30deg"].axes[0].get_lines()]
     assert sum("unresolved" in label for label in labels) == 1
+    # ... and its MSD point is drawn hollow, apart from the resolved runs' points.
+    lines = {line.get_label(): line for line in flagged["depth_versus_speed"].axes[0].get_lines()}
+    hollow = lines["MSD 30 deg, unresolved (disk still moving)"]
+    assert hollow.get_markerfacecolor() == "none"
+    np.testing.assert_allclose(hollow.get_xdata(), [thirty[0]["impact"]["speed_m_s"]])
+    assert len(lines["MSD 30 deg"].get_xdata()) == len(thirty) - 1
 
 
 def test_analyze_many_writes_figures_of_beds_named_by_paths(runs, tmp_path):

@@ -231,16 +231,24 @@ def depth_versus_speed(series, ax=None, title=None):
     """Mean skin depth (markers) and transient crater depth (dashed) versus speed (paper Fig. 12).
 
     series : sequence of (label, speed (k,) m/s, mean_skin_depth (k,) m,
-        crater_depth (k,) m), e.g. one per impact angle; the paper draws 30 deg
-        in red squares and 60 deg in blue circles.
-    Returns Figure (per series: one marker line for MSD, one dashed line for TCD).
+        crater_depth (k,) m[, unresolved (k,) bool]), e.g. one per impact angle; the paper
+        draws 30 deg in red squares and 60 deg in blue circles. A run flagged unresolved
+        (its class undecided at its end: the disk still moved while its zone was read) has
+        its MSD drawn hollow, in a line of its own labelled so.
+    Returns Figure (per series: one marker line for MSD, one dashed line for TCD, and one
+    hollow marker line when a run is unresolved).
     """
     fig, ax = _new_axes(ax, figsize=(6.0, 4.0))
-    for (label, speed, msd, tcd), (colour, marker) in zip(series, SERIES_STYLES * 4):
+    for item, (colour, marker) in zip(series, SERIES_STYLES * 4):
+        label, speed, msd, tcd = item[:4]
         order = np.argsort(speed)
         s = np.asarray(speed, dtype=float)[order]
-        ax.plot(s, np.asarray(msd, dtype=float)[order] * 1e3, ls="none", marker=marker, color=colour,
-                label=f"MSD {label}")
+        d = np.asarray(msd, dtype=float)[order] * 1e3
+        open_ = np.asarray(item[4], dtype=bool)[order] if len(item) > 4 else np.zeros(len(s), dtype=bool)
+        ax.plot(s[~open_], d[~open_], ls="none", marker=marker, color=colour, label=f"MSD {label}")
+        if open_.any():
+            ax.plot(s[open_], d[open_], ls="none", marker=marker, color=colour, markerfacecolor="none",
+                    label=f"MSD {label}, unresolved (disk still moving)")
         # with dots too: a series of one speed has no line to draw
         ax.plot(s, np.asarray(tcd, dtype=float)[order] * 1e3, ls="--", marker=".", color=colour, label=f"TCD {label}")
     ax.set_xlabel("impact speed (m/s)")

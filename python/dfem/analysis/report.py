@@ -550,7 +550,8 @@ def analyze_many(items, out_dir=None, dpi=150):
                 _nan(m["crater"]["transient_depth_m"]) if m.get("crater") else np.nan) for m in runs]
         if any(np.isfinite(p[1]) or np.isfinite(p[2]) for p in pts):
             s, msd, tcd = (np.array(c, dtype=float) for c in zip(*pts))
-            series.append((f"{angle:g} deg", s, msd, tcd))
+            unresolved = np.array([(m.get("class") or {}).get("label") == "unresolved" for m in runs])
+            series.append((f"{angle:g} deg", s, msd, tcd, unresolved))
     if series:
         figs["depth_versus_speed"] = figures.depth_versus_speed(series, title=f"MSD at {skin_note}" if skin_note else None)
 
