@@ -268,6 +268,22 @@ def test_a_task_cut_short_is_resumed_from_its_checkpoint_and_ends_as_if_never_st
         cut_at = float(run.checkpoint[1]["time"])
     assert 0 < cut_at < shot.run.duration
 
+    # A failure of the resumed run itself (a full disk) is the row's failure, not a reason
+    # to throw the checkpoint away and start again.
+    real_impact = dfem.impact.impact
+
+    def disk_full_on_resume(*args, resume=False, **kwargs):
+        if resume:
+            raise OSError(28, "No space left on device")
+        return real_impact(*args, **kwargs)
+
+    monkeypatch.setattr(dfem.impact, "impact", disk_full_on_resume)
+    failed = run_impact(spec, str(out))
+    monkeypatch.undo()
+    assert failed["status"] == "failed" and "No space left on device" in failed["error"], failed
+    with open_run(tmp) as run:
+        assert float(run.checkpoint[1]["time"]) == cut_at  # kept for the next try
+
     row = run_impact(spec, str(out))
     assert row["status"] == "ok" and row["resumed_at_s"] == cut_at and not tmp.exists()
     a, b = _frames(out / row["file"]), _frames(tmp_path / "whole" / whole["file"])

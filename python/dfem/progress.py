@@ -81,32 +81,30 @@ def _raise_stop(signum, frame):
 
 
 @contextmanager
-def stops_raise() -> Iterator[None]:
-    """Inside, a SIGTERM raises :class:`Terminated` as Ctrl-C raises KeyboardInterrupt
-    (main thread only; elsewhere a no-op): the command-line's handler for both."""
+def _handlers(handlers: dict) -> Iterator[None]:
+    """The signal handlers `handlers` ({signal: handler}) inside, the old ones restored
+    after (main thread only: elsewhere signals cannot be handled, and this is a no-op)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.signal(signal.SIGTERM, _raise_stop)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
-
-
-@contextmanager
-def stops_ignored() -> Iterator[None]:
-    """Ctrl-C and SIGTERM ignored inside (main thread only; elsewhere a no-op): for
-    writes that a burst of signals must not cut short."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = {sig: signal.signal(sig, signal.SIG_IGN) for sig in STOP_SIGNALS}
+    old = {sig: signal.signal(sig, handler) for sig, handler in handlers.items()}
     try:
         yield
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
+
+
+def stops_raise():
+    """Inside, a SIGTERM raises :class:`Terminated` as Ctrl-C raises KeyboardInterrupt
+    (main thread only): the command-line's handler for both."""
+    return _handlers({signal.SIGTERM: _raise_stop})
+
+
+def stops_ignored():
+    """Ctrl-C and SIGTERM ignored inside (main thread only): for writes that a burst of
+    signals must not cut short."""
+    return _handlers({sig: signal.SIG_IGN for sig in STOP_SIGNALS})
 
 
 class Interruptible:
@@ -123,11 +121,10 @@ class Interruptible:
     def __init__(self):
         self.requested = False
         self.signum = None
-        self._old = {}
+        self._installed = _handlers({sig: self._handler for sig in STOP_SIGNALS})
 
     def __enter__(self):
-        if threading.current_thread() is threading.main_thread():
-            self._old = {sig: signal.signal(sig, self._handler) for sig in STOP_SIGNALS}
+        self._installed.__enter__()
         return self
 
     def _handler(self, signum, frame):
@@ -147,6 +144,5 @@ class Interruptible:
             return None
 
     def __exit__(self, *exc):
-        for sig, handler in self._old.items():
-            signal.signal(sig, handler)
+        self._installed.__exit__(None, None, None)  # restore the handlers; exc goes on
         return False

@@ -322,23 +322,28 @@ def run_impact(spec: dict, out_dir: str, site_packing: bool = True) -> dict:
 
 
 def _impact_into(tmp: Path, spec: dict) -> tuple[dict, float | None]:
-    """The run of `spec` into `tmp`, resumed from its checkpoint when an earlier try left one:
-    (summary, simulated time resumed from in s, or None when run from the start)."""
+    """The run of `spec` into `tmp`, resumed from its checkpoint when an earlier try left a
+    resumable one: (summary, simulated time resumed from in s, or None when run from the
+    start). A .tmp that cannot be resumed (damaged, without a checkpoint, of another scene)
+    is started again; a failure of the resumed run itself is the run's failure."""
     from .impact import impact
-    from .io import FileInUseError, RunFileError, open_run
+    from .io import FileInUseError, RunFileError, check_resumable, open_run, repair_truncated
     from .scene import from_toml
+    from .simulation import resumed_scene
 
     scene = from_toml(spec["scene_toml"])
     if tmp.exists():
         try:
+            repair_truncated(tmp)  # a worker killed mid-write leaves its file short
             with open_run(tmp) as old:
-                cp = old.checkpoint
-            if cp is not None:
-                return impact(spec["bed"], tmp, scene, quiet=True, resume=True), float(cp[1]["time"])
+                _, cp = check_resumable(old, "impact")
+                resumed_scene(tmp, scene, from_toml(old.scene_text))
         except FileInUseError:
             raise  # another try of this task is still writing it
-        except (RunFileError, OSError, ValueError, KeyError):
-            pass  # damaged, failed or of another scene: start again
+        except (RunFileError, OSError):
+            pass  # not resumable: start again
+        else:
+            return impact(spec["bed"], tmp, scene, quiet=True, resume=True), float(cp["time"])
     return impact(spec["bed"], tmp, scene, quiet=True), None
 
 

@@ -68,4 +68,3 @@ fn checkpoint_restore_continues_bit_for_bit() {
     let mut c = other.build(Config::default());
     assert!(c.load_state(&saved, false).is_err());
 }
-

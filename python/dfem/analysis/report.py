@@ -505,12 +505,16 @@ def _threshold_note(metrics) -> str:
     return "MIXED thresholds " + ", ".join(f"{t:.3g}" for t in thr) + ": depths not comparable"
 
 
+def _unresolved(m) -> bool:
+    """Whether a run's class was not decided by its end (its skin zone was read while the
+    disk still moved)."""
+    return (m.get("class") or {}).get("label") == "unresolved"
+
+
 def _run_label(m) -> str:
-    """A run's legend entry: its speed, and a warning when its class was not decided by the
-    end of the run (its skin zone was read while the disk still moved)."""
+    """A run's legend entry: its speed, and a warning when it is :func:`_unresolved`."""
     label = f"{m['impact']['speed_m_s']:g} m/s"
-    cls = m.get("class") or {}
-    return label + " (unresolved: disk still moving)" if cls.get("label") == "unresolved" else label
+    return label + " (unresolved: disk still moving)" if _unresolved(m) else label
 
 
 def analyze_many(items, out_dir=None, dpi=150):
@@ -550,8 +554,7 @@ def analyze_many(items, out_dir=None, dpi=150):
                 _nan(m["crater"]["transient_depth_m"]) if m.get("crater") else np.nan) for m in runs]
         if any(np.isfinite(p[1]) or np.isfinite(p[2]) for p in pts):
             s, msd, tcd = (np.array(c, dtype=float) for c in zip(*pts))
-            unresolved = np.array([(m.get("class") or {}).get("label") == "unresolved" for m in runs])
-            series.append((f"{angle:g} deg", s, msd, tcd, unresolved))
+            series.append((f"{angle:g} deg", s, msd, tcd, np.array([_unresolved(m) for m in runs])))
     if series:
         figs["depth_versus_speed"] = figures.depth_versus_speed(series, title=f"MSD at {skin_note}" if skin_note else None)
 
