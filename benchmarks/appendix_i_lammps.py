@@ -140,7 +140,13 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     bed_arguments(ap)
     ap.add_argument("--replot", action="store_true", help="only recompute the craters and the figure from the JSON")
+    ap.add_argument("--inertia", choices=("sphere", "disc"), default="sphere",
+                    help="rotational inertia of every particle: a sphere's 2/5 m r^2 (default) or a disc's 1/2 m r^2 "
+                         "(dfem's disks; output tagged 'disc')")
     a = ap.parse_args(argv)
+    full = bed_size(a)
+    if a.inertia == "disc":
+        a.tag = f"{a.tag}_disc" if a.tag else "disc"
     if a.replot:
         return replot("appendix_i_lammps" + (f"_{a.tag}" if a.tag else ""))
     try:
@@ -148,13 +154,12 @@ def main(argv=None) -> int:
     except ImportError as e:
         print(e, file=sys.stderr)
         return 2
-    full = bed_size(a)
     stem = "appendix_i_lammps" + (f"_{a.tag}" if a.tag else "")
     n = lb.grain_count(a.width, a.depth, GRAIN_DIAMETER, a.packing)
     print(f"bed {a.width:g} x {a.depth:g} m, {n} grains of {GRAIN_DIAMETER * 1e3:g} mm (area fraction {a.packing:g})", flush=True)
     lattice_h = n / max(1, int((a.width - GRAIN_DIAMETER) // (1.15 * GRAIN_DIAMETER)) + 1) * 1.15 * GRAIN_DIAMETER
     bed = lb.LammpsBed(a.width, GRAIN_DIAMETER, GRAIN, friction=FRICTION, restitution=RESTITUTION,
-                       projectile=PROJECTILE, height=lattice_h + 4 * GRAIN_DIAMETER)
+                       projectile=PROJECTILE, height=lattice_h + 4 * GRAIN_DIAMETER, inertia=a.inertia)
     print(f"dt {bed.dt:.3e} s (0.2 Rayleigh time); grain-projectile Hertz contact at {SPEED:g} m/s lasts "
           f"{lb.hertz_contact_time(GRAIN_DIAMETER, GRAIN, PROJECTILE_DIAMETER, PROJECTILE, SPEED) / bed.dt:.0f} steps", flush=True)
     bed.pour(n, GRAIN.density, seed=a.seed)
@@ -187,7 +192,7 @@ def main(argv=None) -> int:
         p = bed.projectile_state()
         t = bed.time - t_contact
         ke = 0.5 * p["mass"] * float(p["v"] @ p["v"])
-        rows.append((t, ke, 0.5 * (0.4 * p["mass"] * p["radius"] ** 2) * p["omega"] ** 2, *p["x"], *p["v"], p["touching"]))
+        rows.append((t, ke, 0.5 * (bed.inertia_factor * p["mass"] * p["radius"] ** 2) * p["omega"] ** 2, *p["x"], *p["v"], p["touching"]))
         if ke < KE_STOP * ke0:
             reason = f"projectile kinetic energy below {KE_STOP:g} of the initial"
         elif t >= MAX_IMPACT_TIME:
@@ -219,7 +224,8 @@ def main(argv=None) -> int:
                 "friction": FRICTION, "restitution": RESTITUTION, "seed": a.seed,
                 "settled_surface_mean_m": float(np.mean(before)),
                 "settled_area_fraction": float(grains * math.pi * GRAIN_DIAMETER ** 2 / 4 / (a.width * np.mean(before))),
-                "masses": "spheres (4/3 pi r^3 rho), a monolayer in the plane"},
+                "masses": "spheres (4/3 pi r^3 rho), a monolayer in the plane",
+                "rotational_inertia": f"{bed.inertia_factor:g} m r^2 ({a.inertia})"},
         "projectile": {"diameter_m": PROJECTILE_DIAMETER, **PROJECTILE.__dict__, "mass_kg": p0["mass"],
                        "mass_ratio_to_grain": p0["mass"] / lb.sphere_mass(GRAIN_DIAMETER, GRAIN.density),
                        "angle_deg": ANGLE_DEG, "speed_m_s": SPEED, "aim_x_m": aim, "start_m": list(start),

@@ -17,7 +17,9 @@ The model (SI units, LAMMPS ``units si``):
   periodic in the unused z.
 - the bin: a floor (``fix wall/gran ... yplane 0 NULL``) and two side walls
   (``xplane 0 width``), same contact law with the walls' friction and restitution.
-- gravity ``fix gravity g vector 0 -1 0``, velocity Verlet ``fix nve/sphere``,
+- gravity ``fix gravity g vector 0 -1 0``, velocity Verlet ``fix nve/sphere``
+  (``inertia="disc"``: ``fix nve/sphere disc``, rotational inertia m r^2 / 2 as dfem's
+  disks have, instead of the sphere's 2/5; the masses stay the spheres'),
   neighbour lists with a skin of 0.3 grain diameters, rebuilt when needed.
 - the step: ``rayleigh_fraction`` (default 0.2) of the Rayleigh time of a grain,
   T_R = pi r sqrt(rho/G) / (0.1631 nu + 0.8766), the usual DEM choice for Hertz
@@ -200,8 +202,11 @@ class LammpsBed:
     def __init__(self, width: float, grain_diameter: float, grain: Material, *, friction: float, restitution: float,
                  wall_friction: float | None = None, wall_restitution: float | None = None,
                  projectile: Material | None = None, gravity: float = 9.81, height: float | None = None,
-                 dt: float | None = None, rayleigh_fraction: float = 0.2, walls: bool = True):
+                 dt: float | None = None, rayleigh_fraction: float = 0.2, walls: bool = True, inertia: str = "sphere"):
+        if inertia not in ("sphere", "disc"):
+            raise ValueError(f"inertia is {inertia!r}: allowed are 'sphere' (I = 2/5 m r^2) and 'disc' (I = 1/2 m r^2)")
         self.width, self.d, self.grain = width, grain_diameter, grain
+        self.inertia_factor = 0.5 if inertia == "disc" else 0.4  # I / (m r^2)
         self.friction, self.restitution = friction, restitution
         self.wall_friction = friction if wall_friction is None else wall_friction
         self.wall_restitution = restitution if wall_restitution is None else wall_restitution
@@ -222,7 +227,7 @@ class LammpsBed:
             f"pair_coeff {GRAIN} {GRAIN} {contact_law(grain, restitution, friction)}",
             f"pair_coeff {PROJECTILE} {PROJECTILE} {contact_law(self.projectile_material, restitution, friction)}",
             f"fix grav all gravity {gravity:.9g} vector 0 -1 0",
-            "fix integrate all nve/sphere",
+            "fix integrate all nve/sphere" + (" disc" if inertia == "disc" else ""),
         ]:
             c(line)
         if walls:

@@ -478,6 +478,8 @@ def _impact_summary(scene: Scene, sim: _core.Simulation, track: dict, plan: Laun
         # the contact stiffness the impact ran with, as a multiple of 0.1 E t (simulation.contact_penalty_scale)
         "penalty_scale": penalty,
         "engine_time_s": dict(sim.stats["times"]),
+        # at the last step: candidate pairs in the Verlet list, contact points, list builds in the run
+        "engine_contacts": {k: int(sim.stats[k]) for k in ("pairs", "contact_points", "builds")},
         "engine_memory_bytes": dict(sim.memory),
         "energies": dict(sim.energies),
     }
