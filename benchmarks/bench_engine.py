@@ -9,6 +9,11 @@ contact) on 1 and 2 threads, ns per grain-step of the engine's own time.
 Writes benchmarks/results/engine_step.json and prints the table.
 
     python benchmarks/bench_engine.py [--quick] [--no-small-bed]
+    python benchmarks/bench_engine.py --small-bed-only [--rounds 3]
+
+`--small-bed-only` runs only the small-bed impact, on 1 and 2 threads interleaved for
+`--rounds` rounds (a shared machine's noise is 10-20 %: compare medians), and writes
+benchmarks/results/engine_small_bed.json.
 """
 
 import json
@@ -47,7 +52,34 @@ def small_bed_impact(threads: int, duration: float, grains_rigid: bool = False) 
             "share": {k: v / engine for k, v in s["engine_time_s"].items()}}
 
 
+def small_bed_rounds(rounds: int, duration: float = 0.03) -> int:
+    """The small-bed impact on 1 and 2 threads, `rounds` interleaved rounds: each run, and per
+    thread count the median and range of ns per grain-step and the median speed-up."""
+    import platform
+    import statistics
+
+    runs = [small_bed_impact(t, duration) for _ in range(rounds) for t in (1, 2)]
+    ns = {t: [r["ns_per_grain_step"] for r in runs if r["threads"] == t] for t in (1, 2)}
+    med = {t: statistics.median(v) for t, v in ns.items()}
+    out = {"what": f"impact on the shipped small bed, 30 deg, 5 m/s, {duration * 1e3:g} ms; engine ns per grain-step",
+           "machine": {"cpu_count": __import__("os").cpu_count(), "platform": platform.platform()},
+           "rounds": rounds, "runs": runs,
+           "median_ns_per_grain_step": {str(t): m for t, m in med.items()},
+           "range_ns_per_grain_step": {str(t): [min(v), max(v)] for t, v in ns.items()},
+           "speedup_2_threads_of_medians": med[1] / med[2]}
+    (ROOT / "benchmarks" / "results" / "engine_small_bed.json").write_text(json.dumps(out, indent=2) + "\n")
+    print(f"small-bed impact ({runs[0]['grains']} grains, {runs[0]['steps']} steps), {rounds} rounds, engine ns per grain-step:")
+    for t, limit in ((1, 150), (2, 85)):
+        verdict = "meets" if med[t] <= limit else "misses"
+        print(f"  {t} thread(s): median {med[t]:6.1f}  range {min(ns[t]):6.1f}-{max(ns[t]):6.1f}  ({verdict} {limit})")
+    print(f"  speed-up from the second thread (medians): {out['speedup_2_threads_of_medians']:.2f} (target >= 1.8)")
+    return 0
+
+
 def main() -> int:
+    if "--small-bed-only" in sys.argv:
+        rounds = int(sys.argv[sys.argv.index("--rounds") + 1]) if "--rounds" in sys.argv else 3
+        return small_bed_rounds(rounds)
     args = ["cargo", "bench", "-p", "dfem-core", "--bench", "step", "--"] + (["--quick"] if "--quick" in sys.argv else [])
     done = subprocess.run(args, cwd=ROOT)
     if done.returncode != 0:
