@@ -68,8 +68,10 @@ def grain_mesh(centres: np.ndarray, turn: np.ndarray, r: float, triangles: bool)
     return nodes.reshape(-1, 2), np.arange(3 * len(centres)).reshape(-1, 3)
 
 
-def simulation(nodes, tris, n_grains: int, r: float, disks: bool, threads: int, projectile=None, density: float = ai.PROJECTILE.density):
-    """The engine simulation of the grains (and the projectile's quads, one deformable body) in the bin."""
+def simulation(nodes, tris, n_grains: int, r: float, disks: bool, threads: int, projectile=None, density: float = ai.PROJECTILE.density,
+               rigid_projectile: bool = False):
+    """The engine simulation of the grains (and the projectile's quads, one body: deformable, or
+    rigid if `rigid_projectile`) in the bin."""
     from dfem import _core
 
     quads, qbody, body_material = np.zeros((0, 4), np.int64), np.zeros(0, np.int64), np.zeros(n_grains, np.int64)
@@ -80,7 +82,7 @@ def simulation(nodes, tris, n_grains: int, r: float, disks: bool, threads: int, 
         quads, qbody = pq + len(nodes), np.full(len(pq), n_grains)
         nodes = np.vstack([nodes, pn])
         body_material = np.append(body_material, PROJECTILE)
-        rigid, radius = np.append(rigid, False), np.append(radius, 0.0)
+        rigid, radius = np.append(rigid, rigid_projectile), np.append(radius, 0.0)
     g, p = ai.GRAIN, ai.PROJECTILE
     mats = np.array([[g.density, g.youngs_modulus, g.poisson_ratio], [density, p.youngs_modulus, p.poisson_ratio]])
     sim = _core.Simulation(nodes, mats, body_material, triangles=tris, triangle_body=np.arange(n_grains), quads=quads,
@@ -161,6 +163,11 @@ def main(argv=None) -> int:
     ap.add_argument("--triangles", action="store_true", help="dfem's 3 mm right-triangle grains instead of disks")
     ap.add_argument("--projectile-density", type=float, default=None,
                     help="kg/m^3 (default: the LAMMPS run's projectile-to-grain mass ratio in 2D, rho_p D / d)")
+    ap.add_argument("--rigid-projectile", action="store_true",
+                    help="the projectile's quads one rigid body (no vibration of its own); output tagged 'rigidp'")
+    ap.add_argument("--relax-max", type=float, default=ai.RELAX_MAX,
+                    help=f"s of relaxing after the stop before the surface is taken (default {ai.RELAX_MAX:g}; "
+                         "a short one takes the surface with thrown grains still flying)")
     ap.add_argument("--replot", metavar="STEM", help="only redraw the figure of results/STEM.json (no simulation)")
     a = ap.parse_args(argv)
     if a.replot:
@@ -173,7 +180,8 @@ def main(argv=None) -> int:
     suffix = f"_{a.tag}" if a.tag else ""
     matched = a.projectile_density is None
     rho_p = ai.PROJECTILE.density * ai.PROJECTILE_DIAMETER / ai.GRAIN_DIAMETER if matched else a.projectile_density
-    stem = "appendix_i_dfem" + ("_triangles" if a.triangles else "") + ("" if matched else f"_rho{rho_p:g}") + suffix
+    stem = ("appendix_i_dfem" + ("_triangles" if a.triangles else "") + ("" if matched else f"_rho{rho_p:g}")
+            + ("_rigidp" if a.rigid_projectile else "") + suffix)
     d, r = ai.GRAIN_DIAMETER, 0.5 * ai.GRAIN_DIAMETER
     n = lb.grain_count(a.width, a.depth, d, a.packing)
     shape = "right triangles of 3 mm legs" if a.triangles else f"disks of {d * 1e3:g} mm"
@@ -199,7 +207,8 @@ def main(argv=None) -> int:
     y_touch = touch_height(sim, n, r, aim, R, a.triangles)
     start = (aim - ai.START_GAP * ux, y_touch - ai.START_GAP * uy)
     pn, pq = _core.disk_mesh(tuple(start), R, 0)
-    sim = simulation(nodes, tris, n, r, not a.triangles, a.threads, projectile=(np.asarray(pn), np.asarray(pq)), density=rho_p)
+    sim = simulation(nodes, tris, n, r, not a.triangles, a.threads, projectile=(np.asarray(pn), np.asarray(pq)), density=rho_p,
+                     rigid_projectile=a.rigid_projectile)
     add_bin(sim, a.width)
     sim.load_state(state, allow_extension=True)
     sim.set_body_velocity(n, (ai.SPEED * ux, ai.SPEED * uy), 0.0)
@@ -243,7 +252,7 @@ def main(argv=None) -> int:
             if len(rows) % 200 == 0:
                 print(f"  impact t = {t * 1e3:.1f} ms  KE/KE0 {ke / ke0:.2e}  ({wall_imp:.0f} s wall)", flush=True)
     imp_steps = sim.step_count - s0
-    relax = settle(sim, n, ai.RELAX_SPEED, ai.RELAX_MAX, chunk_time=5e-3, min_time=0.0)
+    relax = settle(sim, n, ai.RELAX_SPEED, a.relax_max, chunk_time=min(5e-3, max(a.relax_max, 1e-4)), min_time=0.0)
     print(f"relaxed {relax['time_s']:.3f} s more ({relax['wall_s']:.0f} s wall) to rms grain speed {relax['rms_speed_m_s']:.2e} m/s", flush=True)
     x, after = profile(sim, n, r, a.width, a.triangles, max_speed=0.05)
     c_end = projectile()[0]
@@ -268,7 +277,7 @@ def main(argv=None) -> int:
         "projectile": {"diameter_m": ai.PROJECTILE_DIAMETER, **ai.PROJECTILE.__dict__, "density": rho_p, "mass_kg": mp,
                        "mass_ratio_to_grain": mp / float(masses[:3].sum()),
                        "density_rule": "the LAMMPS run's sphere mass ratio, in 2D" if matched else "given",
-                       "mesh": "32 CPE4R quads, deformable", "angle_deg": ai.ANGLE_DEG, "speed_m_s": ai.SPEED,
+                       "mesh": "32 CPE4R quads, " + ("one rigid body" if a.rigid_projectile else "deformable"), "angle_deg": ai.ANGLE_DEG, "speed_m_s": ai.SPEED,
                        "aim_x_m": aim, "start_m": list(start), "initial_ke_J": ke0},
         "dt_s": {"settle": dt_settle, "impact": sim.dt},
         "settle": {k: v for k, v in st.items() if k != "history"} | {"ns_per_particle_step": ns_settle},
@@ -281,7 +290,7 @@ def main(argv=None) -> int:
                    "energy_balance_relative": float(sim.energies["balance_relative"]), "crater": None},
         "relax_after_impact": {"time_s": relax["time_s"], "steps": relax["steps"], "wall_s": relax["wall_s"],
                                "rms_speed_m_s": relax["rms_speed_m_s"], "target_rms_m_s": ai.RELAX_SPEED,
-                               "projectile_position_m": [float(v) for v in c_end]},
+                               "projectile_position_m": [float(v) for v in c_end], "max_time_s": a.relax_max},
         "wall_total_s": st["wall_s"] + wall_imp + relax["wall_s"],
         "ke_series": {"t_s": t_s[::every].tolist(), "ke_J": ke_s[::every].tolist(),
                       "note": "translational kinetic energy of the projectile's centre of mass, t from the first contact"},
