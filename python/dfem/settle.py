@@ -270,6 +270,8 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         "deepest_wall_overlap_m": float(max(0.0, -vertices[..., 0].min(), vertices[..., 0].max() - scene.bed.width, -vertices[..., 1].min())),
         "max_overlap_fraction": float(sim.stats["max_depth_fraction_run"]),
         "engine_time_s": dict(sim.stats["times"]),
+        # at the last step: candidate pairs in the Verlet list, contact points, list builds in the run
+        "engine_contacts": {k: int(sim.stats[k]) for k in ("pairs", "contact_points", "builds")},
         "engine_memory_bytes": dict(sim.memory),
         "ns_per_grain_step": 1e9 * sum(sim.stats["times"].values()) / max(1, len(model.triangles) * sim.step_count),
         "energies": dict(sim.energies),
