@@ -5,9 +5,7 @@
 
 use rayon::prelude::*;
 
-use super::{ELEM_CHUNK, NODE_CHUNK, PAIR_CHUNK, RIGID, Simulation, Stats};
-use crate::config::Config;
-use crate::model::Model;
+use super::{ELEM_CHUNK, NODE_CHUNK, PAIR_CHUNK, RIGID, Simulation};
 use crate::contact::broad_phase::{BroadPhase, BuildInput};
 use crate::contact::law::PairLaw;
 use crate::contact::pipeline::{BodyInfo, ChunkOut, NarrowContext, ObstacleNow, ShapeInfo};
@@ -229,61 +227,36 @@ impl Simulation {
             None => Ok(()),
         }
     }
-}
 
-/// What the scatter reads of the simulation.
-#[derive(Clone, Copy)]
-pub(super) struct ScatterInput<'a> {
-    pub(super) model: &'a Model,
-    pub(super) config: &'a Config,
-    /// Node positions (m) and half-step velocities (m/s).
-    pub(super) x: &'a [Vec2],
-    pub(super) v: &'a [Vec2],
-    /// 1 / lumped mass (1/kg) and kind (FREE, RIGID, CONSTRAINED) of each node.
-    pub(super) inv_mass: &'a [f64],
-    pub(super) node_kind: &'a [u8],
-    /// Time increment, s, and the step's index.
-    pub(super) dt: f64,
-    pub(super) step: u64,
-    pub(super) n_obstacles: usize,
-}
-
-impl ContactStage {
-    /// Phase 5: writes the contact forces into `nf` (N; zeroed first, the element forces are
-    /// added to them after), point by point in pair order (serial, so the sums are the same
-    /// for any thread count; it runs beside the element pass, which it does not read), and
-    /// the bodies' dashpots spread as rigid motions. Returns the energy stored in the contact
-    /// springs, J, and the contact limit from the contact rows (s) on a step that sums them.
-    pub(super) fn scatter(&mut self, input: &ScatterInput, nf: &mut [Vec2], stats: &mut Stats) -> (f64, Option<f64>) {
-        let contact = self;
-        let ScatterInput { model: m, config: cfg, x, v, inv_mass, node_kind, dt, step, n_obstacles } = *input;
-        nf.fill(Vec2::zeros());
-        let mut contact_dynamic = None;
+    /// Phase 5: adds the contact forces to the nodes, point by point in pair order (serial, so
+    /// the sums are the same for any thread count), and the bodies' dashpots spread as
+    /// rigid motions. Returns the energy stored in the contact springs, J.
+    pub(super) fn scatter(&mut self) -> f64 {
         let (mut elastic, mut springs, mut damping_work_old) = (0.0, 0.0, 0.0);
         let mut count = 0;
         let mut max_depth = 0.0f64;
-        let mut max_frac = stats.max_depth_fraction_run;
-        for r in contact.reactions.iter_mut() {
+        let mut max_frac = self.stats.max_depth_fraction_run;
+        for r in self.contact.reactions.iter_mut() {
             *r = Vec2::zeros();
         }
-        let friction = cfg.effects.friction;
+        let friction = self.config.effects.friction;
         if friction {
-            contact.node_friction.fill(Vec2::zeros());
-            contact.obstacle_friction.clear();
-            contact.obstacle_friction.resize(n_obstacles, Vec2::zeros());
+            self.contact.node_friction.fill(Vec2::zeros());
+            self.contact.obstacle_friction.clear();
+            self.contact.obstacle_friction.resize(self.obstacles.len(), Vec2::zeros());
         }
-        let damping = cfg.effects.contact_damping;
+        let damping = self.config.effects.contact_damping;
         if damping {
-            contact.body_damping.fill((Vec2::zeros(), 0.0));
-            contact.node_damping.fill(Vec2::zeros());
+            self.contact.body_damping.fill((Vec2::zeros(), 0.0));
+            self.contact.node_damping.fill(Vec2::zeros());
         }
-        let rows = (step + 1) % cfg.dt_update_interval as u64 == 0;
+        let rows = (self.step + 1) % self.config.dt_update_interval as u64 == 0;
         if rows {
-            contact.contact_rows.fill(0.0);
+            self.contact.contact_rows.fill(0.0);
         }
-        let (nf, nfr, ofr, nd, bd) = (nf, &mut contact.node_friction, &mut contact.obstacle_friction, &mut contact.node_damping, &mut contact.body_damping);
-        let (cr, inv_mass, kind, v) = (&mut contact.contact_rows, inv_mass, node_kind, v);
-        for o in &contact.out[..contact.n_out] {
+        let (nf, nfr, ofr, nd, bd) = (&mut self.node_force, &mut self.contact.node_friction, &mut self.contact.obstacle_friction, &mut self.contact.node_damping, &mut self.contact.body_damping);
+        let (cr, inv_mass, kind, v) = (&mut self.contact.contact_rows, &self.inv_mass, &self.node_kind, &self.v);
+        for o in &self.contact.out[..self.contact.n_out] {
             max_frac = max_frac.max(o.max_depth_fraction);
             for c in &o.points {
                 let obstacle = c.b & OBSTACLE_BIT != 0;
@@ -321,7 +294,7 @@ impl ContactStage {
                             let d = c.on_a.w[k] * local;
                             nd[n] += d;
                             nf[n] += d;
-                            damping_work_old -= dt * d.dot(&v[n]);
+                            damping_work_old -= self.dt * d.dot(&v[n]);
                         }
                     }
                 }
@@ -335,7 +308,7 @@ impl ContactStage {
                 }
                 if obstacle {
                     let o = (c.b & !OBSTACLE_BIT) as usize;
-                    contact.reactions[o] -= c.force();
+                    self.contact.reactions[o] -= c.force();
                     if tangential {
                         ofr[o] += c.ft;
                     }
@@ -351,7 +324,7 @@ impl ContactStage {
                                 let d = c.on_b.w[k] * local;
                                 nd[n] -= d;
                                 nf[n] -= d;
-                                damping_work_old += dt * d.dot(&v[n]);
+                                damping_work_old += self.dt * d.dot(&v[n]);
                             }
                         }
                     }
@@ -360,11 +333,11 @@ impl ContactStage {
                     // The bodies' dashpot, less the local one's reaction (see `contact::damping`).
                     let fd = c.damping_force() - c.fn_local;
                     if fd != 0.0 {
-                        let a = &mut bd[m.elem_body[c.a as usize] as usize];
+                        let a = &mut bd[self.model.elem_body[c.a as usize] as usize];
                         a.0 += fd * c.normal;
                         a.1 += fd * c.arm_a;
                         if c.b & OBSTACLE_BIT == 0 {
-                            let b = &mut bd[m.elem_body[c.b as usize] as usize];
+                            let b = &mut bd[self.model.elem_body[c.b as usize] as usize];
                             b.0 -= fd * c.normal;
                             b.1 -= fd * c.arm_b;
                         }
@@ -377,12 +350,12 @@ impl ContactStage {
             }
         }
         // Forces on disk grains, spread over their nodes as a rigid motion (see `contact::circle`).
-        for o in &contact.out[..contact.n_out] {
+        for o in &self.contact.out[..self.contact.n_out] {
             for d in &o.on_disks {
-                let info = &contact.body_info[d.body as usize];
-                for &n in m.body_nodes(d.body as usize) {
+                let info = &self.contact.body_info[d.body as usize];
+                for &n in self.model.body_nodes(d.body as usize) {
                     let n = n as usize;
-                    let share = |f: Vec2, tau: f64| rigid_share(m.mass[n], x[n], info, f, tau);
+                    let share = |f: Vec2, tau: f64| rigid_share(self.model.mass[n], self.x[n], info, f, tau);
                     let fr = share(d.friction, d.torque);
                     nf[n] += share(d.normal, 0.0) + fr;
                     if friction {
@@ -392,14 +365,14 @@ impl ContactStage {
                         let l = share(d.local, 0.0);
                         nd[n] += l;
                         nf[n] += l;
-                        damping_work_old -= dt * l.dot(&v[n]);
+                        damping_work_old -= self.dt * l.dot(&v[n]);
                     }
                 }
             }
         }
         if damping {
             // The dashpots' forces on each body, spread over its nodes as a rigid motion.
-            let (m, x, bodies) = (m, x, &contact.body_info);
+            let (m, x, bodies) = (&self.model, &self.x, &self.contact.body_info);
             for (b, &(f, tau)) in bd.iter().enumerate() {
                 if f == Vec2::zeros() && tau == 0.0 {
                     continue;
@@ -410,21 +383,21 @@ impl ContactStage {
                     let d = rigid_share(m.mass[n], x[n], info, f, tau);
                     nd[n] += d;
                     nf[n] += d;
-                    damping_work_old -= dt * d.dot(&v[n]);
+                    damping_work_old -= self.dt * d.dot(&v[n]);
                 }
             }
         }
         if rows {
-            let row = contact.contact_rows.iter().fold(0.0f64, |a, &b| a.max(b));
-            let zl = if damping { cfg.local_damping } else { 0.0 };
-            contact_dynamic = Some(if row > 0.0 { 2.0 / row.sqrt() * ((1.0 + zl * zl).sqrt() - zl) } else { f64::INFINITY });
+            let row = self.contact.contact_rows.iter().fold(0.0f64, |a, &b| a.max(b));
+            let zl = if damping { self.config.local_damping } else { 0.0 };
+            self.contact_dynamic = if row > 0.0 { 2.0 / row.sqrt() * ((1.0 + zl * zl).sqrt() - zl) } else { f64::INFINITY };
         }
-        contact.spring_energy = springs;
-        contact.damping_work_old = damping_work_old;
-        stats.contact_points = count;
-        stats.max_depth = max_depth;
-        stats.max_depth_run = stats.max_depth_run.max(max_depth);
-        stats.max_depth_fraction_run = max_frac;
-        (elastic, contact_dynamic)
+        self.contact.spring_energy = springs;
+        self.contact.damping_work_old = damping_work_old;
+        self.stats.contact_points = count;
+        self.stats.max_depth = max_depth;
+        self.stats.max_depth_run = self.stats.max_depth_run.max(max_depth);
+        self.stats.max_depth_fraction_run = max_frac;
+        elastic
     }
 }

@@ -5,8 +5,6 @@
 use rayon::prelude::*;
 
 use super::{ELEM_CHUNK, NODE_CHUNK, Simulation};
-use crate::config::Config;
-use crate::model::Model;
 use crate::element::{ElasticConstants, Element, ElementLaw, ElementOptions};
 use crate::error::Failure;
 use crate::math::Vec2;
@@ -97,31 +95,31 @@ fn stress_strain<E: Element<N>, const N: usize>(el: &E, x: &[Vec2], c: &[Elastic
     el.stress_strain(&el.nodes().map(|n| x[n as usize]), &c[el.material() as usize], law)
 }
 
-impl ElementStage {
-    /// Phase 1: every deformable element's forces into its slots, at positions `x` (m) and
-    /// half-step velocities `v` (m/s). Returns the strain and hourglass energies, J, or the
-    /// first failure in element order.
-    pub(super) fn pass(&mut self, m: &Model, config: &Config, (x, v): (&[Vec2], &[Vec2]), pool: &rayon::ThreadPool) -> Result<(f64, f64), Failure> {
-        let e = &config.effects;
+impl Simulation {
+    /// Phase 1: every deformable element's forces into its slots. Returns the strain and
+    /// hourglass energies, J, or the first failure in element order.
+    pub(super) fn element_pass(&mut self) -> Result<(f64, f64), Failure> {
+        let m = &self.model;
+        let e = &self.config.effects;
         let opts = ElementOptions {
-            law: config.element_law,
-            bulk_linear: config.bulk_viscosity_linear,
-            bulk_quadratic: config.bulk_viscosity_quadratic,
+            law: self.config.element_law,
+            bulk_linear: self.config.bulk_viscosity_linear,
+            bulk_quadratic: self.config.bulk_viscosity_quadratic,
             bulk_viscosity: e.bulk_viscosity,
             hourglass: e.hourglass,
-            min_jacobian: config.min_jacobian,
+            min_jacobian: self.config.min_jacobian,
         };
-        let xv = (x, v);
+        let xv = (&self.x[..], &self.v[..]);
         let nt = m.tris.len();
-        let st = self;
+        let st = &mut self.elements;
         let deformable = &st.deformable;
         let (tri_f, quad_f) = st.slot_force.split_at_mut(3 * nt);
         let (tri_v, quad_v) = st.slot_visc.split_at_mut(3 * nt);
         let quad_h = &mut st.quad_hg_visc;
-        let hourglass_damping = e.hourglass && config.hourglass_damping > 0.0;
+        let hourglass_damping = e.hourglass && self.config.hourglass_damping > 0.0;
         let (tri_sums, quad_sums) = (&mut st.tri_sums, &mut st.quad_sums);
         let c = &m.constants;
-        pool.install(|| {
+        self.pool.install(|| {
             tri_f.par_chunks_mut(3 * ELEM_CHUNK).zip(tri_v.par_chunks_mut(3 * ELEM_CHUNK)).zip(tri_sums.par_iter_mut()).enumerate().for_each(
                 |(ci, ((fs, vs), sum))| {
                     let first = ci * ELEM_CHUNK;
@@ -140,7 +138,7 @@ impl ElementStage {
                 });
         });
         let (mut strain, mut hourglass) = (0.0, 0.0);
-        for s in st.tri_sums.iter().chain(st.quad_sums.iter()) {
+        for s in self.elements.tri_sums.iter().chain(self.elements.quad_sums.iter()) {
             if let Some(f) = s.failure {
                 return Err(f);
             }
@@ -149,10 +147,8 @@ impl ElementStage {
         }
         Ok((strain, hourglass))
     }
-}
 
-impl Simulation {
-    /// Phase 2: adds to each node's contact force the sum of its element slots (in a fixed order).
+    /// Phase 2: each node's force, the sum of its element slots (in a fixed order).
     pub(super) fn gather(&mut self) {
         let m = &self.model;
         let slots = &self.elements.slot_force;
@@ -165,7 +161,7 @@ impl Simulation {
                     for &slot in &m.node_slots[lo..hi] {
                         s += slots[slot as usize];
                     }
-                    *f += s;
+                    *f = s;
                 }
             });
         });

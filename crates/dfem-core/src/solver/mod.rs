@@ -1,16 +1,13 @@
 //! The simulation: its state, and one explicit step as eight phases over the
 //! stages that each own one concern.
 //!
-//! One step at time `t_n` (central difference, velocities at half steps), in the order
-//! 3, 4, then 1 beside 5, then 2:
+//! One step at time `t_n` (central difference, velocities at half steps):
 //! 1. element forces at `x_n` (parallel over elements, per-element blocks: [`elements`]);
-//! 2. gather of the blocks per node, added to the contact forces (deterministic for any
-//!    thread count);
+//! 2. gather of the blocks per node (deterministic for any thread count);
 //! 3. contact shapes, Verlet list rebuilt only when something moved more than half the
 //!    skin ([`contact_stage`]);
 //! 4. narrow phase and force law per candidate pair (parallel), friction history updated;
-//! 5. contact forces summed per node in pair order (serial, so sums are reproducible; it
-//!    runs on one thread while the others compute the element forces);
+//! 5. contact forces added to the nodes in pair order (serial, so sums are reproducible);
 //! 6. `v_{n+1/2} = v_{n-1/2} + dt a_n`, `x_{n+1} = x_n + dt v_{n+1/2}` into spare buffers,
 //!    checked (finite, speed), rigid bodies and prescribed velocities applied ([`integrate`]);
 //! 7. the energy ledger (work by the trapezoid rule with both half-step velocities: [`ledger`]);
@@ -40,7 +37,7 @@ use crate::rigid::RigidBodies;
 use crate::time_step::StableStep;
 
 pub(crate) use checkpoint::RestoredState;
-use contact_stage::{ContactStage, ScatterInput};
+use contact_stage::ContactStage;
 use elements::ElementStage;
 use integrate::Integrator;
 use ledger::{Ledger, Stored};
@@ -69,8 +66,7 @@ pub struct PhaseTimes {
     pub broad_phase: f64,
     /// Manifolds and the force law.
     pub narrow_phase: f64,
-    /// Contact force scatter: what it adds beyond the element pass it runs beside (all of
-    /// it on one thread).
+    /// Contact force scatter.
     pub scatter: f64,
     /// Time integration and checks.
     pub integration: f64,
@@ -197,6 +193,12 @@ impl Simulation {
         }
         let dt = self.dt;
 
+        // 1-2. Element forces, gathered per node.
+        let clock = Instant::now();
+        let (strain, hourglass) = self.element_pass().map_err(|f| self.fail(f))?;
+        self.gather();
+        self.stats.times.elements += clock.elapsed().as_secs_f64();
+
         // 3. Contact shapes and the Verlet list.
         let clock = Instant::now();
         self.broad_phase();
@@ -206,45 +208,12 @@ impl Simulation {
         let clock = Instant::now();
         let contacts = self.narrow_phase();
         self.stats.times.narrow_phase += clock.elapsed().as_secs_f64();
-
-        // 1 and 5. The element forces beside the serial scatter of the contact forces (each
-        // reads only the positions and velocities), then 2, their gather onto the nodes. An
-        // element's failure comes first, as if the element pass had run alone before.
-        let clock = Instant::now();
-        let (elements, scattered) = {
-            let input = ScatterInput {
-                model: &self.model,
-                config: &self.config,
-                x: &self.x,
-                v: &self.v,
-                inv_mass: &self.inv_mass,
-                node_kind: &self.node_kind,
-                dt,
-                step: self.step,
-                n_obstacles: self.obstacles.len(),
-            };
-            let (stage, contact, nf, stats, pool) = (&mut self.elements, &mut self.contact, &mut self.node_force, &mut self.stats, &*self.pool);
-            let scatter = contacts.is_ok();
-            rayon::join(
-                || {
-                    let own = Instant::now();
-                    (stage.pass(input.model, input.config, (input.x, input.v), pool), own.elapsed().as_secs_f64())
-                },
-                || scatter.then(|| contact.scatter(&input, nf, stats)),
-            )
-        };
-        let ((element_result, element_time), together) = (elements, clock.elapsed().as_secs_f64());
-        // The scatter's share: what it adds beyond the element pass it ran beside.
-        self.stats.times.scatter += (together - element_time).max(0.0);
-        let (strain, hourglass) = element_result.map_err(|f| self.fail(f))?;
         contacts.map_err(|f| self.fail(f))?;
-        let (contact_elastic, contact_dynamic) = scattered.expect("the contact forces, scattered after a narrow phase that did not fail");
-        if let Some(limit) = contact_dynamic {
-            self.contact_dynamic = limit;
-        }
+
+        // 5. Scatter.
         let clock = Instant::now();
-        self.gather();
-        self.stats.times.elements += element_time + clock.elapsed().as_secs_f64();
+        let contact_elastic = self.scatter();
+        self.stats.times.scatter += clock.elapsed().as_secs_f64();
 
         // 6. Integrate, with the work of this step's forces with the old and new
         // half-step velocities.
