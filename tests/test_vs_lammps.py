@@ -123,15 +123,23 @@ def test_disk_resting_on_the_floor_carries_its_weight_at_the_hertz_overlap(lammp
     bed.close()
 
 
-def test_sliding_sphere_ends_rolling_at_five_sevenths(lammps):
-    # Coulomb friction on the floor spins the disk up until it rolls: v = 5/7 v0 for a sphere's inertia
-    bed = lammps.LammpsBed(0.2, D, GRAIN, friction=0.84, restitution=0.5, gravity=9.81)
+@pytest.mark.parametrize("inertia, factor", [("sphere", 0.4), ("disc", 0.5)])
+def test_sliding_particle_ends_rolling_at_the_speed_its_inertia_gives(lammps, inertia, factor):
+    # Coulomb friction on the floor spins the particle up until it rolls: v = v0 / (1 + I / (m r^2)),
+    # 5/7 v0 for a sphere's inertia, 2/3 v0 for a disc's (``fix nve/sphere disc``)
+    bed = lammps.LammpsBed(0.2, D, GRAIN, friction=0.84, restitution=0.5, gravity=9.81, inertia=inertia)
+    assert bed.inertia_factor == factor
     bed.add_atoms(np.array([[0.02, 0.5 * D]]), D, GRAIN.density, velocity=np.array([[0.1, 0.0]]))
     bed.run(int(3 * 2 * 0.1 / (7 * 0.84 * 9.81) / bed.dt))
     a = bed.arrays()
-    assert a["v"][0, 0] == pytest.approx(5.0 / 7.0 * 0.1, rel=0.02)
+    assert a["v"][0, 0] == pytest.approx(0.1 / (1.0 + factor), rel=0.02)
     assert -a["omega"][0] * 0.5 * D == pytest.approx(a["v"][0, 0], rel=0.02)  # rolling without slip
     bed.close()
+
+
+def test_an_unknown_inertia_is_refused_with_what_is_allowed():
+    with pytest.raises(ValueError, match="'sphere'.*'disc'"):
+        lb.LammpsBed(0.2, D, GRAIN, friction=0.84, restitution=0.5, inertia="cube")
 
 
 def test_disk_touch_height_is_the_tangent_height():
