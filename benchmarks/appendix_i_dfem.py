@@ -252,7 +252,7 @@ def main(argv=None) -> int:
             if len(rows) % 200 == 0:
                 print(f"  impact t = {t * 1e3:.1f} ms  KE/KE0 {ke / ke0:.2e}  ({wall_imp:.0f} s wall)", flush=True)
     imp_steps = sim.step_count - s0
-    relax = settle(sim, n, ai.RELAX_SPEED, a.relax_max, chunk_time=min(5e-3, max(a.relax_max, 1e-4)), min_time=0.0)
+    relax = settle(sim, n, ai.RELAX_SPEED, a.relax_max, chunk_time=min(5e-3, a.relax_max), min_time=0.0)
     print(f"relaxed {relax['time_s']:.3f} s more ({relax['wall_s']:.0f} s wall) to rms grain speed {relax['rms_speed_m_s']:.2e} m/s", flush=True)
     x, after = profile(sim, n, r, a.width, a.triangles, max_speed=0.05)
     c_end = projectile()[0]

@@ -17,6 +17,7 @@ benchmarks/results/engine_small_bed.json.
 """
 
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -62,7 +63,7 @@ def small_bed_rounds(rounds: int, duration: float = 0.03) -> int:
     ns = {t: [r["ns_per_grain_step"] for r in runs if r["threads"] == t] for t in (1, 2)}
     med = {t: statistics.median(v) for t, v in ns.items()}
     out = {"what": f"impact on the shipped small bed, 30 deg, 5 m/s, {duration * 1e3:g} ms; engine ns per grain-step",
-           "machine": {"cpu_count": __import__("os").cpu_count(), "platform": platform.platform()},
+           "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform()},
            "rounds": rounds, "runs": runs,
            "median_ns_per_grain_step": {str(t): m for t, m in med.items()},
            "range_ns_per_grain_step": {str(t): [min(v), max(v)] for t, v in ns.items()},

@@ -17,3 +17,20 @@ def test_a_maximum_duration_is_shown_as_a_bound():
     bounded, exact = _line(True), _line(False)
     assert "t = 0.1000/<= 0.5000 s" in bounded and "ETA <= " in bounded
     assert "<=" not in exact and "t = 0.1000/0.5000 s" in exact and "ETA " in exact
+
+
+def test_an_interruptible_turns_a_stop_signal_into_a_request_and_restores_the_handlers_each_time():
+    import os
+    import signal
+
+    from dfem.progress import Interruptible
+
+    before = signal.getsignal(signal.SIGTERM)
+    stop = Interruptible()
+    for _ in range(2):  # one instance, entered twice
+        with stop:
+            assert signal.getsignal(signal.SIGTERM) is not before
+            os.kill(os.getpid(), signal.SIGTERM)
+            assert stop.requested and stop.signum == signal.SIGTERM
+        assert signal.getsignal(signal.SIGTERM) is before
+        stop.requested = False

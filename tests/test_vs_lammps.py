@@ -127,12 +127,14 @@ def test_disk_resting_on_the_floor_carries_its_weight_at_the_hertz_overlap(lammp
 def test_sliding_particle_ends_rolling_at_the_speed_its_inertia_gives(lammps, inertia, factor):
     # Coulomb friction on the floor spins the particle up until it rolls: v = v0 / (1 + I / (m r^2)),
     # 5/7 v0 for a sphere's inertia, 2/3 v0 for a disc's (``fix nve/sphere disc``)
-    bed = lammps.LammpsBed(0.2, D, GRAIN, friction=0.84, restitution=0.5, gravity=9.81, inertia=inertia)
+    v0, mu, g = 0.1, 0.84, 9.81
+    bed = lammps.LammpsBed(0.2, D, GRAIN, friction=mu, restitution=0.5, gravity=g, inertia=inertia)
     assert bed.inertia_factor == factor
-    bed.add_atoms(np.array([[0.02, 0.5 * D]]), D, GRAIN.density, velocity=np.array([[0.1, 0.0]]))
-    bed.run(int(3 * 2 * 0.1 / (7 * 0.84 * 9.81) / bed.dt))
+    bed.add_atoms(np.array([[0.02, 0.5 * D]]), D, GRAIN.density, velocity=np.array([[v0, 0.0]]))
+    slip = v0 * factor / ((1.0 + factor) * mu * g)  # time until it rolls: friction mu m g decelerates and spins it
+    bed.run(int(3 * slip / bed.dt))
     a = bed.arrays()
-    assert a["v"][0, 0] == pytest.approx(0.1 / (1.0 + factor), rel=0.02)
+    assert a["v"][0, 0] == pytest.approx(v0 / (1.0 + factor), rel=0.02)
     assert -a["omega"][0] * 0.5 * D == pytest.approx(a["v"][0, 0], rel=0.02)  # rolling without slip
     bed.close()
 

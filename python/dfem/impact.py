@@ -53,7 +53,7 @@ from .analysis.track import Track
 from .projectile import Launch, ballistic_state, impact_gravity, launch, mesh, outline
 from .scene import Scene, from_toml, to_toml
 from .settle import rms_speed
-from .simulation import (bin_obstacles, contact_penalty_scale, file_kept_on_stop, make_simulation, next_frame_time,
+from .simulation import (bin_obstacles, contact_penalty_scale, engine_summary, file_kept_on_stop, make_simulation, next_frame_time,
                          record_frame, resumed_scene, set_grains_rigid, started)
 
 REST_FACTOR = class_defaults.CLASS_REST_FROUDE  # of sqrt(g r): the analysis' "at rest"
@@ -474,12 +474,7 @@ def _impact_summary(scene: Scene, sim: _core.Simulation, track: dict, plan: Laun
         "dt_s": sim.dt,
         "stable_step": dict(sim.stable_step),
         "energy_balance_relative": history_balance,
-        "max_overlap_fraction": float(sim.stats["max_depth_fraction_run"]),
         # the contact stiffness the impact ran with, as a multiple of 0.1 E t (simulation.contact_penalty_scale)
         "penalty_scale": penalty,
-        "engine_time_s": dict(sim.stats["times"]),
-        # at the last step: candidate pairs in the Verlet list, contact points, list builds in the run
-        "engine_contacts": {k: int(sim.stats[k]) for k in ("pairs", "contact_points", "builds")},
-        "engine_memory_bytes": dict(sim.memory),
-        "energies": dict(sim.energies),
+        **engine_summary(sim),
     }

@@ -121,9 +121,10 @@ class Interruptible:
     def __init__(self):
         self.requested = False
         self.signum = None
-        self._installed = _handlers({sig: self._handler for sig in STOP_SIGNALS})
+        self._installed = None
 
     def __enter__(self):
+        self._installed = _handlers({sig: self._handler for sig in STOP_SIGNALS})
         self._installed.__enter__()
         return self
 

@@ -34,7 +34,7 @@ from .io import RunWriter, check_resumable, open_run, repair_truncated
 from .model import ModelInfo
 from .progress import Interruptible, Progress
 from .scene import SETTLE_CHECK_INTERVAL, Scene, from_toml, to_toml
-from .simulation import (bin_obstacles, file_kept_on_stop, gravity_rows, make_simulation, material_rows, next_frame_time,
+from .simulation import (bin_obstacles, engine_summary, file_kept_on_stop, gravity_rows, make_simulation, material_rows, next_frame_time,
                          record_frame, resumed_scene, set_grains_rigid, started)
 
 CHECK_INTERVAL = SETTLE_CHECK_INTERVAL  # s, how often the rest test looks at the bed
@@ -268,13 +268,8 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         # overlaps of a fraction of a micron do not count.
         "grains_outside_bin": int(((centroids[:, 0] < 0.0) | (centroids[:, 0] > scene.bed.width) | (centroids[:, 1] < 0.0)).sum()),
         "deepest_wall_overlap_m": float(max(0.0, -vertices[..., 0].min(), vertices[..., 0].max() - scene.bed.width, -vertices[..., 1].min())),
-        "max_overlap_fraction": float(sim.stats["max_depth_fraction_run"]),
-        "engine_time_s": dict(sim.stats["times"]),
-        # at the last step: candidate pairs in the Verlet list, contact points, list builds in the run
-        "engine_contacts": {k: int(sim.stats[k]) for k in ("pairs", "contact_points", "builds")},
-        "engine_memory_bytes": dict(sim.memory),
+        **engine_summary(sim),
         "ns_per_grain_step": 1e9 * sum(sim.stats["times"].values()) / max(1, len(model.triangles) * sim.step_count),
-        "energies": dict(sim.energies),
         "rms_grain_speed_m_s": rms_speed(sim, masses, scene.bed.width),
     }
     writer.write_summary(summary)

@@ -226,6 +226,20 @@ def next_frame_time(t: float, next_frame: float, interval: float) -> float:
     return next_frame + interval * max(1, math.floor((t - next_frame) / interval) + 1)
 
 
+def engine_summary(sim: _core.Simulation) -> dict:
+    """The engine's part of a run summary: deepest overlap over the smaller inradius, wall time
+    per phase (s), at the last step the candidate pairs, contact points and the run's list
+    builds, memory by part (bytes), and the energy ledger (J)."""
+    st = sim.stats
+    return {
+        "max_overlap_fraction": float(st["max_depth_fraction_run"]),
+        "engine_time_s": dict(st["times"]),
+        "engine_contacts": {k: int(st[k]) for k in ("pairs", "contact_points", "builds")},
+        "engine_memory_bytes": dict(sim.memory),
+        "energies": dict(sim.energies),
+    }
+
+
 @contextmanager
 def file_kept_on_stop(writer, sim: _core.Simulation, write_checkpoint: Callable[[int], None],
                       write_frame: Callable[[], int], flush: Callable[[], None] = lambda: None) -> Iterator[None]:
