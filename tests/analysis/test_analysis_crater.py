@@ -35,6 +35,26 @@ def test_a_projectile_that_never_enters_has_zero_depth(synth):
     assert transient_crater_depth(track, lambda x: 0.0 * x).depth == 0.0
 
 
+def test_a_disk_falling_beside_the_bin_is_not_in_a_crater(synth):
+    """A 6 mm dive at x = 0.05, then a flight over the wall at x = 0.08 and a fall to 30 mm
+    below the surface beside the bin: the crater is the dive, not the fall."""
+    dive = parabolic_dive(synth.RADIUS, 0.006)
+    t = np.concatenate([dive.time, 1.0 + np.linspace(0.001, 0.5, 500)])
+    x = np.concatenate([dive.position[:, 0], 0.1 + 0.1 * (t[dive.time.size:] - 1.0)])
+    bottom = np.concatenate([dive.position[:, 1] - synth.RADIUS, np.linspace(0.002, -0.030, 500)])
+    pos = np.column_stack([x, bottom + synth.RADIUS])
+    track = Track(t, pos, np.gradient(pos, t, axis=0), np.zeros_like(t),
+                  np.concatenate([dive.in_contact, np.zeros(500, bool)]), np.zeros_like(pos), synth.RADIUS)
+    flat = lambda x: 0.0 * x  # noqa: E731
+    assert transient_crater_depth(track, flat).depth == pytest.approx(0.030)  # counted everywhere
+    over_bed = transient_crater_depth(track, flat, x_range=(0.0, 0.08))
+    assert over_bed.depth == pytest.approx(0.006, rel=1e-9) and over_bed.time == pytest.approx(0.5)
+    # Up to a decision before the flight, the same dive.
+    assert transient_crater_depth(track.until(0.9), flat).depth == pytest.approx(0.006, rel=1e-9)
+    never = transient_crater_depth(track, flat, x_range=(1.0, 2.0))
+    assert never.depth == 0.0 and never.index == -1 and np.isnan(never.time)
+
+
 def test_surface_crater_depth_from_frames(synth):
     a = synth.LEG
     v, bounds = synth.jittered_bed(20, 6, seed=1)

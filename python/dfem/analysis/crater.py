@@ -3,7 +3,9 @@
 The transient crater depth (TCD) is "the deepest point to exist in the crater
 during the impact event". dfem takes it as the deepest the projectile's bottom
 (centre y - radius) gets below the *pre-impact* surface under its centre, over
-the whole track; zero if it never goes below.
+the track up to the impact's decision (a ricochet's later landing is another
+crater) and only while the centre is over the bed (a disk that flew over a wall
+and falls beside the bin is not in a crater); zero if it never goes below.
 """
 
 from __future__ import annotations
@@ -25,16 +27,23 @@ class CraterDepth(NamedTuple):
     index: int
 
 
-def transient_crater_depth(track, surface):
+def transient_crater_depth(track, surface, x_range=None):
     """Deepest penetration of the projectile's bottom below the pre-impact surface.
 
-    track : Track. surface : pre-impact surface, SurfaceProfile, callable h(x)
-        or (x, y) arrays, metres.
-    Returns CraterDepth (depth 0 and index of the lowest approach if it never
-    goes below the surface).
+    track : Track (pass ``track.until(decided_at)`` to stop at the class's decision).
+    surface : pre-impact surface, SurfaceProfile, callable h(x) or (x, y) arrays, metres.
+    x_range : (x_lo, x_hi), metres, where the surface exists (the bin's width): samples
+        with the centre outside are not in a crater (default: every sample counts).
+    Returns CraterDepth (depth 0 and index of the lowest approach over the bed if it
+    never goes below the surface; NaN time and x and index -1 if it is never over it).
     """
     d = penetration(track, surface)
+    if x_range is not None:
+        x = track.position[:, 0]
+        d = np.where((x >= x_range[0]) & (x <= x_range[1]), d, -np.inf)
     i = int(np.argmax(d))
+    if not np.isfinite(d[i]):
+        return CraterDepth(0.0, float("nan"), float("nan"), -1)
     return CraterDepth(max(0.0, float(d[i])), float(track.time[i]), float(track.position[i, 0]), i)
 
 

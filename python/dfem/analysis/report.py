@@ -292,7 +292,7 @@ def _compute(record, only, threshold=None, threshold_source=None):
         }
 
     if "crater" in sections:
-        tcd = transient_crater_depth(record.track, surface_pre)
+        tcd = transient_crater_depth(record.track.until(record.decided_at), surface_pre, record.bin_bounds[:2])
         frames = list(record.frames) + [(float(record.track.time[-1]), record.vertices_post)]
         window = (impact_x - 4 * r, impact_x + 8 * r) if math.isfinite(impact_x) else None
         scd = surface_crater_depth(record.vertices_pre, frames, record.bin_bounds, window)
