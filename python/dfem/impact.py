@@ -437,7 +437,10 @@ def _impact_summary(scene: Scene, sim: _core.Simulation, track: dict, plan: Laun
     angle_in = math.degrees(math.atan2(-v_in[1], v_in[0]))
     tr = Track(np.asarray(track["time"]), pos, vel, np.asarray(track["spin"]), contact,
                np.asarray(track["contact_force"]), r)
-    cls = classify_impact(tr, pre_surface, gravity=max(g, 1e-12), rest_time=scene.run.rest_time, left_bin=reason == LEFT_BIN)
+    bed_x = (0.0, scene.bed.width)
+    cls = classify_impact(tr, pre_surface, gravity=max(g, 1e-12), rest_time=scene.run.rest_time, left_bin=reason == LEFT_BIN,
+                          bed_x=bed_x)
+    over_bed = (pos[:, 0] >= bed_x[0]) & (pos[:, 0] <= bed_x[1])
     history_balance = float(sim.energies.get("balance_relative", float("nan")))
     return {
         "kind": "impact",
@@ -465,8 +468,9 @@ def _impact_summary(scene: Scene, sim: _core.Simulation, track: dict, plan: Laun
         "final_velocity_m_s": [float(vel[-1, 0]), float(vel[-1, 1])],
         "final_position_m": [float(pos[-1, 0]), float(pos[-1, 1])],
         # below the pre-impact free surface under the disk's centre (the same zero as crater_depth_m
-        # and the analysis' transient crater depth), not clamped at zero
-        "deepest_bottom_below_surface_m": float(np.max(pre_surface(pos[:, 0]) - (pos[:, 1] - r))),
+        # and the analysis' transient crater depth: over the bed only), not clamped at zero
+        "deepest_bottom_below_surface_m": (float(np.max((pre_surface(pos[:, 0]) - (pos[:, 1] - r))[over_bed]))
+                                           if over_bed.any() else None),
         "stop_reason": reason,
         "simulated_time_s": sim.time,
         "steps": sim.step_count,

@@ -51,6 +51,11 @@ def test_a_disk_falling_beside_the_bin_is_not_in_a_crater(synth):
     assert over_bed.depth == pytest.approx(0.006, rel=1e-9) and over_bed.time == pytest.approx(0.5)
     # Up to a decision before the flight, the same dive.
     assert transient_crater_depth(track.until(0.9), flat).depth == pytest.approx(0.006, rel=1e-9)
+    # The classifier's crater depth (the impact summary's) follows the same rule.
+    from dfem.analysis.classify import classify_impact
+
+    assert classify_impact(track, flat).max_depth == pytest.approx(0.030)
+    assert classify_impact(track, flat, bed_x=(0.0, 0.08)).max_depth == pytest.approx(0.006, rel=1e-9)
     never = transient_crater_depth(track, flat, x_range=(1.0, 2.0))
     assert never.depth == 0.0 and never.index == -1 and np.isnan(never.time)
 

@@ -138,7 +138,7 @@ class ImpactClass(NamedTuple):
     no contact). escaped : bool, left the crater. at_rest : bool. flights :
     tuple of Flight. n_hops : int. longest_flight : float, m. final_offset :
     float, m, |x_end - x_d|, x_d the centre x at the deepest sample. max_depth :
-    float, m, max d (the transient crater depth). impact_x : float, m, centre x
+    float, m, max d after the first contact with the centre over the bed (the transient crater depth). impact_x : float, m, centre x
     at first contact (x0). reason : str, why the label (for ``unresolved``: what
     is missing). provisional : str, the class the motion so far points to (the
     label itself when resolved). travel : float, m, x_end - x0. n_separations :
@@ -224,7 +224,7 @@ def classify_impact(track, surface, gravity=defaults.GRAVITY,
                     flight_samples=defaults.CLASS_FLIGHT_SAMPLES,
                     hop_rise=defaults.CLASS_HOP_RISE,
                     rest_time=defaults.CLASS_REST_TIME,
-                    left_bin=False):
+                    left_bin=False, bed_x=None):
     """Classify one impact from its track (rules and thresholds in the module doc).
 
     track : Track. surface : pre-impact surface height, SurfaceProfile,
@@ -232,6 +232,8 @@ def classify_impact(track, surface, gravity=defaults.GRAVITY,
     Length thresholds are multiples of the radius, speeds of sqrt(g r);
     flight_samples : samples; rest_time : s, how long the rest must hold at the
     end of the track. left_bin : the record ended because the disk left the bin.
+    bed_x : (x_lo, x_hi), metres, where the bed is (the bin's width): the crater depth
+    (``max_depth``) counts only samples with the centre over it (default: every sample).
     Returns ImpactClass; ``label == "unresolved"`` (with ``reason``) when the
     record ended before the class was decided.
     """
@@ -249,6 +251,7 @@ def classify_impact(track, surface, gravity=defaults.GRAVITY,
                            f"{-d[-1] / r:.3g} r above the surface)", NO_CONTACT)
     i0 = int(contact[0])
     i_d = i0 + int(np.argmax(d[i0:]))
+    over_bed = d if bed_x is None else np.where((x >= bed_x[0]) & (x <= bed_x[1]), d, -np.inf)
     fl, n_sep = _flights(track, d, i0, flight_samples)
 
     def is_ricochet(f):
@@ -313,7 +316,7 @@ def classify_impact(track, surface, gravity=defaults.GRAVITY,
         n_hops=int(n_hops),
         longest_flight=max((f.travel for f in fl), default=0.0),
         final_offset=final_offset,
-        max_depth=max(0.0, float(d[i0:].max())),
+        max_depth=max(0.0, float(over_bed[i0:].max())),
         impact_x=float(x[i0]),
         reason=reason,
         provisional=provisional,

@@ -282,7 +282,7 @@ def _compute(record, only, threshold=None, threshold_source=None):
 
     if "class" in sections:
         cls = classify_impact(record.track.until(record.decided_at), surface_pre, gravity=record.gravity,
-                              rest_time=record.rest_time, left_bin=record.left_bin)
+                              rest_time=record.rest_time, left_bin=record.left_bin, bed_x=record.bin_bounds[:2])
         out["class"] = cls
         m["class"] = {
             "label": cls.label, "escaped_crater": cls.escaped, "at_rest": cls.at_rest, "n_hops": cls.n_hops,
