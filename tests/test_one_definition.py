@@ -11,7 +11,7 @@ from dfem.analysis import measure
 from dfem.analysis.geometry import free_surface_profile
 from dfem.cli import packaged_small_bed
 from dfem.impact import impact
-from dfem.projectile import mesh_mass_properties
+from dfem.projectile import lumped_inertia, mesh_mass_properties
 from dfem.records import impact_record
 from dfem.scene import from_dict, from_toml
 from dfem.settle import settle
@@ -51,6 +51,23 @@ def test_the_disk_mass_and_inertia_are_its_meshs_and_the_engines():
     sim = _core.Simulation(nodes, materials=[[rho, 4.5e9, 0.2]], body_material=[0], quads=quads)
     m_engine, i_engine, _ = sim.body_properties(0)
     assert mass == pytest.approx(m_engine, rel=1e-12) and inertia == pytest.approx(i_engine, rel=1e-12)
+
+
+def test_a_deformable_disk_turns_with_its_lumped_inertia():
+    """The engine's kinetic energy of the deformable disk spun rigidly is J w^2 / 2 with J the
+    lumped nodes' moment (lumped_inertia), not the polygon's exact moment (a rigid body's)."""
+    r, rho, w = 0.5 * 16.15e-3, 2500.0, 10.0
+    nodes, quads = _core.disk_mesh((0.01, 0.02), r, 0)
+    _, exact, _ = mesh_mass_properties(nodes, quads, rho, 0.5)
+    j = lumped_inertia(nodes, quads, rho, 0.5)
+    for rigid in (False, True):
+        sim = _core.Simulation(nodes, materials=[[rho, 4.5e9, 0.2]], body_material=[0], quads=quads, body_rigid=[rigid],
+                               config={"thickness": 0.5})
+        sim.set_body_velocity(0, (0.0, 0.0), w)
+        sim.step(1)
+        assert sim.body_motion(0)[1] == pytest.approx(w, rel=1e-9)
+        assert sim.energies["kinetic"] == pytest.approx(0.5 * (exact if rigid else j) * w * w, rel=1e-9)
+    assert j > 1.05 * exact  # 8 % for this mesh: the difference the test can see
 
 
 @pytest.fixture(scope="module")

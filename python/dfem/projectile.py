@@ -105,6 +105,24 @@ def mesh_mass_properties(nodes, quads, density: float, thickness: float = 1.0) -
     return float(mass), float(inertia), (float(c[0]), float(c[1]))
 
 
+def lumped_inertia(nodes, quads, density: float, thickness: float = 1.0) -> float:
+    """Polar moment of inertia (kg m^2) about their mass centre of the engine's lumped node
+    masses of a body meshed by `quads`: what a *deformable* body turns with (its kinetic energy
+    is sum m_n v_n^2 / 2; for the 32-quad disk 8 % above the polygon's exact moment, which a
+    rigid body of the same quads has). Arguments as for :func:`mesh_mass_properties`.
+    """
+    from . import _core
+
+    q = np.asarray(quads, dtype=np.int64)
+    used, local = np.unique(q, return_inverse=True)
+    sim = _core.Simulation(np.asarray(nodes, dtype=float)[used], np.array([[float(density), 1.0e9, 0.2]]),
+                           np.zeros(1, np.int64), quads=local.reshape(q.shape), quad_body=np.zeros(len(q), np.int64),
+                           config={"threads": 1, "thickness": float(thickness)})
+    m, x = np.asarray(sim.node_masses), np.asarray(sim.positions)
+    r = x - (m[:, None] * x).sum(axis=0) / m.sum()
+    return float((m * (r * r).sum(axis=1)).sum())
+
+
 def impact_gravity(scene: Scene) -> float:
     """The gravitational acceleration of an impact, m/s^2: ``gravity.g``, or 0 with ``effects.gravity`` off."""
     return scene.gravity.g if scene.effects.gravity else 0.0

@@ -55,6 +55,7 @@ def impact_record(path: str | Path, label: str | None = None) -> ImpactRecord:
                 stress = f.stress[grains] if f.stress is not None else None
                 fields.append(FieldFrame(time=f.time, vertices=v, stress=stress, contacts=f.contacts))
         p = scene.projectile
+        mass, inertia = projectile_mass_properties(m, scene)
         summary = run.summary or {}
         decided_at, decided_by = summary.get("decided_at_s"), summary.get("class_decided_by")
         return ImpactRecord(
@@ -69,9 +70,9 @@ def impact_record(path: str | Path, label: str | None = None) -> ImpactRecord:
             aim_x=float(tr.attrs["aim_x"]) if "aim_x" in tr.attrs else None,
             frames=tuple(frames[1:-1]),
             energy_time=np.asarray(tr["time"]),
-            kinetic=_projectile_kinetic(track, m, scene),
-            projectile_mass=projectile_mass_properties(m, scene)[0],
-            projectile_inertia=projectile_mass_properties(m, scene)[1],
+            kinetic=_projectile_kinetic(track, mass, inertia),
+            projectile_mass=mass,
+            projectile_inertia=inertia,
             fields=tuple(fields),
             label=label or Path(path).stem,
             bed_label=Path(str(run.attrs.get("bed_source", ""))).stem or None,  # a name ("AA"), not a path
@@ -83,16 +84,21 @@ def impact_record(path: str | Path, label: str | None = None) -> ImpactRecord:
 
 def projectile_mass_properties(model, scene) -> tuple[float, float]:
     """Mass (kg) and polar moment of inertia about its centroid (kg m^2) of the run's
-    projectile, from its mesh in the run file (the polygon the engine integrates, not pi r^2)."""
-    from .projectile import mesh_mass_properties
+    projectile, from its mesh in the run file (the polygon the engine integrates, not pi r^2):
+    a rigid disk's the polygon's exact moment, a deformable disk's that of its lumped node
+    masses (what its nodes turn with: 8 % more for the 32-quad disk)."""
+    from .projectile import lumped_inertia, mesh_mass_properties
 
     quads = model.quads[model.quad_body == model.projectile_body]
-    mass, inertia, _ = mesh_mass_properties(model.nodes0, quads, scene.materials.disk.density, model.thickness)
+    rho = scene.materials.disk.density
+    mass, inertia, _ = mesh_mass_properties(model.nodes0, quads, rho, model.thickness)
+    if not scene.projectile.rigid:
+        inertia = lumped_inertia(model.nodes0, quads, rho, model.thickness)
     return mass, inertia
 
 
-def _projectile_kinetic(track: Track, model, scene) -> np.ndarray:
-    """Kinetic energy of the disk, translation + rotation with its mesh's mass and inertia, J."""
-    mass, inertia = projectile_mass_properties(model, scene)
+def _projectile_kinetic(track: Track, mass: float, inertia: float) -> np.ndarray:
+    """Kinetic energy of the disk's rigid motion, translation + rotation with its mesh's `mass` (kg)
+    and `inertia` (kg m^2, :func:`projectile_mass_properties`), J."""
     v2 = (track.velocity**2).sum(axis=1)
     return 0.5 * mass * v2 + 0.5 * inertia * track.spin**2
