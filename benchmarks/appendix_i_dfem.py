@@ -14,12 +14,18 @@ takes a density rho_p D/d (3,654 kg/m^3; ``--projectile-density`` sets another, 
 of dfem's 3 mm right-triangle grains instead (equal area: the disk's diameter is that of
 the triangle's area), poured in the same lattice: what grain shape does, in one code.
 
-Writes benchmarks/results/appendix_i_dfem[_triangles][_<tag>].{json,csv,png}: wall
+What in the projectile holds its energy can be varied for the impact alone (the bed is settled
+as always, so the same seed gives the same bed): ``--rigid-projectile``, ``--projectile-modulus``,
+``--disk-level`` (mesh refinement), ``--impact-config KEY=VALUE`` (an engine setting, e.g.
+``hourglass_damping=1``); ``--aim-offset`` shifts the aim for a replicate on the same bed.
+
+Writes benchmarks/results/appendix_i_dfem[_triangles][_<variant>...][_<tag>].{json,csv,png}: wall
 times, steps, dt, the projectile's kinetic energy from the first contact, the surface
 before and after, crater and mound, and (when its JSON of the same tag exists) the
 LAMMPS run overlaid on the figure.
 
-    python benchmarks/appendix_i_dfem.py [--quick] [--triangles] [--threads 2] [--replot STEM]
+    python benchmarks/appendix_i_dfem.py [--quick] [--triangles] [--threads 2] [--rigid-projectile]
+        [--projectile-modulus PA] [--disk-level N] [--impact-config KEY=VALUE] [--aim-offset M] [--replot STEM]
 """
 
 from __future__ import annotations
@@ -69,9 +75,10 @@ def grain_mesh(centres: np.ndarray, turn: np.ndarray, r: float, triangles: bool)
 
 
 def simulation(nodes, tris, n_grains: int, r: float, disks: bool, threads: int, projectile=None, density: float = ai.PROJECTILE.density,
-               rigid_projectile: bool = False):
+               rigid_projectile: bool = False, modulus: float = ai.PROJECTILE.youngs_modulus, config=None):
     """The engine simulation of the grains (and the projectile's quads, one body: deformable, or
-    rigid if `rigid_projectile`) in the bin."""
+    rigid if `rigid_projectile`; `density` kg/m^3 and Young's `modulus` Pa) in the bin; `config`:
+    engine settings (`dfem._core` Config keys) on top of the thread count."""
     from dfem import _core
 
     quads, qbody, body_material = np.zeros((0, 4), np.int64), np.zeros(0, np.int64), np.zeros(n_grains, np.int64)
@@ -84,10 +91,10 @@ def simulation(nodes, tris, n_grains: int, r: float, disks: bool, threads: int, 
         body_material = np.append(body_material, PROJECTILE)
         rigid, radius = np.append(rigid, rigid_projectile), np.append(radius, 0.0)
     g, p = ai.GRAIN, ai.PROJECTILE
-    mats = np.array([[g.density, g.youngs_modulus, g.poisson_ratio], [density, p.youngs_modulus, p.poisson_ratio]])
+    mats = np.array([[g.density, g.youngs_modulus, g.poisson_ratio], [density, modulus, p.poisson_ratio]])
     sim = _core.Simulation(nodes, mats, body_material, triangles=tris, triangle_body=np.arange(n_grains), quads=quads,
                            quad_body=qbody, body_rigid=rigid, friction=ai.FRICTION, restitution=ai.RESTITUTION,
-                           config={"threads": threads}, disk_radius=radius)
+                           config={"threads": threads, **(config or {})}, disk_radius=radius)
     return sim
 
 
@@ -165,6 +172,18 @@ def main(argv=None) -> int:
                     help="kg/m^3 (default: the LAMMPS run's projectile-to-grain mass ratio in 2D, rho_p D / d)")
     ap.add_argument("--rigid-projectile", action="store_true",
                     help="the projectile's quads one rigid body (no vibration of its own); output tagged 'rigidp'")
+    ap.add_argument("--projectile-modulus", type=float, default=ai.PROJECTILE.youngs_modulus,
+                    help=f"Pa, the deformable projectile's Young's modulus (default {ai.PROJECTILE.youngs_modulus:g}, the "
+                         "LAMMPS run's; the contact penalty follows the softer of the pair); output tagged 'E<value>'")
+    ap.add_argument("--disk-level", type=int, default=0,
+                    help="the projectile mesh's refinement level (0: 32 quads, 16 outline segments; each level x4 quads, "
+                         "x2 segments); output tagged 'L<level>'")
+    ap.add_argument("--impact-config", metavar="KEY=VALUE", action="append", default=[],
+                    help="an engine setting for the impact only (the settle is unchanged), e.g. hourglass_damping=0.5; "
+                         "repeatable; output tagged with each")
+    ap.add_argument("--aim-offset", type=float, default=0.0,
+                    help="m, the aim point's shift from the bin's middle (a replicate of the impact on the same bed); "
+                         "output tagged 'aim<mm>mm'")
     ap.add_argument("--relax-max", type=float, default=ai.RELAX_MAX,
                     help=f"s of relaxing after the stop before the surface is taken (default {ai.RELAX_MAX:g}; "
                          "a short one takes the surface with thrown grains still flying)")
@@ -177,11 +196,27 @@ def main(argv=None) -> int:
         print(f"rewrote {RESULTS / a.replot}.png")
         return 0
     full = ai.bed_size(a)
+    impact_config = {}
+    for item in a.impact_config:
+        key, sep, value = item.partition("=")
+        try:
+            impact_config[key.strip()] = float(value)
+        except ValueError:
+            ap.error(f"--impact-config {item!r}: must be KEY=NUMBER (a numeric engine setting, e.g. hourglass_damping=0.5)")
+    try:  # an unknown or out-of-range setting is refused now, not after the settle
+        _core.Simulation(np.array([[0.0, 0.0], [1e-3, 0.0], [0.0, 1e-3]]), np.array([[2600.0, 7e9, 0.2]]), np.zeros(1, np.int64),
+                         triangles=np.array([[0, 1, 2]]), triangle_body=np.zeros(1, np.int64), config=impact_config)
+    except (ValueError, TypeError) as e:
+        ap.error(f"--impact-config: {e}")
     suffix = f"_{a.tag}" if a.tag else ""
     matched = a.projectile_density is None
     rho_p = ai.PROJECTILE.density * ai.PROJECTILE_DIAMETER / ai.GRAIN_DIAMETER if matched else a.projectile_density
     stem = ("appendix_i_dfem" + ("_triangles" if a.triangles else "") + ("" if matched else f"_rho{rho_p:g}")
-            + ("_rigidp" if a.rigid_projectile else "") + suffix)
+            + ("_rigidp" if a.rigid_projectile else "")
+            + ("" if a.projectile_modulus == ai.PROJECTILE.youngs_modulus else f"_E{a.projectile_modulus / 1e9:g}GPa")
+            + (f"_L{a.disk_level}" if a.disk_level else "")
+            + "".join(f"_{k}{v:g}" for k, v in impact_config.items())
+            + (f"_aim{1e3 * a.aim_offset:+g}mm" if a.aim_offset else "") + suffix)
     d, r = ai.GRAIN_DIAMETER, 0.5 * ai.GRAIN_DIAMETER
     n = lb.grain_count(a.width, a.depth, d, a.packing)
     shape = "right triangles of 3 mm legs" if a.triangles else f"disks of {d * 1e3:g} mm"
@@ -201,14 +236,14 @@ def main(argv=None) -> int:
 
     # -- the impact: the bed restored into bed + projectile
     R = 0.5 * ai.PROJECTILE_DIAMETER
-    aim = 0.5 * a.width
+    aim = 0.5 * a.width + a.aim_offset
     th = math.radians(ai.ANGLE_DEG)
     ux, uy = math.cos(th), -math.sin(th)
     y_touch = touch_height(sim, n, r, aim, R, a.triangles)
     start = (aim - ai.START_GAP * ux, y_touch - ai.START_GAP * uy)
-    pn, pq = _core.disk_mesh(tuple(start), R, 0)
+    pn, pq = _core.disk_mesh(tuple(start), R, a.disk_level)
     sim = simulation(nodes, tris, n, r, not a.triangles, a.threads, projectile=(np.asarray(pn), np.asarray(pq)), density=rho_p,
-                     rigid_projectile=a.rigid_projectile)
+                     rigid_projectile=a.rigid_projectile, modulus=a.projectile_modulus, config=impact_config)
     add_bin(sim, a.width)
     sim.load_state(state, allow_extension=True)
     sim.set_body_velocity(n, (ai.SPEED * ux, ai.SPEED * uy), 0.0)
@@ -274,12 +309,12 @@ def main(argv=None) -> int:
                 "restitution": ai.RESTITUTION, "seed": a.seed, "settled_surface_mean_m": float(np.mean(before)),
                 "settled_area_fraction": float(area / (a.width * np.mean(before))),
                 "masses": "2D (plane strain, unit thickness): disks pi r^2 rho t, inertia m r^2 / 2"},
-        "projectile": {"diameter_m": ai.PROJECTILE_DIAMETER, **ai.PROJECTILE.__dict__, "density": rho_p, "mass_kg": mp,
+        "projectile": {"diameter_m": ai.PROJECTILE_DIAMETER, **ai.PROJECTILE.__dict__, "density": rho_p, "youngs_modulus": a.projectile_modulus, "mass_kg": mp,
                        "mass_ratio_to_grain": mp / float(masses[:3].sum()),
                        "density_rule": "the LAMMPS run's sphere mass ratio, in 2D" if matched else "given",
-                       "mesh": "32 CPE4R quads, " + ("one rigid body" if a.rigid_projectile else "deformable"), "angle_deg": ai.ANGLE_DEG, "speed_m_s": ai.SPEED,
+                       "mesh": f"{len(pq)} CPE4R quads (level {a.disk_level}), " + ("one rigid body" if a.rigid_projectile else "deformable"), "angle_deg": ai.ANGLE_DEG, "speed_m_s": ai.SPEED,
                        "aim_x_m": aim, "start_m": list(start), "initial_ke_J": ke0},
-        "dt_s": {"settle": dt_settle, "impact": sim.dt},
+        "impact_config": impact_config, "dt_s": {"settle": dt_settle, "impact": sim.dt},
         "settle": {k: v for k, v in st.items() if k != "history"} | {"ns_per_particle_step": ns_settle},
         "impact": {"steps": imp_steps, "wall_s": wall_imp, "ns_per_particle_step": ns_impact, "stop_reason": reason,
                    "simulated_after_contact_s": float(t_s[-1]), "ke_zero_time_s": t_zero, "ke_zero_fraction": ai.KE_ZERO,
