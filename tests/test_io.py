@@ -564,7 +564,9 @@ def test_resume_from_checkpoint_reproduces_the_uninterrupted_run(tmp_path):
 
     with open_run(full) as a, open_run(part) as b:
         assert a.n_frames == b.n_frames == 7 and b.status == "complete"
-        assert any(len(f.contacts["element_a"]) for f in a)  # the disk lands on the grains
+        # the disk is on the grains after the checkpoint (so the resumed part carries contacts)
+        after = np.asarray(a.track["time"]) > a.frame(meta["frame"]).time
+        assert np.asarray(a.track["in_contact"], dtype=bool)[after].any()
         for fa, fb in zip(a, b):
             assert fa.step == fb.step and fa.time == fb.time
             np.testing.assert_array_equal(fa.positions, fb.positions)
