@@ -200,6 +200,22 @@ def tiny_bed(tmp_path_factory):
 SHOTS = {(20.0, 1.0): dict(start_height=0.003, duration=0.0125), (70.0, 7.0): dict(start_height=0.022, duration=0.0045)}
 
 
+@pytest.mark.parametrize("angle, speed", list(SHOTS))
+def test_a_touch_shorter_than_a_track_sample_is_the_first_contact(tiny_bed, tmp_path, angle, speed):
+    """Samples 0.5 ms apart: the disk's first touches of the grains end between two samples, so
+    touching at a sample instant misses them (the 20 deg shot then reads no contact at all, the 70
+    deg one 66.3 deg and 5.6 m/s). A sample marks contact when the disk's velocity changed by
+    more than gravity's since the last one."""
+    shot = SHOTS[(angle, speed)]
+    sc = from_dict({"projectile": {"angle_deg": angle, "speed": speed, "aim_x": 0.04, "start_height": shot["start_height"]},
+                    "run": {"duration": shot["duration"]}, "outputs": {"frame_interval": 0.02, "track_interval": 5e-4}},
+                   base=from_toml(TINY))
+    s = impact(tiny_bed, tmp_path / "shot.h5", sc, quiet=True)
+    assert s["first_contact_s"] is not None, s["stop_reason"]
+    assert abs(s["angle_at_contact_deg"] - angle) < 0.5, s
+    assert abs(s["speed_at_contact_m_s"] / speed - 1) < 0.01, s
+
+
 @pytest.mark.parametrize("kind", ["velocity", "impulse"])
 @pytest.mark.parametrize("angle, speed", list(SHOTS))
 def test_the_disk_reaches_the_bed_at_the_requested_angle_and_speed(tiny_bed, tmp_path, angle, speed, kind):

@@ -7,7 +7,9 @@ see :mod:`dfem.projectile`), launches it (initial velocity, or a body impulse ov
 ``launch_duration``) under constant gravity, and runs until the impact class is
 decided or ``run.duration`` (the maximum) is reached. The projectile track is
 recorded densely (``outputs.track_interval``), frames at ``outputs.frame_interval``;
-frame 0 is the bed before the impact.
+frame 0 is the bed before the impact. A track sample is in contact when the disk touches
+grains at that instant or has touched something since the last sample (its velocity
+changed by more than gravity's and the launch's: a touch shorter than a sample).
 
 The run ends early, with the class resolved (the rules of
 :mod:`dfem.analysis.classify`, with the same thresholds):
@@ -58,6 +60,9 @@ from .simulation import (bin_obstacles, contact_penalty_scale, engine_summary, f
 
 REST_FACTOR = class_defaults.CLASS_REST_FROUDE  # of sqrt(g r): the analysis' "at rest"
 LEFT_BIN = "projectile left the bin"  #: the stop reason of a run that ended with the disk out of the bin
+#: m/s: a change of the disk's velocity between two track samples beyond gravity's (and the
+#: launch's) that marks a contact between them (free flight changes it by rounding, 1e-14)
+KICK_SPEED = 1e-6
 
 #: Scene fields that make the bed what it is at rest: an impact scene must not change them.
 BED_MATERIAL_FIELDS = (
@@ -287,17 +292,27 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
     ric_travel, ric_clear = class_defaults.CLASS_RICOCHET_TRAVEL * r, class_defaults.CLASS_RICOCHET_CLEARANCE * r
     rows: dict[str, list] = {k: [] for k in ("time", "position", "velocity", "spin", "in_contact", "contact_force")}
 
+    last: list = []  # (time, velocity) of the previous sample
+
     def sample() -> tuple[bool, float, float]:
         _, _, c = sim.body_properties(pb)
         v, w = sim.body_motion(pb)
         f, n_grains, n_walls = sim.body_contact_force(pb)
-        rows["time"].append(sim.time)
+        t = sim.time
+        # In contact: touching grains now, or touched since the last sample (a touch shorter than
+        # a sample changes the disk's momentum by more than gravity and the launch would).
+        touching = n_grains > 0
+        if not touching and last and not (p.launch == "impulse" and last[0] < p.launch_duration):
+            (t0, v0) = last
+            touching = math.hypot(v[0] - v0[0], v[1] - v0[1] + g * (t - t0)) > KICK_SPEED
+        last[:] = [t, v]
+        rows["time"].append(t)
         rows["position"].append(c)
         rows["velocity"].append(v)
         rows["spin"].append(w)
-        rows["in_contact"].append(n_grains > 0)
+        rows["in_contact"].append(touching)
         rows["contact_force"].append(f)
-        return n_grains > 0, math.hypot(*v), abs(w) * r
+        return touching, math.hypot(*v), abs(w) * r
 
     def flush_track() -> None:
         if rows["time"]:
