@@ -205,7 +205,10 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         free_run, free_x0 = int(cp.get("free_run", 0)), float(cp.get("free_x0", math.nan))
         decided_at, decided = float(cp.get("decided_at", math.nan)), str(cp.get("decided", ""))
         bed_rest_since = float(cp.get("bed_rest_since", math.nan))
+        # the sample before the checkpoint, for the contact test of the next one
+        last = ([float(cp["last_t"]), (float(cp["last_vx"]), float(cp["last_vy"]))] if "last_t" in cp else [])
     else:
+        last = []
         if Path(bed_path).exists() and path.exists() and os.path.samefile(bed_path, path):
             raise RunFileError(f"-o {path}: is the input bed file; choose another output path")
         with open_run(bed_path) as bed:
@@ -292,8 +295,6 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
     ric_travel, ric_clear = class_defaults.CLASS_RICOCHET_TRAVEL * r, class_defaults.CLASS_RICOCHET_CLEARANCE * r
     rows: dict[str, list] = {k: [] for k in ("time", "position", "velocity", "spin", "in_contact", "contact_force")}
 
-    last: list = []  # (time, velocity) of the previous sample
-
     def sample() -> tuple[bool, float, float]:
         _, _, c = sim.body_properties(pb)
         v, w = sim.body_motion(pb)
@@ -326,7 +327,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         writer.write_checkpoint(sim.save_state(), sim.time, sim.step_count, frame, first_contact=first_contact,
                                 rest_since=rest_since, surface_top=top, sample_steps=sample_steps, next_frame=next_frame,
                                 free_run=free_run, free_x0=free_x0, decided_at=decided_at, decided=decided,
-                                bed_rest_since=bed_rest_since)
+                                bed_rest_since=bed_rest_since, last_t=last[0], last_vx=last[1][0], last_vy=last[1][1])
 
     def write_frame() -> int:
         return record_frame(writer, sim, scene)
