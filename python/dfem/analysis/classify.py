@@ -138,11 +138,12 @@ class ImpactClass(NamedTuple):
     no contact). escaped : bool, left the crater. at_rest : bool. flights :
     tuple of Flight. n_hops : int. longest_flight : float, m. final_offset :
     float, m, |x_end - x_d|, x_d the centre x at the deepest sample. max_depth :
-    float, m, max d after the first contact with the centre over the bed (the transient crater depth). impact_x : float, m, centre x
-    at first contact (x0). reason : str, why the label (for ``unresolved``: what
-    is missing). provisional : str, the class the motion so far points to (the
-    label itself when resolved). travel : float, m, x_end - x0. n_separations :
-    int, contact-free runs after first contact, chatter included.
+    float, m, max d after the first contact with the centre over the bed (the
+    transient crater depth). impact_x : float, m, centre x at first contact (x0).
+    reason : str, why the label (for ``unresolved``: what is missing).
+    provisional : str, the class the motion so far points to (the label itself
+    when resolved). travel : float, m, x_end - x0. n_separations : int,
+    contact-free runs after first contact, chatter included.
     """
 
     label: str
