@@ -51,7 +51,7 @@ from .progress import Interruptible, Progress
 from .analysis import defaults as class_defaults
 from .analysis.classify import classify_impact
 from .analysis.geometry import free_surface_profile, inside_bin
-from .analysis.track import Track
+from .analysis.track import Track, penetration
 from .projectile import Launch, ballistic_state, impact_gravity, launch, mesh, outline
 from .scene import Scene, from_toml, to_toml
 from .settle import rms_speed
@@ -437,6 +437,10 @@ def contact_velocity(time, position, velocity, in_contact, touch_y: float, g: fl
     return float(time[a]) + s, (vxa, vya - g * s)
 
 
+def _finite_or_none(v) -> float | None:
+    return float(v) if np.isfinite(v) else None
+
+
 def _impact_summary(scene: Scene, sim: _core.Simulation, track: dict, plan: Launch, pre_surface, first_contact: float,
                     reason: str, wall: float, penalty: float) -> dict:
     r = 0.5 * scene.projectile.diameter
@@ -456,7 +460,6 @@ def _impact_summary(scene: Scene, sim: _core.Simulation, track: dict, plan: Laun
     bed_x = (0.0, scene.bed.width)
     cls = classify_impact(tr, pre_surface, gravity=max(g, 1e-12), rest_time=scene.run.rest_time, left_bin=reason == LEFT_BIN,
                           bed_x=bed_x)
-    over_bed = (pos[:, 0] >= bed_x[0]) & (pos[:, 0] <= bed_x[1])
     history_balance = float(sim.energies.get("balance_relative", float("nan")))
     return {
         "kind": "impact",
@@ -485,8 +488,7 @@ def _impact_summary(scene: Scene, sim: _core.Simulation, track: dict, plan: Laun
         "final_position_m": [float(pos[-1, 0]), float(pos[-1, 1])],
         # below the pre-impact free surface under the disk's centre (the same zero as crater_depth_m
         # and the analysis' transient crater depth: over the bed only), not clamped at zero
-        "deepest_bottom_below_surface_m": (float(np.max((pre_surface(pos[:, 0]) - (pos[:, 1] - r))[over_bed]))
-                                           if over_bed.any() else None),
+        "deepest_bottom_below_surface_m": _finite_or_none(np.max(penetration(tr, pre_surface, bed_x))),
         "stop_reason": reason,
         "simulated_time_s": sim.time,
         "steps": sim.step_count,

@@ -252,7 +252,6 @@ def classify_impact(track, surface, gravity=defaults.GRAVITY,
                            f"{-d[-1] / r:.3g} r above the surface)", NO_CONTACT)
     i0 = int(contact[0])
     i_d = i0 + int(np.argmax(d[i0:]))
-    over_bed = d if bed_x is None else np.where((x >= bed_x[0]) & (x <= bed_x[1]), d, -np.inf)
     fl, n_sep = _flights(track, d, i0, flight_samples)
 
     def is_ricochet(f):
@@ -317,7 +316,7 @@ def classify_impact(track, surface, gravity=defaults.GRAVITY,
         n_hops=int(n_hops),
         longest_flight=max((f.travel for f in fl), default=0.0),
         final_offset=final_offset,
-        max_depth=max(0.0, float(over_bed[i0:].max())),
+        max_depth=max(0.0, float(penetration(track, surface, bed_x)[i0:].max())),
         impact_x=float(x[i0]),
         reason=reason,
         provisional=provisional,

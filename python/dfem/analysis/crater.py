@@ -37,10 +37,7 @@ def transient_crater_depth(track, surface, x_range=None):
     Returns CraterDepth (depth 0 and index of the lowest approach over the bed if it
     never goes below the surface; NaN time and x and index -1 if it is never over it).
     """
-    d = penetration(track, surface)
-    if x_range is not None:
-        x = track.position[:, 0]
-        d = np.where((x >= x_range[0]) & (x <= x_range[1]), d, -np.inf)
+    d = penetration(track, surface, x_range)
     i = int(np.argmax(d))
     if not np.isfinite(d[i]):
         return CraterDepth(0.0, float("nan"), float("nan"), -1)

@@ -100,10 +100,13 @@ def as_surface(surface):
     return lambda x: np.interp(x, sx, sy)
 
 
-def penetration(track, surface):
+def penetration(track, surface, x_range=None):
     """Depth of the disk bottom below the surface under its centre, (n,) metres.
 
-    Positive below the surface, negative above: ``h(x_c) - (y_c - r)``.
+    Positive below the surface, negative above: ``h(x_c) - (y_c - r)``. With `x_range`
+    (x_lo, x_hi), metres, where the bed is: -inf with the centre outside (not in a crater).
     """
     h = as_surface(surface)
-    return np.asarray(h(track.position[:, 0]), dtype=float) - track.bottom
+    x = track.position[:, 0]
+    d = np.asarray(h(x), dtype=float) - track.bottom
+    return d if x_range is None else np.where((x >= x_range[0]) & (x <= x_range[1]), d, -np.inf)
