@@ -109,19 +109,23 @@ def test_model_read_back_shapes_dtypes_and_masses():
     m = sim.node_masses
     assert m.shape == (n,) and m.dtype == np.float64
     np.testing.assert_allclose(m[:9], RHO * L * L / 6, rtol=1e-12)
-    # Grain: mass ρ L²/2, polar moment about the centroid ρ ∫r² dA = ρ L⁴/18, centroid at L/3.
+    # Grain: mass ρ L²/2, centroid at L/3; polar moment that of its three lumped node masses
+    # ρ L²/6 at squared distances 2L²/9, 5L²/9, 5L²/9 from it: 2 ρ L⁴/9, four times the
+    # triangle's exact ρ ∫r² dA = ρ L⁴/18 (what its nodes turn with when it deforms).
     mass, inertia, c = sim.body_properties(1)
     assert mass == pytest.approx(cs.grain_mass(), rel=1e-12)
-    assert inertia == pytest.approx(RHO * L**4 / 18, rel=1e-12)
+    assert inertia == pytest.approx(4 * RHO * L**4 / 18, rel=1e-12)
     assert c == pytest.approx((2 * L + L / 3, L / 3), rel=1e-12)
-    # Disk: the inscribed 16-gon of radius r: area k r² sin θ / 2 and polar moment
-    # k r⁴ sin θ (2 + cos θ) / 12 (sum over the k centre triangles), θ = 2π/k.
+    # Disk: the inscribed 16-gon of radius r: area k r² sin θ / 2; polar moment that of its
+    # lumped node masses, a little above the polygon's exact k r⁴ sin θ (2 + cos θ) / 12, θ = 2π/k.
     k, r, theta = 16, cs.DISK_RADIUS, 2 * np.pi / 16
     rho_d = cs.DISK_MATERIAL[0]
     mass, inertia, c = sim.body_properties(3)
     assert mass == pytest.approx(rho_d * k * r * r * np.sin(theta) / 2, rel=1e-12)
     assert m[9:].sum() == pytest.approx(mass, rel=1e-12)
-    assert inertia == pytest.approx(rho_d * k * r**4 * np.sin(theta) * (2 + np.cos(theta)) / 12, rel=1e-9)
+    offsets = sim.reference_positions[9:] - np.array(centre)
+    assert inertia == pytest.approx(float((m[9:] * (offsets**2).sum(axis=1)).sum()), rel=1e-12)
+    assert inertia > 1.01 * rho_d * k * r**4 * np.sin(theta) * (2 + np.cos(theta)) / 12
     assert c == pytest.approx(centre, rel=1e-12)
 
     stress, strain = sim.element_stress_strain()

@@ -11,7 +11,7 @@ from dfem.analysis import measure
 from dfem.analysis.geometry import free_surface_profile
 from dfem.cli import packaged_small_bed
 from dfem.impact import impact
-from dfem.projectile import lumped_inertia, mesh_mass_properties
+from dfem.projectile import lumped_mass_properties, mesh_mass_properties
 from dfem.records import impact_record
 from dfem.scene import from_dict, from_toml
 from dfem.settle import settle
@@ -48,25 +48,31 @@ def test_the_disk_mass_and_inertia_are_its_meshs_and_the_engines():
     # polar moment of a regular N-gon of circumradius r: A r^2 (2 + cos(2 pi / N)) / 6
     assert inertia == pytest.approx(rho * area * r * r * (2 + math.cos(2 * math.pi / n_side)) / 6, rel=1e-12)
     assert c == pytest.approx((0.0, 0.0), abs=1e-15)
-    sim = _core.Simulation(nodes, materials=[[rho, 4.5e9, 0.2]], body_material=[0], quads=quads)
-    m_engine, i_engine, _ = sim.body_properties(0)
-    assert mass == pytest.approx(m_engine, rel=1e-12) and inertia == pytest.approx(i_engine, rel=1e-12)
+    for rigid in (False, True):  # the engine's moment is its lumped nodes', rigid or not
+        sim = _core.Simulation(nodes, materials=[[rho, 4.5e9, 0.2]], body_material=[0], quads=quads, body_rigid=[rigid])
+        m_engine, i_engine, _ = sim.body_properties(0)
+        m_n, x = sim.node_masses, sim.reference_positions
+        r = x - (m_n[:, None] * x).sum(axis=0) / m_n.sum()
+        assert mass == pytest.approx(m_engine, rel=1e-12)
+        assert i_engine == pytest.approx(float((m_n * (r * r).sum(axis=1)).sum()), rel=1e-12)
+    assert lumped_mass_properties(nodes, quads, rho) == pytest.approx((m_engine, i_engine), rel=1e-12)
 
 
-def test_a_deformable_disk_turns_with_its_lumped_inertia():
-    """The engine's kinetic energy of the deformable disk spun rigidly is J w^2 / 2 with J the
-    lumped nodes' moment (lumped_inertia), not the polygon's exact moment (a rigid body's)."""
+def test_the_disk_turns_with_its_lumped_inertia_rigid_or_deformable():
+    """The engine's kinetic energy of the disk spun rigidly is J w^2 / 2 with J the lumped
+    nodes' moment (lumped_mass_properties), not the polygon's exact moment, whether the disk is built
+    deformable or rigid: the rigid/deformable knob changes no inertia."""
     r, rho, w = 0.5 * 16.15e-3, 2500.0, 10.0
     nodes, quads = _core.disk_mesh((0.01, 0.02), r, 0)
     _, exact, _ = mesh_mass_properties(nodes, quads, rho, 0.5)
-    j = lumped_inertia(nodes, quads, rho, 0.5)
+    _, j = lumped_mass_properties(nodes, quads, rho, 0.5)
     for rigid in (False, True):
         sim = _core.Simulation(nodes, materials=[[rho, 4.5e9, 0.2]], body_material=[0], quads=quads, body_rigid=[rigid],
                                config={"thickness": 0.5})
         sim.set_body_velocity(0, (0.0, 0.0), w)
         sim.step(1)
         assert sim.body_motion(0)[1] == pytest.approx(w, rel=1e-9)
-        assert sim.energies["kinetic"] == pytest.approx(0.5 * (exact if rigid else j) * w * w, rel=1e-9)
+        assert sim.energies["kinetic"] == pytest.approx(0.5 * j * w * w, rel=1e-9)
     assert j > 1.05 * exact  # 8 % for this mesh: the difference the test can see
 
 
@@ -95,7 +101,8 @@ def test_the_impact_summary_and_the_metrics_measure_depths_from_the_same_surface
     with io.open_run(path) as run:
         mod = run.model
         quads = mod.quads[mod.quad_body == mod.projectile_body]
-        mass, inertia, _ = mesh_mass_properties(mod.nodes0, quads, 2500.0, mod.thickness)
+        mass, _, _ = mesh_mass_properties(mod.nodes0, quads, 2500.0, mod.thickness)
+        _, inertia = lumped_mass_properties(mod.nodes0, quads, 2500.0, mod.thickness)
     assert m["energy"]["projectile_mass_kg"] == pytest.approx(mass, rel=1e-12)
     v0 = record.track.velocity[0]
     w0 = record.track.spin[0]

@@ -1,8 +1,10 @@
 """The plate push on a tiny settled bed: the plate's reaction against the weight it carries,
 and the dfem yield command's outputs."""
 
+import collections
 import json
 import math
+import statistics
 
 import numpy as np
 import pytest
@@ -28,8 +30,10 @@ def tiny_bed(tmp_path_factory):
 def test_a_plate_pressed_slowly_into_the_bed_reaches_the_column_weight_and_the_bed_balances_it(tiny_bed):
     # Pushed at 5 mm/s (the plate's Froude number v^2 / (g d) ~ 1e-3: grains do not fly off it),
     # the plate must come to carry the weight of the grain column under it within a grain size
-    # of travel. Then, over a further 0.1 mm of push, the grains obey the impulse-momentum
-    # balance exactly (central differences conserve it step by step, up to the local dashpot):
+    # of travel, as the median of its 1 um means over 50 um of travel (a loose top grain it
+    # first meets is knocked ahead in a spike, which is not carrying the column). Then, over
+    # a further 0.1 mm of push, the grains obey the impulse-momentum balance exactly
+    # (central differences conserve it step by step, up to the local dashpot):
     #     -sum_obstacles integral R_y dt - W T = P_y(end) - P_y(start)
     # (R: the force of the grains on each obstacle, y up: floor, walls and plate, each read on
     # its own contacts; W = sum m g). Slow means P_y barely changes, so the floor and walls
@@ -39,9 +43,11 @@ def test_a_plate_pressed_slowly_into_the_bed_reaches_the_column_weight_and_the_b
     sim = push.sim
     chunk = max(1, round(1e-6 / push.rate / sim.dt))  # 1 um of travel
     grain = push.scene.bed.grain.size
+    recent = collections.deque(maxlen=50)
     force = 0.0
-    while force < push.column_weight:
-        force = push.advance(chunk)
+    while len(recent) < recent.maxlen or force < push.column_weight:
+        recent.append(push.advance(chunk))
+        force = statistics.median(recent)
         assert push.travel() < push.gap + grain, (
             f"the plate went {push.travel() * 1e3:.2f} mm without carrying the column weight "
             f"{push.column_weight:.3g} N (last {force:.3g} N)")

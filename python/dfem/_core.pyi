@@ -335,7 +335,7 @@ class Simulation:
     def body_nodes(self, body: int) -> NDArray[np.uint32]:
         """Node indices of body `b` (ascending)."""
     def body_properties(self, body: int) -> tuple[float, float, tuple[float, float]]:
-        """Mass (kg), polar moment of inertia about the reference centroid (kg m²) and current centroid (m) of body `b`."""
+        """Mass (kg), polar moment of inertia about the reference centroid (kg m²; of its lumped node masses, rigid or deformable) and current centroid (m) of body `b`."""
     def body_motion(self, body: int) -> tuple[tuple[float, float], float]:
         """Mass-weighted velocity (vx, vy) m/s and spin rad/s (counter-clockwise) of body `b`:
         omega = Σ m r × v / Σ m |r|² about the current centroid (exact for a rigid motion)."""

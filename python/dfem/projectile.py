@@ -105,11 +105,11 @@ def mesh_mass_properties(nodes, quads, density: float, thickness: float = 1.0) -
     return float(mass), float(inertia), (float(c[0]), float(c[1]))
 
 
-def lumped_inertia(nodes, quads, density: float, thickness: float = 1.0) -> float:
-    """Polar moment of inertia (kg m^2) about their mass centre of the engine's lumped node
-    masses of a body meshed by `quads`: what a *deformable* body turns with (its kinetic energy
-    is sum m_n v_n^2 / 2; for the 32-quad disk 8 % above the polygon's exact moment, which a
-    rigid body of the same quads has). Arguments as for :func:`mesh_mass_properties`.
+def lumped_mass_properties(nodes, quads, density: float, thickness: float = 1.0) -> tuple[float, float]:
+    """Mass (kg) and polar moment of inertia about its mass centre (kg m^2) of a body meshed by
+    `quads` as the engine has them: the sum of its lumped node masses (the polygon's mass) and
+    their moment, what the engine turns the body with, rigid or deformable (for the 32-quad
+    disk 8 % above the polygon's exact moment). Arguments as for :func:`mesh_mass_properties`.
     """
     from . import _core
 
@@ -118,9 +118,8 @@ def lumped_inertia(nodes, quads, density: float, thickness: float = 1.0) -> floa
     sim = _core.Simulation(np.asarray(nodes, dtype=float)[used], np.array([[float(density), 1.0e9, 0.2]]),
                            np.zeros(1, np.int64), quads=local.reshape(q.shape), quad_body=np.zeros(len(q), np.int64),
                            config={"threads": 1, "thickness": float(thickness)})
-    m, x = np.asarray(sim.node_masses), np.asarray(sim.positions)
-    r = x - (m[:, None] * x).sum(axis=0) / m.sum()
-    return float((m * (r * r).sum(axis=1)).sum())
+    mass, inertia, _ = sim.body_properties(0)
+    return float(mass), float(inertia)
 
 
 def impact_gravity(scene: Scene) -> float:

@@ -85,16 +85,12 @@ def impact_record(path: str | Path, label: str | None = None) -> ImpactRecord:
 def projectile_mass_properties(model, scene) -> tuple[float, float]:
     """Mass (kg) and polar moment of inertia about its centroid (kg m^2) of the run's
     projectile, from its mesh in the run file (the polygon the engine integrates, not pi r^2):
-    a rigid disk's the polygon's exact moment, a deformable disk's that of its lumped node
-    masses (what its nodes turn with: 8 % more for the 32-quad disk)."""
-    from .projectile import lumped_inertia, mesh_mass_properties
+    the moment of its lumped node masses, what the engine turns it with, rigid or deformable
+    (8 % above the 32-quad polygon's exact moment)."""
+    from .projectile import lumped_mass_properties
 
     quads = model.quads[model.quad_body == model.projectile_body]
-    rho = scene.materials.disk.density
-    mass, inertia, _ = mesh_mass_properties(model.nodes0, quads, rho, model.thickness)
-    if not scene.projectile.rigid:
-        inertia = lumped_inertia(model.nodes0, quads, rho, model.thickness)
-    return mass, inertia
+    return lumped_mass_properties(model.nodes0, quads, scene.materials.disk.density, model.thickness)
 
 
 def _projectile_kinetic(track: Track, mass: float, inertia: float) -> np.ndarray:

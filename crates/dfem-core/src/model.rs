@@ -11,7 +11,7 @@ use crate::element::tri3::{Tri3, inradius};
 use crate::element::ElasticConstants;
 use crate::error::InputError;
 use crate::material::{Interaction, InteractionTable, Material};
-use crate::math::{Vec2, cross};
+use crate::math::Vec2;
 
 /// How a body behaves.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -64,7 +64,8 @@ pub struct Body {
     pub contact: bool,
     /// Total (lumped) mass, kg.
     pub mass: f64,
-    /// Polar moment of inertia about the reference centroid, kg m².
+    /// Polar moment of inertia about the reference centroid, kg m²: of its lumped node
+    /// masses (½ m r² for a disk grain), the same whether the body is rigid or deformable.
     pub inertia: f64,
     /// Reference centroid, m.
     pub centroid0: Vec2,
@@ -403,19 +404,11 @@ impl Model {
                 b.inertia = 0.5 * b.mass * b.radius * b.radius; // a disk's, not its triangle's
                 continue;
             }
-            let rho = d.materials[b.material as usize].density;
-            // Exact polar moment of each polygon about the centroid.
-            for &e in elements {
-                let en = &elem_nodes[e as usize];
-                let len = if (e as usize) < tris.len() { 3 } else { 4 };
-                let p: Vec<Vec2> = en[..len].iter().map(|&n| d.nodes[n as usize] - b.centroid0).collect();
-                let mut j = 0.0;
-                for k in 0..len {
-                    let (a, c) = (p[k], p[(k + 1) % len]);
-                    j += cross(a, c) * (a.norm_squared() + a.dot(&c) + c.norm_squared());
-                }
-                b.inertia += rho * t * j / 12.0;
-            }
+            // The polar moment of its lumped node masses: what its nodes turn with while it
+            // deforms, so a body turns alike rigid or deformable (for a one-triangle grain 4x
+            // the triangle's exact moment, as in any lumped-mass explicit code).
+            let c0 = b.centroid0;
+            b.inertia = group(&body_node_offsets, &body_node_list, i).iter().map(|&n| mass[n as usize] * (d.nodes[n as usize] - c0).norm_squared()).sum();
         }
 
         // Colliders: one-element bodies through their element, others through their boundary.

@@ -57,7 +57,7 @@ that is not available (NaN, or a section not computed or not applicable) is
   (the disk's, J per metre of thickness, with the mass and inertia of its mesh),
   ``projectile_mass_kg``, ``projectile_inertia_kg_m2`` (from the mesh: the
   inscribed polygon's area, and the polar moment about its centroid of its lumped
-  node masses for a deformable disk, of the polygon for a rigid one; null if not given)
+  node masses, rigid or deformable; null if not given)
 - ``figures``: list of PNG file names written
 """
 

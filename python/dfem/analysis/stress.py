@@ -70,7 +70,8 @@ def disk_kinetic_energy(velocity, spin, mass, radius=None, inertia=None):
     """Kinetic energy of a disk, (n,) J (per metre of thickness if mass is).
 
     E = 1/2 m |v|^2 + 1/2 I omega^2, with I the given polar moment (kg m^2, e.g. from the
-    mesh: :func:`dfem.projectile.mesh_mass_properties`) or that of a uniform circle, m r^2 / 2.
+    mesh: :func:`dfem.projectile.lumped_mass_properties`, what the engine turns it with) or that of a
+    uniform circle, m r^2 / 2.
     velocity : (n, 2) m/s. spin : (n,) rad/s. mass : kg (the mesh's, not pi r^2 rho). radius : m.
     """
     v = np.asarray(velocity, dtype=float)

@@ -121,8 +121,6 @@ pub struct Simulation {
     /// Reference offset of each node from its body's centroid, m (places rigid bodies'
     /// nodes; empty until a body is rigid).
     node_offset: Vec<Vec2>,
-    /// Each body's polar moment as the model built it, kg m².
-    inertia0: Vec<f64>,
     rigid: RigidBodies,
     /// Internal and contact force on each node this step, N.
     node_force: Vec<Vec2>,

@@ -168,7 +168,7 @@ impl Simulation {
             (
                 "node state",
                 bytes(&self.x) + bytes(&self.v) + bytes(&self.x_next) + bytes(&self.v_next) + bytes(&self.node_force) + bytes(&self.inv_mass)
-                    + bytes(&self.node_kind) + bytes(&self.node_constraint) + bytes(&self.node_offset) + bytes(&self.inertia0),
+                    + bytes(&self.node_kind) + bytes(&self.node_constraint) + bytes(&self.node_offset),
             ),
             ("elements", bytes(&e.deformable) + bytes(&e.slot_force) + bytes(&e.slot_visc) + bytes(&e.quad_hg_visc) + bytes(&e.tri_sums) + bytes(&e.quad_sums)),
             (

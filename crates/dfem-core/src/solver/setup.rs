@@ -119,7 +119,6 @@ impl Simulation {
             time: 0.0,
             step: 0,
             node_offset: if rigid.is_empty() { vec![] } else { node_offsets(&model) },
-            inertia0: model.bodies.iter().map(|b| b.inertia).collect(),
             rigid,
             node_force: vec![Vec2::zeros(); nn],
             elements: ElementStage::new(elem_deformable, model.n_slots(), nt, nq),
@@ -297,12 +296,10 @@ impl Simulation {
     /// element laws are invariant under rotation) with its nodes' rigid velocities.
     /// Contact history is kept. The stable step is re-estimated.
     ///
-    /// A body made rigid moves with the polar moment of its lumped masses, `sum m |o|^2`
-    /// (for a one-triangle grain 4 times its polygon's exact moment): the rigid body is
-    /// the rigid limit of the deformable one, and momentum, angular momentum and kinetic
-    /// energy are continuous across the switch. (A body declared rigid in the model keeps
-    /// its polygon's exact moment; a body made deformable gets the model's moment back
-    /// for the dashpot's sizing.)
+    /// Every body moves with the polar moment of its lumped masses, `sum m |o|^2` (for a
+    /// one-triangle grain 4 times its polygon's exact moment), rigid or not: the rigid body
+    /// is the rigid limit of the deformable one, and momentum, angular momentum and kinetic
+    /// energy are continuous across the switch.
     pub fn set_rigid(&mut self, bodies: &[usize], rigid: bool) -> Result<(), InputError> {
         let nb = self.model.bodies.len();
         for &b in bodies {
@@ -374,17 +371,8 @@ impl Simulation {
             for &e in self.model.body_elements(b) {
                 self.elements.deformable[e as usize] = !rigid;
             }
-            // Rigid: the polar moment of its lumped masses, the one it has as a deformable body.
-            // Deformable again: the model's own (as a body built deformable has).
-            let inertia = if rigid {
-                self.model.body_nodes(b).iter().map(|&n| self.model.mass[n as usize] * (self.model.x0[n as usize] - body.centroid0).norm_squared()).sum()
-            } else {
-                self.inertia0[b]
-            };
             self.contact.body_info[b].rigid = rigid;
-            self.contact.body_info[b].inv_inertia = 1.0 / inertia;
             self.model.bodies[b].rigid = rigid;
-            self.model.bodies[b].inertia = inertia;
         }
         if rigid && self.node_offset.is_empty() {
             self.node_offset = node_offsets(&self.model);
