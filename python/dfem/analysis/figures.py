@@ -238,7 +238,7 @@ def depth_versus_speed(series, ax=None, title=None):
     Returns Figure (per series: one marker line for MSD, one dashed line for TCD, and one
     hollow marker line when a run is unresolved).
     """
-    fig, ax = _new_axes(ax, figsize=(6.0, 4.0))
+    fig, ax = _new_axes(ax, figsize=(8.0, 4.0))
     for item, (colour, marker) in zip(series, SERIES_STYLES * 4):
         label, speed, msd, tcd = item[:4]
         order = np.argsort(speed)
@@ -253,7 +253,7 @@ def depth_versus_speed(series, ax=None, title=None):
         ax.plot(s, np.asarray(tcd, dtype=float)[order] * 1e3, ls="--", marker=".", color=colour, label=f"TCD {label}")
     ax.set_xlabel("impact speed (m/s)")
     ax.set_ylabel("depth (mm)")
-    ax.legend(fontsize="small")
+    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))  # beside: never over a point
     if title:
         ax.set_title(title)
     return fig
