@@ -10,10 +10,12 @@ Writes benchmarks/results/engine_step.json and prints the table.
 
     python benchmarks/bench_engine.py [--quick] [--no-small-bed]
     python benchmarks/bench_engine.py --small-bed-only [--rounds 3]
+    python benchmarks/bench_engine.py --bed benchmarks/beds/paper_AA.h5 [--rounds 3] [--duration 0.005]
 
 `--small-bed-only` runs only the small-bed impact, on 1 and 2 threads interleaved for
 `--rounds` rounds (a shared machine's noise is 10-20 %: compare medians), and writes
-benchmarks/results/engine_small_bed.json.
+benchmarks/results/engine_small_bed.json. `--bed BED` does the same on another settled bed
+(the paper bed AA: 8,533 grains) and writes benchmarks/results/engine_<bed name>.json.
 """
 
 import json
@@ -26,9 +28,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def small_bed_impact(threads: int, duration: float, grains_rigid: bool = False) -> dict:
-    """The shipped small bed hit at 30 deg, 5 m/s for `duration` s on `threads` threads
-    (its grains rigid if `grains_rigid`): steps, grains, engine seconds and ns per
+def small_bed_impact(threads: int, duration: float, grains_rigid: bool = False, bed=None) -> dict:
+    """The shipped small bed (or the settled bed file `bed`) hit at 30 deg, 5 m/s for
+    `duration` s on `threads` threads (its grains rigid if `grains_rigid`), stopped early
+    when the impact's class is decided: steps, grains, engine seconds and ns per
     grain-step (engine time), and its phase shares."""
     from importlib.resources import files
 
@@ -36,7 +39,7 @@ def small_bed_impact(threads: int, duration: float, grains_rigid: bool = False) 
     from dfem.io import open_run
     from dfem.scene import from_toml
 
-    bed = files("dfem") / "data" / "small_bed.h5"
+    bed = bed or files("dfem") / "data" / "small_bed.h5"
     with open_run(bed) as b:
         scene = from_toml(b.scene_text)
         grains = int(b.summary["grains"])
@@ -53,23 +56,26 @@ def small_bed_impact(threads: int, duration: float, grains_rigid: bool = False) 
             "share": {k: v / engine for k, v in s["engine_time_s"].items()}}
 
 
-def small_bed_rounds(rounds: int, duration: float = 0.03) -> int:
-    """The small-bed impact on 1 and 2 threads, `rounds` interleaved rounds: each run, and per
-    thread count the median and range of ns per grain-step and the median speed-up."""
+def small_bed_rounds(rounds: int, duration: float = 0.03, bed: Path | None = None) -> int:
+    """The small-bed impact (or one on the bed file `bed`) on 1 and 2 threads, `rounds`
+    interleaved rounds: each run, and per thread count the median and range of ns per
+    grain-step and the median speed-up."""
     import platform
     import statistics
 
-    runs = [small_bed_impact(t, duration) for _ in range(rounds) for t in (1, 2)]
+    runs = [small_bed_impact(t, duration, bed=bed) for _ in range(rounds) for t in (1, 2)]
     ns = {t: [r["ns_per_grain_step"] for r in runs if r["threads"] == t] for t in (1, 2)}
     med = {t: statistics.median(v) for t, v in ns.items()}
-    out = {"what": f"impact on the shipped small bed, 30 deg, 5 m/s, {duration * 1e3:g} ms; engine ns per grain-step",
+    name = "the shipped small bed" if bed is None else bed.name
+    out = {"what": f"impact on {name}, 30 deg, 5 m/s, {duration * 1e3:g} ms at most; engine ns per grain-step",
            "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform()},
            "rounds": rounds, "runs": runs,
            "median_ns_per_grain_step": {str(t): m for t, m in med.items()},
            "range_ns_per_grain_step": {str(t): [min(v), max(v)] for t, v in ns.items()},
            "speedup_2_threads_of_medians": med[1] / med[2]}
-    (ROOT / "benchmarks" / "results" / "engine_small_bed.json").write_text(json.dumps(out, indent=2) + "\n")
-    print(f"small-bed impact ({runs[0]['grains']} grains, {runs[0]['steps']} steps), {rounds} rounds, engine ns per grain-step:")
+    target = "engine_small_bed.json" if bed is None else f"engine_{bed.stem}.json"
+    (ROOT / "benchmarks" / "results" / target).write_text(json.dumps(out, indent=2) + "\n")
+    print(f"impact on {name} ({runs[0]['grains']} grains, {runs[0]['steps']} steps), {rounds} rounds, engine ns per grain-step:")
     for t, limit in ((1, 150), (2, 85)):
         verdict = "meets" if med[t] <= limit else "misses"
         print(f"  {t} thread(s): median {med[t]:6.1f}  range {min(ns[t]):6.1f}-{max(ns[t]):6.1f}  ({verdict} {limit})")
@@ -78,8 +84,15 @@ def small_bed_rounds(rounds: int, duration: float = 0.03) -> int:
 
 
 def main() -> int:
+    rounds = int(sys.argv[sys.argv.index("--rounds") + 1]) if "--rounds" in sys.argv else 3
+    if "--bed" in sys.argv:
+        bed = Path(sys.argv[sys.argv.index("--bed") + 1])
+        if not bed.is_file():
+            print(f"--bed {bed}: no such file (a settled bed, e.g. benchmarks/beds/paper_AA.h5)", file=sys.stderr)
+            return 2
+        duration = float(sys.argv[sys.argv.index("--duration") + 1]) if "--duration" in sys.argv else 0.005
+        return small_bed_rounds(rounds, duration, bed)
     if "--small-bed-only" in sys.argv:
-        rounds = int(sys.argv[sys.argv.index("--rounds") + 1]) if "--rounds" in sys.argv else 3
         return small_bed_rounds(rounds)
     args = ["cargo", "bench", "-p", "dfem-core", "--bench", "step", "--"] + (["--quick"] if "--quick" in sys.argv else [])
     done = subprocess.run(args, cwd=ROOT)

@@ -98,20 +98,34 @@ impl Polygon {
     /// The polygon through `v` (counter-clockwise, convex, 3 or 4 vertices).
     #[inline]
     pub fn new(v: &[Vec2]) -> Self {
-        let mut p = Polygon { n: v.len(), ..Default::default() };
+        let mut p = Polygon::default();
+        p.set_vertices(v);
+        p
+    }
+
+    /// Makes this the polygon through `v` (as [`Polygon::new`], in place: the step's
+    /// shapes are updated without a copy), keeping its node indices.
+    #[inline]
+    pub fn set_vertices(&mut self, v: &[Vec2]) {
+        let n = v.len();
         let mut aabb = Aabb::EMPTY;
-        for (i, &x) in v.iter().enumerate() {
-            p.v[i] = x;
+        for i in 0..MAX_VERTICES {
+            self.v[i] = if i < n { v[i] } else { Vec2::zeros() };
+        }
+        for &x in v {
             aabb.min = aabb.min.inf(&x);
             aabb.max = aabb.max.sup(&x);
         }
-        for i in 0..p.n {
-            let e = p.v[if i + 1 == p.n { 0 } else { i + 1 }] - p.v[i];
-            let inv = 1.0 / e.norm();
-            p.normal[i] = Vec2::new(e.y * inv, -e.x * inv);
+        for i in 0..MAX_VERTICES {
+            self.normal[i] = if i < n {
+                let e = self.v[if i + 1 == n { 0 } else { i + 1 }] - self.v[i];
+                let inv = 1.0 / e.norm();
+                Vec2::new(e.y * inv, -e.x * inv)
+            } else {
+                Vec2::zeros()
+            };
         }
-        p.aabb = aabb;
-        p
+        (self.n, self.aabb, self.radius) = (n, aabb, 0.0);
     }
 
     /// The boundary segment from `start` to `end` (body on the left), between the

@@ -128,6 +128,22 @@ pub(crate) struct NarrowContext<'a> {
     pub(crate) kind: NarrowPhase,
 }
 
+/// What the points' stage needs of a pair's shapes (see `NarrowContext::points`).
+#[derive(Clone, Copy)]
+struct PairShapes<'a> {
+    sa: &'a Polygon,
+    ia: ShapeInfo,
+    /// B's shape (an obstacle's polygon, if it is one).
+    sb: Option<&'a Polygon>,
+    /// B's body (none for an obstacle).
+    body_b: Option<&'a BodyInfo>,
+    law: &'a PairLaw,
+    /// B's inradius (an obstacle: A's), m.
+    inr_b: f64,
+    /// The obstacle's velocity (zero otherwise), m/s.
+    v_obstacle: Vec2,
+}
+
 const NO_NODES: NodeWeights = NodeWeights { nodes: [u32::MAX; 2], w: [0.0; 2] };
 
 impl NarrowContext<'_> {
@@ -219,7 +235,26 @@ impl NarrowContext<'_> {
             p.n_hist = 0;
             return;
         }
-        let eb = if obstacle { p.b } else { self.info[p.b as usize].element };
+        // The points' stage, compiled once per kind of pair so that the common one
+        // (two polygons) carries no test for circles or obstacles.
+        let b_circle = !obstacle && sb.is_some_and(|s| s.is_circle());
+        let shapes = PairShapes { sa, ia, sb, body_b, law, inr_b, v_obstacle };
+        match (obstacle, sa.is_circle(), b_circle) {
+            (false, false, false) => self.points::<false, false, false>(p, out, &manifold, &shapes),
+            (false, true, false) => self.points::<false, true, false>(p, out, &manifold, &shapes),
+            (false, false, true) => self.points::<false, false, true>(p, out, &manifold, &shapes),
+            (false, true, true) => self.points::<false, true, true>(p, out, &manifold, &shapes),
+            (true, false, _) => self.points::<true, false, false>(p, out, &manifold, &shapes),
+            (true, true, _) => self.points::<true, true, false>(p, out, &manifold, &shapes),
+        }
+    }
+
+    /// Dashpots, law, history and contact points of a pair's manifold: `OBSTACLE` if B is an
+    /// obstacle, `A_CIRCLE` / `B_CIRCLE` if A / B is a disk grain's circle.
+    #[inline(always)]
+    fn points<const OBSTACLE: bool, const A_CIRCLE: bool, const B_CIRCLE: bool>(&self, p: &mut Pair, out: &mut ChunkOut, manifold: &Manifold, s: &PairShapes) {
+        let PairShapes { sa, ia, sb, body_b, law, inr_b, v_obstacle } = *s;
+        let eb = if OBSTACLE { p.b } else { self.info[p.b as usize].element };
         let inr = ia.inradius.min(inr_b);
         let limit = self.penetration * inr;
         let friction = self.friction && law.friction > 0.0;
@@ -238,32 +273,31 @@ impl NarrowContext<'_> {
         let mut arm = [(0.0, 0.0); MAX_POINTS];
         let mut mob = ManifoldMobility { n, ..Default::default() };
         let rigid_at = |b: &BodyInfo, p: Vec2| b.velocity + b.spin * crate::math::perp(p - b.centre);
-        let b_circle = !obstacle && sb.is_some_and(|s| s.is_circle());
         for (k, pt) in points.iter().enumerate() {
             // Each shape's boundary point (an obstacle's: A's pushed out by the overlap) ...
-            let pa = if sa.is_circle() { sa.v[0] - sa.radius * pt.normal } else { Self::location(sa, &pt.on_a) };
+            let pa = if A_CIRCLE { sa.v[0] - sa.radius * pt.normal } else { Self::location(sa, &pt.on_a) };
             let pb = match sb {
-                Some(sb) if b_circle => sb.v[0] + sb.radius * pt.normal,
-                Some(sb) if !obstacle => Self::location(sb, &pt.on_b),
+                Some(sb) if B_CIRCLE => sb.v[0] + sb.radius * pt.normal,
+                Some(sb) if !OBSTACLE => Self::location(sb, &pt.on_b),
                 _ => pa + pt.depth * pt.normal,
             };
             // ... and a circle's force acts at the other's (between two circles, their middle),
             // so the pair's forces share one line of action (see `contact::circle`).
-            let (pa, pb) = match (sa.is_circle(), b_circle) {
+            let (pa, pb) = match (A_CIRCLE, B_CIRCLE) {
                 (true, true) => (0.5 * (pa + pb), 0.5 * (pa + pb)),
                 (true, false) => (pb, pb),
                 (false, true) => (pa, pa),
                 (false, false) => (pa, pb),
             };
-            let va = if sa.is_circle() {
+            let va = if A_CIRCLE {
                 rigid_at(body_a, pa)
             } else {
                 on_a[k] = Self::weights(sa, &pt.on_a);
                 self.velocity(&on_a[k])
             };
             let vb = match sb {
-                Some(_) if b_circle => rigid_at(body_b.expect("a shape's body"), pb),
-                Some(sb) if !obstacle => {
+                Some(_) if B_CIRCLE => rigid_at(body_b.expect("a shape's body"), pb),
+                Some(sb) if !OBSTACLE => {
                     on_b[k] = Self::weights(sb, &pt.on_b);
                     self.velocity(&on_b[k])
                 }
@@ -302,11 +336,18 @@ impl NarrowContext<'_> {
             [0.0; MAX_POINTS]
         };
 
-        // The local dashpot (see `contact::damping`): 2 zeta_local sqrt(k_n m_node) on the
-        // nodes' own approach, capped like the bodies' one.
-        let mut local_force = [0.0; MAX_POINTS];
-        if self.damping && self.local_damping > 0.0 {
-            for k in 0..n {
+        let hist_at = out.hist.len();
+        let mut n_hist = 0;
+        // The crossing factor only where the local dashpot damps the contact nodes' own
+        // ringing: without it they ring at the elements' highest frequencies, and their
+        // overlap's last two changes misfire as crossings (see `docs/contact.md`).
+        let local_on = self.damping && self.local_damping > 0.0;
+        let crossing_on = local_on;
+        for (k, pt) in points.iter().enumerate() {
+            // The local dashpot (see `contact::damping`): 2 zeta_local sqrt(k_n m_node) on the
+            // nodes' own approach, capped like the bodies' one.
+            let mut local_force = 0.0;
+            if local_on {
                 let mut inv_m = 0.0;
                 for (w, rigid) in [(&on_a[k], body_a.rigid), (&on_b[k], body_b.map(|b| b.rigid).unwrap_or(true))] {
                     if !rigid {
@@ -318,17 +359,9 @@ impl NarrowContext<'_> {
                     }
                 }
                 if inv_m > 0.0 {
-                    local_force[k] = local_damping(local[k], inv_m, self.local_damping, law.kn * points[k].stiffness, self.dt);
+                    local_force = local_damping(local[k], inv_m, self.local_damping, law.kn * pt.stiffness, self.dt);
                 }
             }
-        }
-        let hist_at = out.hist.len();
-        let mut n_hist = 0;
-        // The crossing factor only where the local dashpot damps the contact nodes' own
-        // ringing: without it they ring at the elements' highest frequencies, and their
-        // overlap's last two changes misfire as crossings (see `docs/contact.md`).
-        let crossing_on = self.damping && self.local_damping > 0.0;
-        for (k, pt) in points.iter().enumerate() {
             out.max_depth_fraction = out.max_depth_fraction.max(pt.depth / inr);
             if pt.depth > limit && out.failure.is_none() {
                 out.failure = Some(Failure {
@@ -363,7 +396,7 @@ impl NarrowContext<'_> {
             }
             // The couple that puts the friction force's line of action through one point.
             let (mut couple, mut couple_on_a) = (0.0, false);
-            if !obstacle && f.ft != Vec2::zeros() {
+            if !OBSTACLE && f.ft != Vec2::zeros() {
                 let (face, on_a_face) = if pt.on_a.i != pt.on_a.j { (Some((sa, &pt.on_a)), true) } else { (sb.map(|s| (s, &pt.on_b)), false) };
                 if let Some((shape, w)) = face {
                     let (f0, f1) = (shape.v[w.i as usize], shape.v[w.j as usize]);
@@ -375,18 +408,18 @@ impl NarrowContext<'_> {
                 }
             }
             // A disk grain takes the force on its rigid motion, at the pair's point.
-            if sa.is_circle() || b_circle {
+            if A_CIRCLE || B_CIRCLE {
                 let on = |body: u32, centre: Vec2, p: Vec2, sign: f64| DiskForce {
                     body,
                     normal: sign * f.fn_elastic * pt.normal,
                     friction: sign * f.ft,
                     torque: sign * cross(p - centre, f.ft),
-                    local: sign * local_force[k] * pt.normal,
+                    local: sign * local_force * pt.normal,
                 };
-                if sa.is_circle() {
+                if A_CIRCLE {
                     out.on_disks.push(on(ia.body, body_a.centre, loc[k].0, 1.0));
                 }
-                if let (true, Some(b)) = (b_circle, body_b) {
+                if let (true, Some(b)) = (B_CIRCLE, body_b) {
                     out.on_disks.push(on(self.info[p.b as usize].body, b.centre, loc[k].1, -1.0));
                 }
             }
@@ -402,7 +435,7 @@ impl NarrowContext<'_> {
                 fn_elastic: f.fn_elastic,
                 elastic_scale: crossing as f32,
                 fn_total: f.fn_total,
-                fn_local: local_force[k],
+                fn_local: local_force,
                 ft: f.ft,
                 couple,
                 couple_on_a,

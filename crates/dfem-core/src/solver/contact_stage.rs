@@ -99,7 +99,7 @@ impl Simulation {
                         for j in 0..len {
                             v[j] = x[cn[j] as usize];
                         }
-                        *s = Polygon::new(&v[..len]);
+                        s.set_vertices(&v[..len]);
                     }
                     s.nodes = *cn;
                 }
