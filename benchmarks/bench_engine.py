@@ -28,7 +28,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def small_bed_impact(threads: int, duration: float, grains_rigid: bool = False, bed=None) -> dict:
+def bed_impact(threads: int, duration: float, grains_rigid: bool = False, bed: Path | None = None) -> dict:
     """The shipped small bed (or the settled bed file `bed`) hit at 30 deg, 5 m/s for
     `duration` s on `threads` threads (its grains rigid if `grains_rigid`), stopped early
     when the impact's class is decided: steps, grains, engine seconds and ns per
@@ -56,14 +56,14 @@ def small_bed_impact(threads: int, duration: float, grains_rigid: bool = False, 
             "share": {k: v / engine for k, v in s["engine_time_s"].items()}}
 
 
-def small_bed_rounds(rounds: int, duration: float = 0.03, bed: Path | None = None) -> int:
+def impact_rounds(rounds: int, duration: float = 0.03, bed: Path | None = None) -> int:
     """The small-bed impact (or one on the bed file `bed`) on 1 and 2 threads, `rounds`
     interleaved rounds: each run, and per thread count the median and range of ns per
     grain-step and the median speed-up."""
     import platform
     import statistics
 
-    runs = [small_bed_impact(t, duration, bed=bed) for _ in range(rounds) for t in (1, 2)]
+    runs = [bed_impact(t, duration, bed=bed) for _ in range(rounds) for t in (1, 2)]
     ns = {t: [r["ns_per_grain_step"] for r in runs if r["threads"] == t] for t in (1, 2)}
     med = {t: statistics.median(v) for t, v in ns.items()}
     name = "the shipped small bed" if bed is None else bed.name
@@ -91,9 +91,9 @@ def main() -> int:
             print(f"--bed {bed}: no such file (a settled bed, e.g. benchmarks/beds/paper_AA.h5)", file=sys.stderr)
             return 2
         duration = float(sys.argv[sys.argv.index("--duration") + 1]) if "--duration" in sys.argv else 0.005
-        return small_bed_rounds(rounds, duration, bed)
+        return impact_rounds(rounds, duration, bed)
     if "--small-bed-only" in sys.argv:
-        return small_bed_rounds(rounds)
+        return impact_rounds(rounds)
     args = ["cargo", "bench", "-p", "dfem-core", "--bench", "step", "--"] + (["--quick"] if "--quick" in sys.argv else [])
     done = subprocess.run(args, cwd=ROOT)
     if done.returncode != 0:
@@ -111,8 +111,8 @@ def main() -> int:
     print(f"  peak memory {result['peak_memory_bytes_per_grain']:.0f} B/grain")
     if "--no-small-bed" not in sys.argv:
         duration = 0.01 if "--quick" in sys.argv else 0.03
-        rows = [small_bed_impact(t, duration) for t in (1, 2)]
-        rigid = [small_bed_impact(t, duration, grains_rigid=True) for t in (1, 2)]
+        rows = [bed_impact(t, duration) for t in (1, 2)]
+        rigid = [bed_impact(t, duration, grains_rigid=True) for t in (1, 2)]
         result["small_bed_impact"] = rows
         result["small_bed_impact_rigid_grains"] = rigid
         result["small_bed_speedup_2_threads"] = rows[0]["ns_per_grain_step"] / rows[1]["ns_per_grain_step"]

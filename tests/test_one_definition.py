@@ -101,8 +101,7 @@ def test_the_impact_summary_and_the_metrics_measure_depths_from_the_same_surface
     with io.open_run(path) as run:
         mod = run.model
         quads = mod.quads[mod.quad_body == mod.projectile_body]
-        mass, _, _ = mesh_mass_properties(mod.nodes0, quads, 2500.0, mod.thickness)
-        _, inertia = lumped_mass_properties(mod.nodes0, quads, 2500.0, mod.thickness)
+        mass, inertia = lumped_mass_properties(mod.nodes0, quads, 2500.0, mod.thickness)
     assert m["energy"]["projectile_mass_kg"] == pytest.approx(mass, rel=1e-12)
     v0 = record.track.velocity[0]
     w0 = record.track.spin[0]

@@ -104,28 +104,23 @@ impl Polygon {
     }
 
     /// Makes this the polygon through `v` (as [`Polygon::new`], in place: the step's
-    /// shapes are updated without a copy), keeping its node indices.
+    /// shapes are updated without a copy). Only the first `v.len()` vertices and normals
+    /// are written: a collider keeps its vertex count, so the rest stay as built.
     #[inline]
     pub fn set_vertices(&mut self, v: &[Vec2]) {
         let n = v.len();
         let mut aabb = Aabb::EMPTY;
-        for i in 0..MAX_VERTICES {
-            self.v[i] = if i < n { v[i] } else { Vec2::zeros() };
-        }
-        for &x in v {
+        for (i, &x) in v.iter().enumerate() {
+            self.v[i] = x;
             aabb.min = aabb.min.inf(&x);
             aabb.max = aabb.max.sup(&x);
         }
-        for i in 0..MAX_VERTICES {
-            self.normal[i] = if i < n {
-                let e = self.v[if i + 1 == n { 0 } else { i + 1 }] - self.v[i];
-                let inv = 1.0 / e.norm();
-                Vec2::new(e.y * inv, -e.x * inv)
-            } else {
-                Vec2::zeros()
-            };
+        for i in 0..n {
+            let e = self.v[if i + 1 == n { 0 } else { i + 1 }] - self.v[i];
+            let inv = 1.0 / e.norm();
+            self.normal[i] = Vec2::new(e.y * inv, -e.x * inv);
         }
-        (self.n, self.aabb, self.radius) = (n, aabb, 0.0);
+        (self.n, self.aabb) = (n, aabb);
     }
 
     /// The boundary segment from `start` to `end` (body on the left), between the
