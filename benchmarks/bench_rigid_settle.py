@@ -8,7 +8,10 @@ is settled from the same pour by several protocols, for two seeds:
   deformable for the final rest to 1e-5 m/s;
 - ``rigid_res5``, ``rigid_res3``: the same, with 5 or 3 steps per contact duration
   instead of 10 while the grains are rigid (``settle.rigid_contact_resolution``), 10
-  again for the final rest.
+  again for the final rest;
+- ``rigid_soft3``, ``rigid_soft10``: the same at 10 steps per contact with a penalty
+  0.3 or 0.1 times the scene's while the grains are rigid (``settle.rigid_penalty_scale``),
+  raised back over 10 ms before the final rest.
 
 For each bed: wall time, steps, the bulk packing fraction, the free surface (mean
 height and roughness), contact points per grain at rest, and the final rms speed.
@@ -39,6 +42,8 @@ MODES = {
     "rigid": {"rigid_phases": ["fall", "shake"]},
     "rigid_res5": {"rigid_phases": ["fall", "shake"], "rigid_contact_resolution": 5.0},
     "rigid_res3": {"rigid_phases": ["fall", "shake"], "rigid_contact_resolution": 3.0},
+    "rigid_soft3": {"rigid_phases": ["fall", "shake"], "rigid_penalty_scale": 0.3},
+    "rigid_soft10": {"rigid_phases": ["fall", "shake"], "rigid_penalty_scale": 0.1},
 }
 
 
@@ -93,7 +98,7 @@ def run(seed: int, mode: str) -> dict:
             "ns_per_grain_step": s["ns_per_grain_step"], "engine_time_s": s["engine_time_s"],
             "bulk_packing": s["bulk_packing"], "surface_mean_m": float(np.nanmean(y)),
             "surface_roughness_m": float(np.nanstd(y)), "contact_points_per_grain": contact_points_per_grain(path),
-            "rms_grain_speed_m_s": s["rms_grain_speed_m_s"],
+            "rms_grain_speed_m_s": s["rms_grain_speed_m_s"], "max_overlap_fraction": s["max_overlap_fraction"],
         }
 
 

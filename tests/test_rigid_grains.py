@@ -66,6 +66,60 @@ def test_settling_interrupted_after_the_switch_resumes_to_the_same_bed(rigid_fal
             assert np.array_equal(a.positions(i), b.positions(i)), i
 
 
+SOFT_FALL = {**RIGID_FALL, "settle": {**RIGID_FALL["settle"], "rigid_penalty_scale": 0.1}}
+
+
+@pytest.fixture(scope="module")
+def soft_fall_bed(tmp_path_factory):
+    path = tmp_path_factory.mktemp("soft") / "bed.h5"
+    summary = settle(from_dict(SOFT_FALL, base=from_toml(tiny_text())), path, quiet=True)
+    return path, summary
+
+
+def step_lengths(path, before=None, after=None):
+    """Mean step (s) between the bed's consecutive frames before `before` or after `after` (s)."""
+    with io.open_run(path) as b:
+        t, n = b.times, b.steps
+    keep = [i for i in range(1, len(t)) if (before is None or t[i] < before) and (after is None or t[i - 1] > after)]
+    assert len(keep) >= 2, (t, before, after)
+    return np.array([(t[i] - t[i - 1]) / (n[i] - n[i - 1]) for i in keep])
+
+
+def test_a_soft_settling_penalty_lengthens_the_rigid_step_and_is_restored(rigid_fall_bed, soft_fall_bed):
+    (plain, p), (soft, s) = rigid_fall_bed, soft_fall_bed
+    switch = s["phases"]["deformable_from_s"]
+    assert s["phases"]["penalty_ramp_from_s"] == switch == s["phases"]["shake_start_s"], s["phases"]
+    assert s["rigid_penalty_scale"] == 0.1 and p["rigid_penalty_scale"] is None
+    assert p["phases"]["penalty_ramp_from_s"] != p["phases"]["penalty_ramp_from_s"]  # NaN: never soft
+    # Rigid grains: the step is the contact's, which grows as the penalty's inverse square
+    # root (within the multi-contact estimate's changes from frame to frame).
+    ratio = step_lengths(soft, before=switch).mean() / step_lengths(plain, before=p["phases"]["deformable_from_s"]).mean()
+    assert abs(ratio - np.sqrt(10.0)) < 0.05 * np.sqrt(10.0), ratio
+    # After the ramp the penalty is the scene's again: the contact limit of the plain bed (to
+    # the few per cent its multi-contact estimate moves with the contacts; soft, 3.2 times it).
+    assert s["stable_step"]["contact"] == pytest.approx(p["stable_step"]["contact"], rel=0.05)
+    assert s["phases"]["penalty_ramp_from_s"] + 0.01 < MAX_TIME
+
+
+def test_settling_interrupted_in_the_penalty_ramp_resumes_to_the_same_bed(soft_fall_bed, tmp_path, monkeypatch):
+    path, s = soft_fall_bed
+    interrupt_after(monkeypatch, 3, phase="shake")
+    cut = tmp_path / "cut.h5"
+    scene = from_dict(SOFT_FALL, base=from_toml(tiny_text()))
+    with pytest.raises(KeyboardInterrupt):
+        settle(scene, cut, quiet=False)
+    monkeypatch.undo()
+    with io.open_run(cut) as run:
+        _, cp = run.checkpoint
+        # Cut inside the ramp: the resumed run must pick up the penalty of its checkpoint.
+        assert cp["phase"] == "shake" and 0.0 < cp["time"] - cp["penalty_from"] < 0.01, dict(cp)
+    settle(scene, cut, quiet=True, resume=True)
+    with io.open_run(path) as a, io.open_run(cut) as b:
+        assert a.n_frames == b.n_frames
+        for i in range(a.n_frames):
+            assert np.array_equal(a.positions(i), b.positions(i)), i
+
+
 def test_an_impact_with_rigid_grains_strains_no_grain(rigid_fall_bed, tmp_path):
     path, _ = rigid_fall_bed
     with io.open_run(path) as b:
@@ -104,6 +158,11 @@ def test_a_rigid_grain_bed_stays_rigid_in_its_impacts(tmp_path):
      "the fall and shake phases exist with gravity.schedule = 'shake' only"),
     ({"settle": {"rigid_contact_resolution": 0.0}}, "settle.rigid_contact_resolution = 0.0: must be None or finite and > 0"),
     ({"run": {"grains_rigid": "yes"}}, "run.grains_rigid = 'yes': must be true or false"),
+    ({"settle": {"rigid_phases": ["fall"], "rigid_penalty_scale": 0.0}},
+     "settle.rigid_penalty_scale = 0.0: must be None or in (0, 1] (a fraction of numerics.penalty_scale)"),
+    ({"settle": {"rigid_phases": ["fall"], "rigid_penalty_scale": 3.0}}, "settle.rigid_penalty_scale = 3.0: must be None or in (0, 1]"),
+    ({"gravity": {"schedule": "shake"}, "settle": {"rigid_penalty_scale": 0.1}},
+     "settle.rigid_penalty_scale = 0.1: applies during settle.rigid_phases, which is empty"),
 ])
 def test_rigid_options_are_checked(over, message):
     with pytest.raises(SceneError) as e:

@@ -291,6 +291,10 @@ class Simulation:
     def set_contact_resolution(self, steps: float) -> None:
         """Sets the contact resolution (steps per contact duration, 0 = off) from now on;
         the step is re-estimated."""
+    def set_penalty_scale(self, scale: float) -> None:
+        """Sets the contact penalty (``penalty_scale``, stiffness over 0.1 E thickness) from now
+        on; contacts keep their overlaps, the ledger books the change of their stored energy as
+        external work, and the step is re-estimated."""
     @property
     def body_rigid(self) -> NDArray[np.bool_]:
         """Whether each body is rigid now (b,)."""

@@ -82,6 +82,8 @@ def _settle_scene(args):
         over.setdefault("settle", {})["rigid_phases"] = phases
     if args.rigid_resolution is not None:
         over.setdefault("settle", {})["rigid_contact_resolution"] = args.rigid_resolution
+    if args.rigid_penalty is not None:
+        over.setdefault("settle", {})["rigid_penalty_scale"] = args.rigid_penalty
     if args.rigid_grains:
         over.setdefault("bed", {})["grains_rigid"] = True
     if args.threads is not None:
@@ -412,6 +414,9 @@ def parser() -> argparse.ArgumentParser:
                          "and rests again (faster; see docs/settling.md)")
     st.add_argument("--rigid-resolution", dest="rigid_resolution", type=float, metavar="STEPS",
                     help="steps per contact duration while the grains are rigid (default: numerics.contact_resolution)")
+    st.add_argument("--rigid-penalty", dest="rigid_penalty", type=float, metavar="FRACTION",
+                    help="contact penalty while the grains are rigid, a fraction in (0, 1] of the scene's (fewer steps; "
+                         "raised back before the final rest; see docs/settling.md)")
     st.add_argument("--rigid-grains", dest="rigid_grains", action="store_true",
                     help="rigid grains throughout: settling, and impacts on this bed")
     st.add_argument("--threads", type=_threads)

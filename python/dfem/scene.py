@@ -166,6 +166,10 @@ class Settle:
     #: steps per contact duration while the grains are rigid (None: numerics.contact_resolution);
     #: numerics.contact_resolution is restored when they turn deformable
     rigid_contact_resolution: float | None = None
+    #: contact penalty while in rigid_phases, as a fraction of numerics.penalty_scale (None: the
+    #: same): fewer steps (the contact's step grows as its inverse square root); raised back
+    #: over 10 ms when the first phase not listed begins, before the bed rests again
+    rigid_penalty_scale: float | None = None
 
 
 @dataclass
@@ -413,6 +417,8 @@ _RULES: dict[str, tuple[str, Any]] = {
                             lambda v: isinstance(v, list) and len(set(v)) == len(v) and all(p in ("fall", "shake") for p in v)),
     "settle.rigid_contact_resolution": ("must be None or finite and > 0 (steps per contact duration)",
                                         lambda v: v is None or _positive(v)),
+    "settle.rigid_penalty_scale": ("must be None or in (0, 1] (a fraction of numerics.penalty_scale)",
+                                   lambda v: v is None or (_positive(v) and v <= 1.0)),
     "bed.grains_rigid": ("must be true or false", lambda v: isinstance(v, bool)),
     "run.bed_rest_speed": ("must be unset or finite and > 0 (m/s)", lambda v: v is None or _positive(v)),
     "run.grains_rigid": ("must be unset (as the bed) or true or false", lambda v: v is None or isinstance(v, bool)),
@@ -530,6 +536,9 @@ def check(scene: Scene) -> list[str]:
         problems.append(f"settle.rigid_phases = {s.rigid_phases!r}: the fall and shake phases exist with "
                         f"gravity.schedule = 'shake' only (it is {scene.gravity.schedule!r}); use bed.grains_rigid "
                         "for rigid grains throughout")
+    if s.rigid_penalty_scale is not None and not s.rigid_phases:
+        problems.append(f"settle.rigid_penalty_scale = {s.rigid_penalty_scale!r}: applies during settle.rigid_phases, "
+                        "which is empty: list the phases to settle with rigid grains and the soft penalty")
     if s.min_time is not None and s.min_time > s.max_time:
         problems.append(f"settle.min_time = {s.min_time!r}: must not exceed settle.max_time = {s.max_time!r}")
     o, r = scene.outputs, scene.run

@@ -13,8 +13,9 @@ table runs from t = 0 and the rest test starts after its last row.
 
 Rigid grains on demand (docs/settling.md): the phases in ``settle.rigid_phases``
 ("fall", "shake") run with rigid grains (and ``settle.rigid_contact_resolution``
-steps per contact); the grains turn deformable when the first phase not listed
-begins, and the bed must come to rest again. ``bed.grains_rigid`` keeps them
+steps per contact, ``settle.rigid_penalty_scale`` times the penalty); the grains turn
+deformable when the first phase not listed begins, the penalty is ramped back over
+``PENALTY_RAMP``, and the bed must come to rest again. ``bed.grains_rigid`` keeps them
 rigid throughout.
 """
 
@@ -34,8 +35,8 @@ from .io import RunWriter, check_resumable, open_run, repair_truncated
 from .model import ModelInfo
 from .progress import Interruptible, Progress
 from .scene import SETTLE_CHECK_INTERVAL, Scene, from_toml, to_toml
-from .simulation import (bin_obstacles, engine_summary, file_kept_on_stop, gravity_rows, make_simulation, material_rows, next_frame_time,
-                         record_frame, resumed_scene, set_grains_rigid, started)
+from .simulation import (bin_obstacles, contact_penalty_scale, engine_summary, file_kept_on_stop, gravity_rows, make_simulation,
+                         material_rows, next_frame_time, record_frame, resumed_scene, set_grains_rigid, started)
 
 CHECK_INTERVAL = SETTLE_CHECK_INTERVAL  # s, how often the rest test looks at the bed
 
@@ -86,6 +87,7 @@ class _Phase:
     fall_end: float = math.nan
     unload_start: float = math.nan
     deformable_from: float = math.nan  #: when rigid grains turned deformable
+    penalty_from: float = math.nan  #: when the soft settling penalty began its ramp back
 
 
 def grains_rigid_in(scene: Scene, phase: str) -> bool:
@@ -100,6 +102,25 @@ def contact_resolution(scene: Scene, rigid: bool) -> float:
 
 
 UNLOAD_RAMP = 0.02  # s, gravity ramp of the unloading phase
+#: s, over which a soft settling penalty (``settle.rigid_penalty_scale``) is raised back to the
+#: scene's, geometrically, one stage per rest test: about a dozen periods of the bed's slowest
+#: vertical mode at the soft penalty (estimated at 0.8 ms for the shipped bed at 0.1), so the
+#: bed lifts off its deeper overlaps instead of being thrown up by them (docs/settling.md)
+PENALTY_RAMP = 0.01
+
+
+def penalty_scale(scene: Scene, base: float, phase: "_Phase", t: float) -> float:
+    """The contact penalty (``numerics.penalty_scale`` units) at time `t` (s) of settling
+    phase `phase`: `base` (the scene's) times ``settle.rigid_penalty_scale`` during the
+    phases in ``settle.rigid_phases``, raised back to `base` over ``PENALTY_RAMP`` from
+    ``phase.penalty_from``."""
+    f = scene.settle.rigid_penalty_scale
+    if f is None or f == 1.0:
+        return base
+    if phase.penalty_from != phase.penalty_from:  # not ramping yet: still in a listed phase
+        return base * f if phase.name in scene.settle.rigid_phases else base
+    x = min(1.0, max(0.0, (t - phase.penalty_from) / PENALTY_RAMP))
+    return base if x >= 1.0 else base * f ** (1.0 - x)
 
 
 def _unload_rows(scene: Scene, start: float) -> list[tuple[float, float]]:
@@ -150,7 +171,8 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         writer = RunWriter.append(path, "bed")
         writer.truncate_after_step(int(cp["step"]))
         phase = _Phase(str(cp["phase"]), float(cp["rest_since"]), float(cp["shake_start"]), float(cp["fall_end"]),
-                       float(cp.get("unload_start", math.nan)), float(cp.get("deformable_from", math.nan)))
+                       float(cp.get("unload_start", math.nan)), float(cp.get("deformable_from", math.nan)),
+                       float(cp.get("penalty_from", math.nan)))
     else:
         model = bed_model(scene)
         writer = RunWriter(
@@ -160,9 +182,13 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         phase = _Phase(_gravity_plan(scene)[0])
     s = scene.settle
     grains_rigid = grains_rigid_in(scene, phase.name)
+    base_penalty = contact_penalty_scale(scene, model)
+    # A resumed run starts where its checkpoint was: the penalty of that time (see below).
+    penalty_now = penalty_scale(scene, base_penalty, phase, float(cp["time"]) if resume else 0.0)
     sim = started(writer, lambda: make_simulation(model, scene, mass_scaling=s.mass_scaling, ledger_interval=s.ledger_interval,
                                                   grains_rigid=grains_rigid,
-                                                  config={"contact_resolution": contact_resolution(scene, grains_rigid)}))
+                                                  config={"contact_resolution": contact_resolution(scene, grains_rigid),
+                                                          "penalty_scale": penalty_now}))
     kind, rows = _gravity_plan(scene)
     fall_min = math.sqrt(2.0 * lattice_top(scene) / max(scene.gravity.g, 1e-9))
     if phase.name == "shake" or (phase.name == "final" and kind == "fall"):
@@ -181,7 +207,8 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         writer.append_energies(sim.energy_history(clear=True))
         writer.write_checkpoint(sim.save_state(), sim.time, sim.step_count, frame, phase=phase.name, rest_since=phase.rest_since,
                                 shake_start=phase.shake_start, fall_end=phase.fall_end, unload_start=phase.unload_start,
-                                deformable_from=phase.deformable_from, check_steps=check_steps, next_frame=next_frame)
+                                deformable_from=phase.deformable_from, penalty_from=phase.penalty_from, check_steps=check_steps,
+                                next_frame=next_frame)
 
     def set_rigidity() -> None:
         # Rigid grains turn deformable (unstrained, motion and contacts kept) when a phase
@@ -191,6 +218,18 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
             set_grains_rigid(sim, model, False)
             sim.set_contact_resolution(contact_resolution(scene, False))
             grains_rigid, phase.deformable_from, phase.rest_since = False, sim.time, math.nan
+        # The soft settling penalty starts its ramp back when the first phase not listed begins.
+        if penalty_now != base_penalty and phase.penalty_from != phase.penalty_from and phase.name not in s.rigid_phases:
+            phase.penalty_from, phase.rest_since = sim.time, math.nan
+
+    def ramp_penalty(t: float) -> bool:
+        """Sets the penalty of time `t`; whether it is being raised back (the ramp)."""
+        nonlocal penalty_now
+        p = penalty_scale(scene, base_penalty, phase, t)
+        if p != penalty_now:
+            sim.set_penalty_scale(p)
+            penalty_now = p
+        return penalty_now != base_penalty and phase.penalty_from == phase.penalty_from
 
     def write_frame() -> int:
         return record_frame(writer, sim, scene)
@@ -214,9 +253,12 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
             # slip and it creeps for a long time (the paper bed: about 2e-4 m/s rms 0.25 s later).
             strict = phase.name == "final" and s.mass_scaling == 1.0
             threshold = s.final_rest_speed if strict else s.rest_speed
-            # While gravity is being ramped down the bed is not at rest, whatever its speed.
+            # While gravity is being ramped down, or the penalty up, the bed is not at rest,
+            # whatever its speed. The penalty is set here, before any checkpoint of this
+            # test, so that a resumed run starts with the one its checkpoint ran on.
             unloading = phase.name == "unload" and t < rows[-1][0]
-            at_rest = speed < threshold and not unloading
+            ramping = ramp_penalty(t)
+            at_rest = speed < threshold and not unloading and not ramping
             phase.rest_since = (phase.rest_since if phase.rest_since == phase.rest_since else t) if at_rest else math.nan
             rested = at_rest and t - phase.rest_since >= s.hold_time
             if phase.name == "fall" and ((rested and t >= fall_min) or t >= fall_min + 1.0):
@@ -259,9 +301,10 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         "stable_step": dict(sim.stable_step),
         "mass_scaling": s.mass_scaling,
         "phases": {"fall_end_s": phase.fall_end, "shake_start_s": phase.shake_start, "unload_start_s": phase.unload_start,
-                   "deformable_from_s": phase.deformable_from},
+                   "deformable_from_s": phase.deformable_from, "penalty_ramp_from_s": phase.penalty_from},
         "grains_rigid": bool(scene.bed.grains_rigid),
         "rigid_phases": list(scene.settle.rigid_phases),
+        "rigid_penalty_scale": scene.settle.rigid_penalty_scale,
         "bulk_packing": bulk_packing(vertices, scene.bed.width, scene.bed.grain.size),
         "surface": {"x_m": x.tolist(), "y_m": y.tolist(), "mean_m": float(np.nanmean(y)), "min_m": float(np.nanmin(y)), "max_m": float(np.nanmax(y))},
         # Escaped grains (centroid beyond a wall or below the floor); resting wall contact

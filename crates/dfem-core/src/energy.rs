@@ -40,7 +40,7 @@ pub struct Energies {
     pub bulk_viscous_dissipation: f64,
     /// Energy dissipated by the viscous hourglass control (artificial, like part of Abaqus's ALLAE).
     pub hourglass_dissipation: f64,
-    /// Work of body loads (launch impulses).
+    /// Work of body loads (launch impulses) and of contact-penalty changes (`Simulation::set_penalty_scale`).
     pub external_work: f64,
     /// Work of moving obstacles and prescribed velocities.
     pub boundary_work: f64,
@@ -152,7 +152,7 @@ pub struct Accumulators {
     pub bulk_viscous: f64,
     /// Hourglass viscous dissipation, J.
     pub hourglass: f64,
-    /// Work of body loads, J.
+    /// Work of body loads and of contact-penalty changes, J.
     pub external: f64,
     /// Work of obstacles and prescribed velocities, J.
     pub boundary: f64,

@@ -533,6 +533,13 @@ impl Simulation {
         self.inner.set_contact_resolution(steps).map_err(input_err)
     }
 
+    /// Sets the contact penalty (`penalty_scale`, stiffness over 0.1 E thickness) from now
+    /// on; contacts keep their overlaps, the ledger books the change of their stored energy
+    /// as external work, and the step is re-estimated.
+    fn set_penalty_scale(&mut self, scale: f64) -> PyResult<()> {
+        self.inner.set_penalty_scale(scale).map_err(input_err)
+    }
+
     /// Whether each body is rigid now (b,).
     #[getter]
     fn body_rigid<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {

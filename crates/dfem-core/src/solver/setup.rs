@@ -399,6 +399,33 @@ impl Simulation {
         Ok(())
     }
 
+    /// Sets the contact penalty (`Config::penalty_scale`: normal stiffness over
+    /// `0.1 E thickness`) from now on, and re-estimates the step. The contacts keep their
+    /// overlaps and friction springs, so their stored energy changes by the ratio of the
+    /// penalties: the ledger books that change as external work (and the springs' part as
+    /// friction work, so that the friction dissipation does not move), and the balance holds.
+    pub fn set_penalty_scale(&mut self, scale: f64) -> Result<(), InputError> {
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(InputError::new(format!("penalty_scale = {scale}: must be finite and > 0")));
+        }
+        let old = self.config.penalty_scale;
+        self.config.penalty_scale = scale;
+        self.prepared = false;
+        if let Err(e) = self.prepare() {
+            self.config.penalty_scale = old;
+            self.prepare()?;
+            return Err(e);
+        }
+        if self.config.effects.energy_ledger {
+            // Both the normal and the tangential springs' energies scale with the penalty.
+            let r = scale / old - 1.0;
+            let acc = &mut self.ledger.acc;
+            acc.external += r * self.ledger.last.contact_elastic;
+            acc.friction += r * self.contact.spring_energy;
+        }
+        Ok(())
+    }
+
     /// The rigid motion that best fits the nodes of `body` now (see [`Self::set_rigid`]).
     pub(super) fn fitted_rigid_motion(&self, body: usize) -> RigidState {
         let m = &self.model;
