@@ -7,7 +7,7 @@ import pytest
 from dfem import io
 from dfem.impact import impact
 from dfem.scene import SceneError, from_dict, from_toml
-from dfem.settle import settle
+from dfem.settle import PENALTY_RAMP, settle
 from tiny import interrupt_after, tiny_text
 
 # Fall with rigid grains (landed at 5 cm/s rms, about 0.15 s), then the shake with deformable
@@ -49,21 +49,33 @@ def test_grains_are_rigid_in_the_listed_phases_and_deformable_after(rigid_fall_b
         assert 1e-9 < strain < 1e-3, strain
 
 
-def test_settling_interrupted_after_the_switch_resumes_to_the_same_bed(rigid_fall_bed, tmp_path, monkeypatch):
-    path, _ = rigid_fall_bed
+def resumed_after_cut(over, tmp_path, monkeypatch, check_checkpoint):
+    """The tiny bed of `over` settled with a Ctrl-C at the shake's third progress update,
+    its checkpoint passed to `check_checkpoint`, then resumed; returns its path."""
     interrupt_after(monkeypatch, 3, phase="shake")
     cut = tmp_path / "cut.h5"
-    scene = from_dict(RIGID_FALL, base=from_toml(tiny_text()))
+    scene = from_dict(over, base=from_toml(tiny_text()))
     with pytest.raises(KeyboardInterrupt):
         settle(scene, cut, quiet=False)
     monkeypatch.undo()
     with io.open_run(cut) as run:
-        assert run.checkpoint[1]["phase"] == "shake"
+        check_checkpoint(run.checkpoint[1])
     settle(scene, cut, quiet=True, resume=True)
-    with io.open_run(path) as a, io.open_run(cut) as b:
+    return cut
+
+
+def assert_same_frames(a_path, b_path):
+    with io.open_run(a_path) as a, io.open_run(b_path) as b:
         assert a.n_frames == b.n_frames
         for i in range(a.n_frames):
             assert np.array_equal(a.positions(i), b.positions(i)), i
+
+
+def test_settling_interrupted_after_the_switch_resumes_to_the_same_bed(rigid_fall_bed, tmp_path, monkeypatch):
+    def in_shake(cp):
+        assert cp["phase"] == "shake"
+
+    assert_same_frames(rigid_fall_bed[0], resumed_after_cut(RIGID_FALL, tmp_path, monkeypatch, in_shake))
 
 
 SOFT_FALL = {**RIGID_FALL, "settle": {**RIGID_FALL["settle"], "rigid_penalty_scale": 0.1}}
@@ -89,35 +101,25 @@ def test_a_soft_settling_penalty_lengthens_the_rigid_step_and_is_restored(rigid_
     (plain, p), (soft, s) = rigid_fall_bed, soft_fall_bed
     switch = s["phases"]["deformable_from_s"]
     assert s["phases"]["penalty_ramp_from_s"] == switch == s["phases"]["shake_start_s"], s["phases"]
-    assert s["rigid_penalty_scale"] == 0.1 and p["rigid_penalty_scale"] is None
+    soft_scale = SOFT_FALL["settle"]["rigid_penalty_scale"]
+    assert s["rigid_penalty_scale"] == soft_scale and p["rigid_penalty_scale"] is None
     assert p["phases"]["penalty_ramp_from_s"] != p["phases"]["penalty_ramp_from_s"]  # NaN: never soft
     # Rigid grains: the step is the contact's, which grows as the penalty's inverse square
     # root (within the multi-contact estimate's changes from frame to frame).
     ratio = step_lengths(soft, before=switch).mean() / step_lengths(plain, before=p["phases"]["deformable_from_s"]).mean()
-    assert abs(ratio - np.sqrt(10.0)) < 0.05 * np.sqrt(10.0), ratio
+    assert abs(ratio - np.sqrt(1.0 / soft_scale)) < 0.05 * np.sqrt(1.0 / soft_scale), ratio
     # After the ramp the penalty is the scene's again: the contact limit of the plain bed (to
     # the few per cent its multi-contact estimate moves with the contacts; soft, 3.2 times it).
     assert s["stable_step"]["contact"] == pytest.approx(p["stable_step"]["contact"], rel=0.05)
-    assert s["phases"]["penalty_ramp_from_s"] + 0.01 < MAX_TIME
+    assert s["phases"]["penalty_ramp_from_s"] + PENALTY_RAMP < MAX_TIME
 
 
 def test_settling_interrupted_in_the_penalty_ramp_resumes_to_the_same_bed(soft_fall_bed, tmp_path, monkeypatch):
-    path, s = soft_fall_bed
-    interrupt_after(monkeypatch, 3, phase="shake")
-    cut = tmp_path / "cut.h5"
-    scene = from_dict(SOFT_FALL, base=from_toml(tiny_text()))
-    with pytest.raises(KeyboardInterrupt):
-        settle(scene, cut, quiet=False)
-    monkeypatch.undo()
-    with io.open_run(cut) as run:
-        _, cp = run.checkpoint
+    def in_ramp(cp):
         # Cut inside the ramp: the resumed run must pick up the penalty of its checkpoint.
-        assert cp["phase"] == "shake" and 0.0 < cp["time"] - cp["penalty_from"] < 0.01, dict(cp)
-    settle(scene, cut, quiet=True, resume=True)
-    with io.open_run(path) as a, io.open_run(cut) as b:
-        assert a.n_frames == b.n_frames
-        for i in range(a.n_frames):
-            assert np.array_equal(a.positions(i), b.positions(i)), i
+        assert cp["phase"] == "shake" and 0.0 < cp["time"] - cp["penalty_from"] < PENALTY_RAMP, dict(cp)
+
+    assert_same_frames(soft_fall_bed[0], resumed_after_cut(SOFT_FALL, tmp_path, monkeypatch, in_ramp))
 
 
 def test_an_impact_with_rigid_grains_strains_no_grain(rigid_fall_bed, tmp_path):

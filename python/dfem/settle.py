@@ -109,7 +109,7 @@ UNLOAD_RAMP = 0.02  # s, gravity ramp of the unloading phase
 PENALTY_RAMP = 0.01
 
 
-def penalty_scale(scene: Scene, base: float, phase: "_Phase", t: float) -> float:
+def penalty_scale(scene: Scene, base: float, phase: _Phase, t: float) -> float:
     """The contact penalty (``numerics.penalty_scale`` units) at time `t` (s) of settling
     phase `phase`: `base` (the scene's) times ``settle.rigid_penalty_scale`` during the
     phases in ``settle.rigid_phases``, raised back to `base` over ``PENALTY_RAMP`` from
@@ -210,15 +210,15 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
                                 deformable_from=phase.deformable_from, penalty_from=phase.penalty_from, check_steps=check_steps,
                                 next_frame=next_frame)
 
-    def set_rigidity() -> None:
-        # Rigid grains turn deformable (unstrained, motion and contacts kept) when a phase
-        # without them begins; the bed must then come to rest again.
+    def phase_begins() -> None:
+        # When a phase not in settle.rigid_phases begins, rigid grains turn deformable
+        # (unstrained, motion and contacts kept) and a soft settling penalty starts its ramp
+        # back; the bed must then come to rest again.
         nonlocal grains_rigid
         if grains_rigid and not grains_rigid_in(scene, phase.name):
             set_grains_rigid(sim, model, False)
             sim.set_contact_resolution(contact_resolution(scene, False))
             grains_rigid, phase.deformable_from, phase.rest_since = False, sim.time, math.nan
-        # The soft settling penalty starts its ramp back when the first phase not listed begins.
         if penalty_now != base_penalty and phase.penalty_from != phase.penalty_from and phase.name not in s.rigid_phases:
             phase.penalty_from, phase.rest_since = sim.time, math.nan
 
@@ -263,14 +263,14 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
             rested = at_rest and t - phase.rest_since >= s.hold_time
             if phase.name == "fall" and ((rested and t >= fall_min) or t >= fall_min + 1.0):
                 phase = _Phase("shake", math.nan, t, t)
-                set_rigidity()
+                phase_begins()
                 rows = [(r + t, a) for r, a in _shake_rows(scene)]
                 sim.set_gravity(*gravity_rows(rows))
                 schedule_end = rows[-1][0]
                 min_time = s.min_time if s.min_time is not None else schedule_end
             elif phase.name == "shake" and t >= schedule_end:
                 phase.name = "final"
-                set_rigidity()
+                phase_begins()
             elif phase.name == "final" and rested and t >= min_time and s.mass_scaling > 1.0:
                 phase.name, phase.unload_start, phase.rest_since = "unload", t, math.nan
                 rows = _unload_rows(scene, t)

@@ -17,7 +17,7 @@ fn rigid_pile() -> Simulation {
     for o in bin(x0, x1) {
         sim.add_obstacle(o).unwrap();
     }
-    let all: Vec<usize> = (0..32).collect();
+    let all: Vec<usize> = (0..sim.model().bodies.len()).collect();
     sim.set_rigid(&all, true).unwrap();
     while sim.time() < 0.15 {
         sim.step(100).unwrap();
@@ -70,14 +70,15 @@ fn the_ledger_books_the_penalty_change_and_the_overlaps_follow_the_law() {
         sim.step(1).unwrap();
         let after = sim.energies();
         // At the kept overlaps the stored energy drops to a tenth; unbooked, the balance
-        // would move by that much. What remains is the step's trapezoid across the change
-        // (old forces at its start, new at its end: a few per cent of the drop).
+        // would move by all of that drop. The step's trapezoid across the change (old forces
+        // at its start, new at its end) adds nothing measurable for a grain at rest.
         let jump = before.contact_elastic - after.contact_elastic;
         assert!((jump / before.contact_elastic - 0.9).abs() < 0.02, "rigid = {rigid}, tilt {tilt}: stored energy {:e} -> {:e} J", before.contact_elastic, after.contact_elastic);
         let moved = (after.balance_error - before.balance_error).abs();
         assert!(moved < 1e-3 * jump, "rigid = {rigid}, tilt {tilt}: the balance moved by {moved:e} J at a change of {jump:e} J in the contacts");
-        // On the slope the friction springs hold the grain (about 6 % of the stored energy):
-        // the friction dissipation stays where it was.
+        // On the slope the friction springs hold the grain and share the drop: the friction
+        // dissipation stays where it was (without the springs' booking the balance moves by
+        // 8 % of the drop here).
         let friction_moved = (after.friction_dissipation - before.friction_dissipation).abs();
         assert!(friction_moved < 1e-3 * jump, "rigid = {rigid}, tilt {tilt}: friction dissipation moved by {friction_moved:e} J");
         // At rest again under the soft law, the contacts carry the same weight at 10 times

@@ -388,11 +388,17 @@ impl Simulation {
         if !(steps.is_finite() && steps >= 0.0) {
             return Err(InputError::new(format!("contact_resolution = {steps}: must be finite and >= 0")));
         }
-        let old = self.config.contact_resolution;
-        self.config.contact_resolution = steps;
+        self.reconfigure(|c| c.contact_resolution = steps)
+    }
+
+    /// Changes the configuration by `change` and re-prepares (laws, stable step); if that
+    /// fails, the old configuration is restored and the error returned.
+    fn reconfigure(&mut self, change: impl FnOnce(&mut Config)) -> Result<(), InputError> {
+        let old = self.config.clone();
+        change(&mut self.config);
         self.prepared = false;
         if let Err(e) = self.prepare() {
-            self.config.contact_resolution = old;
+            self.config = old;
             self.prepare()?;
             return Err(e);
         }
@@ -409,13 +415,7 @@ impl Simulation {
             return Err(InputError::new(format!("penalty_scale = {scale}: must be finite and > 0")));
         }
         let old = self.config.penalty_scale;
-        self.config.penalty_scale = scale;
-        self.prepared = false;
-        if let Err(e) = self.prepare() {
-            self.config.penalty_scale = old;
-            self.prepare()?;
-            return Err(e);
-        }
+        self.reconfigure(|c| c.penalty_scale = scale)?;
         if self.config.effects.energy_ledger {
             // Both the normal and the tangential springs' energies scale with the penalty.
             let r = scale / old - 1.0;
