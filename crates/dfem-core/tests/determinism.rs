@@ -29,7 +29,8 @@ fn scene(threads: usize) -> Simulation {
 
 #[test]
 fn one_two_and_three_threads_give_bitwise_identical_runs() {
-    // Three threads: chunk counts that do not split evenly between the threads.
+    // Three threads: chunk counts that do not split evenly between the threads; seven:
+    // more blocks of the scatter than chunks of pairs, some of them touching no point.
     let mut a = scene(1);
     a.step(6000).unwrap();
     assert!(a.stats().contact_points > 20, "the test must exercise contacts: {:?} t={}", a.stats(), a.time());
@@ -40,7 +41,7 @@ fn one_two_and_three_threads_give_bitwise_identical_runs() {
         let v = body_velocity(&a, body).norm();
         assert!(v < free - 1.0, "disk grain {body} at {v} m/s: never touched (untouched {free} m/s)");
     }
-    for threads in [2, 3] {
+    for threads in [2, 3, 7] {
         let mut b = scene(threads);
         b.step(6000).unwrap();
         assert_eq!(a.positions(), b.positions(), "{threads} threads");

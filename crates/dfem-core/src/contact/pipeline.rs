@@ -29,6 +29,67 @@ pub(crate) struct ChunkOut {
     /// `hist_at`), and the one of the step before, which this step reads.
     pub(crate) hist: Vec<History>,
     pub(crate) hist_prev: Vec<History>,
+    /// Sums over the chunk's points.
+    pub(crate) sums: ChunkSums,
+    /// Force of the chunk's points on each obstacle, and its friction part, N.
+    pub(crate) on_obstacles: Vec<(Vec2, Vec2)>,
+}
+
+/// What the scatter reads of a chunk's points as a whole, summed in point order.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ChunkSums {
+    /// Energy stored at the points (normal and friction springs), J.
+    pub(crate) elastic: f64,
+    /// The friction springs' share, J.
+    pub(crate) springs: f64,
+    /// Deepest overlap, m.
+    pub(crate) max_depth: f64,
+    /// Lowest and highest node and body the points act on (empty: low above high):
+    /// a block of the scatter skips a chunk that acts on none of its own.
+    pub(crate) nodes: (u32, u32),
+    pub(crate) bodies: (u32, u32),
+}
+
+impl Default for ChunkSums {
+    fn default() -> Self {
+        ChunkSums { elastic: 0.0, springs: 0.0, max_depth: 0.0, nodes: (u32::MAX, 0), bodies: (u32::MAX, 0) }
+    }
+}
+
+impl ChunkSums {
+    /// Adds point `c`, which acts on body `body_a` and on `body_b` (none: an obstacle).
+    #[inline(always)]
+    fn add(&mut self, c: &ContactPoint, body_a: u32, body_b: Option<u32>) {
+        let widen = |r: &mut (u32, u32), i: u32| *r = (r.0.min(i), r.1.max(i));
+        self.elastic += c.normal_energy() + c.spring_energy;
+        self.springs += c.spring_energy;
+        self.max_depth = self.max_depth.max(c.depth);
+        for w in [&c.on_a, &c.on_b] {
+            for k in 0..2 {
+                if w.nodes[k] != u32::MAX {
+                    widen(&mut self.nodes, w.nodes[k]);
+                }
+            }
+        }
+        widen(&mut self.bodies, body_a);
+        if let Some(b) = body_b {
+            widen(&mut self.bodies, b);
+        }
+    }
+}
+
+impl ChunkOut {
+    /// Empties the chunk's points, disk forces and sums for a new step with `n_obstacles`
+    /// obstacles (the history is swapped and cleared by the caller).
+    pub(crate) fn clear(&mut self, n_obstacles: usize) {
+        self.points.clear();
+        self.on_disks.clear();
+        self.failure = None;
+        self.max_depth_fraction = 0.0;
+        self.sums = ChunkSums::default();
+        self.on_obstacles.clear();
+        self.on_obstacles.resize(n_obstacles, (Vec2::zeros(), Vec2::zeros()));
+    }
 }
 
 /// A contact's force on a disk grain, applied to its rigid motion (see `contact::circle`).
@@ -441,6 +502,12 @@ impl NarrowContext<'_> {
                 couple_on_a,
                 spring_energy: f.ft.norm_squared() * inv_kt,
             };
+            out.sums.add(&c, ia.body, if OBSTACLE { None } else { Some(self.info[p.b as usize].body) });
+            if OBSTACLE {
+                let o = &mut out.on_obstacles[(p.b & !OBSTACLE_BIT) as usize];
+                o.0 -= c.force();
+                o.1 += c.ft;
+            }
             out.points.push(c);
         }
         p.hist_at = hist_at as u32;

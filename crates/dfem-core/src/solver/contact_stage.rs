@@ -1,7 +1,8 @@
 //! Phases 3 to 5 of a step: the contact shapes at the current positions and the
 //! Verlet list (rebuilt only when something moved more than half the skin), the
 //! narrow phase and force law pair by pair in parallel ([`crate::contact::pipeline`]),
-//! and the scatter of the contact points' forces onto the nodes in pair order.
+//! and the scatter of the contact points' forces onto the nodes in pair order, in
+//! parallel blocks of nodes.
 
 use rayon::prelude::*;
 
@@ -9,7 +10,7 @@ use super::{ELEM_CHUNK, NODE_CHUNK, PAIR_CHUNK, RIGID, Simulation};
 use crate::contact::broad_phase::{BroadPhase, BuildInput};
 use crate::contact::law::PairLaw;
 use crate::contact::pipeline::{BodyInfo, ChunkOut, NarrowContext, ObstacleNow, ShapeInfo};
-use crate::contact::{History, MAX_POINTS, NodeWeights, OBSTACLE_BIT, Polygon};
+use crate::contact::{ContactPoint, History, MAX_POINTS, NodeWeights, OBSTACLE_BIT, Polygon};
 use crate::error::Failure;
 use crate::math::{Vec2, cross};
 use crate::obstacle::ObstacleShape;
@@ -54,8 +55,6 @@ pub(super) struct ContactStage {
     pub(super) reactions: Vec<Vec2>,
     /// Energy in the tangential springs this step, J.
     pub(super) spring_energy: f64,
-    /// The dashpots' work this step with the old half-step velocities, J (from the scatter).
-    pub(super) damping_work_old: f64,
 }
 
 /// The share of a node of mass `mass` (kg) at `x` (m) in a force `f` (N) and torque `tau`
@@ -208,15 +207,13 @@ impl Simulation {
             kind: self.config.narrow_phase,
         };
         let (pairs, out) = (&mut self.contact.broad.pairs, &mut self.contact.out[..n_chunks]);
+        let n_obstacles = self.obstacles.len();
         self.pool.install(|| {
             pairs.par_chunks_mut(PAIR_CHUNK).zip(out.par_iter_mut()).for_each(|(ps, o)| {
                 // This step writes the history anew; the last step's is read.
                 std::mem::swap(&mut o.hist, &mut o.hist_prev);
                 o.hist.clear();
-                o.points.clear();
-                o.on_disks.clear();
-                o.failure = None;
-                o.max_depth_fraction = 0.0;
+                o.clear(n_obstacles);
                 for p in ps.iter_mut() {
                     ctx.pair(p, o);
                 }
@@ -228,131 +225,55 @@ impl Simulation {
         }
     }
 
-    /// Phase 5: adds the contact forces to the nodes, point by point in pair order (serial, so
-    /// the sums are the same for any thread count), and the bodies' dashpots spread as
-    /// rigid motions. Returns the energy stored in the contact springs, J.
+    /// Phase 5: adds the contact forces to the nodes, and the bodies' dashpots spread as
+    /// rigid motions. In parallel blocks of nodes and bodies, each adding its own nodes'
+    /// and bodies' shares point by point in pair order: every sum is the serial one, for
+    /// any thread count. Returns the energy stored in the contact springs, J.
     pub(super) fn scatter(&mut self) -> f64 {
-        let (mut elastic, mut springs, mut damping_work_old) = (0.0, 0.0, 0.0);
-        let mut count = 0;
-        let mut max_depth = 0.0f64;
-        let mut max_frac = self.stats.max_depth_fraction_run;
-        for r in self.contact.reactions.iter_mut() {
-            *r = Vec2::zeros();
-        }
         let friction = self.config.effects.friction;
-        if friction {
-            self.contact.node_friction.fill(Vec2::zeros());
-            self.contact.obstacle_friction.clear();
-            self.contact.obstacle_friction.resize(self.obstacles.len(), Vec2::zeros());
-        }
         let damping = self.config.effects.contact_damping;
-        if damping {
-            self.contact.body_damping.fill((Vec2::zeros(), 0.0));
-            self.contact.node_damping.fill(Vec2::zeros());
-        }
         let rows = (self.step + 1) % self.config.dt_update_interval as u64 == 0;
-        if rows {
-            self.contact.contact_rows.fill(0.0);
-        }
-        let (nf, nfr, ofr, nd, bd) = (&mut self.node_force, &mut self.contact.node_friction, &mut self.contact.obstacle_friction, &mut self.contact.node_damping, &mut self.contact.body_damping);
-        let (cr, inv_mass, kind, v) = (&mut self.contact.contact_rows, &self.inv_mass, &self.node_kind, &self.v);
-        for o in &self.contact.out[..self.contact.n_out] {
+        let c = &mut self.contact;
+        let chunks = &c.out[..c.n_out];
+        // What the chunks sum up, in chunk order.
+        let (mut elastic, mut springs, mut count, mut max_depth) = (0.0, 0.0, 0, 0.0f64);
+        let mut max_frac = self.stats.max_depth_fraction_run;
+        c.reactions.fill(Vec2::zeros());
+        c.obstacle_friction.clear();
+        c.obstacle_friction.resize(self.obstacles.len(), Vec2::zeros());
+        for o in chunks {
+            elastic += o.sums.elastic;
+            springs += o.sums.springs;
+            count += o.points.len();
+            max_depth = max_depth.max(o.sums.max_depth);
             max_frac = max_frac.max(o.max_depth_fraction);
-            for c in &o.points {
-                let obstacle = c.b & OBSTACLE_BIT != 0;
-                if rows && c.depth > 0.0 {
-                    // Gershgorin row of k g g^T scaled by M^-1/2: g = (w_a, -w_b) on deformable nodes.
-                    let k = c.fn_elastic / (c.depth * c.elastic_scale as f64);
-                    let mut g = [(0usize, 0.0f64); 4];
-                    let mut ng = 0;
-                    let sides: &[&NodeWeights] = if obstacle { &[&c.on_a] } else { &[&c.on_a, &c.on_b] };
-                    for w in sides {
-                        for j in 0..2 {
-                            if w.w[j] != 0.0 && kind[w.nodes[j] as usize] != RIGID {
-                                g[ng] = (w.nodes[j] as usize, w.w[j].abs() * inv_mass[w.nodes[j] as usize].sqrt());
-                                ng += 1;
-                            }
-                        }
-                    }
-                    let sum: f64 = g[..ng].iter().map(|x| x.1).sum();
-                    for &(n, gi) in &g[..ng] {
-                        cr[n] += k * gi * sum;
-                    }
-                }
-                let f = c.fn_elastic * c.normal + c.ft;
-                let tangential = friction && c.ft != Vec2::zeros();
-                // The local dashpot pushes the contact nodes (see `contact::damping`).
-                let local = if damping && c.fn_local != 0.0 { c.fn_local * c.normal } else { Vec2::zeros() };
-                for k in 0..2 {
-                    if c.on_a.w[k] != 0.0 {
-                        let n = c.on_a.nodes[k] as usize;
-                        nf[n] += c.on_a.w[k] * f;
-                        if tangential {
-                            nfr[n] += c.on_a.w[k] * c.ft;
-                        }
-                        if local != Vec2::zeros() {
-                            let d = c.on_a.w[k] * local;
-                            nd[n] += d;
-                            nf[n] += d;
-                            damping_work_old -= self.dt * d.dot(&v[n]);
-                        }
-                    }
-                }
-                if c.couple != 0.0 {
-                    let face = if c.couple_on_a { &c.on_a } else { &c.on_b };
-                    let fc = c.couple * c.normal;
-                    nf[face.nodes[0] as usize] += fc;
-                    nf[face.nodes[1] as usize] -= fc;
-                    nfr[face.nodes[0] as usize] += fc;
-                    nfr[face.nodes[1] as usize] -= fc;
-                }
-                if obstacle {
-                    let o = (c.b & !OBSTACLE_BIT) as usize;
-                    self.contact.reactions[o] -= c.force();
-                    if tangential {
-                        ofr[o] += c.ft;
-                    }
-                } else {
-                    for k in 0..2 {
-                        if c.on_b.w[k] != 0.0 {
-                            let n = c.on_b.nodes[k] as usize;
-                            nf[n] -= c.on_b.w[k] * f;
-                            if tangential {
-                                nfr[n] -= c.on_b.w[k] * c.ft;
-                            }
-                            if local != Vec2::zeros() {
-                                let d = c.on_b.w[k] * local;
-                                nd[n] -= d;
-                                nf[n] -= d;
-                                damping_work_old += self.dt * d.dot(&v[n]);
-                            }
-                        }
-                    }
-                }
-                if damping {
-                    // The bodies' dashpot, less the local one's reaction (see `contact::damping`).
-                    let fd = c.damping_force() - c.fn_local;
-                    if fd != 0.0 {
-                        let a = &mut bd[self.model.elem_body[c.a as usize] as usize];
-                        a.0 += fd * c.normal;
-                        a.1 += fd * c.arm_a;
-                        if c.b & OBSTACLE_BIT == 0 {
-                            let b = &mut bd[self.model.elem_body[c.b as usize] as usize];
-                            b.0 -= fd * c.normal;
-                            b.1 -= fd * c.arm_b;
-                        }
-                    }
-                }
-                elastic += c.normal_energy() + c.spring_energy;
-                springs += c.spring_energy;
-                max_depth = max_depth.max(c.depth);
-                count += 1;
+            for (k, (r, f)) in o.on_obstacles.iter().enumerate() {
+                c.reactions[k] += r;
+                c.obstacle_friction[k] += f;
             }
         }
+        let points = ScatterPoints { chunks, elem_body: &self.model.elem_body, kind: &self.node_kind, inv_mass: &self.inv_mass, friction, damping, rows };
+        let whole = Block {
+            node0: 0,
+            body0: 0,
+            force: &mut self.node_force,
+            friction: &mut c.node_friction,
+            damping: &mut c.node_damping,
+            rows: &mut c.contact_rows,
+            bodies: &mut c.body_damping,
+        };
+        let parts = self.pool.current_num_threads();
+        if parts == 1 {
+            let mut whole = whole;
+            whole.add_points::<true>(&points);
+        } else {
+            self.pool.install(|| whole.run(parts, &|mut b: Block| b.add_points::<false>(&points)));
+        }
         // Forces on disk grains, spread over their nodes as a rigid motion (see `contact::circle`).
-        for o in &self.contact.out[..self.contact.n_out] {
+        let (nf, nfr, nd) = (&mut self.node_force, &mut c.node_friction, &mut c.node_damping);
+        for o in chunks {
             for d in &o.on_disks {
-                let info = &self.contact.body_info[d.body as usize];
+                let info = &c.body_info[d.body as usize];
                 for &n in self.model.body_nodes(d.body as usize) {
                     let n = n as usize;
                     let share = |f: Vec2, tau: f64| rigid_share(self.model.mass[n], self.x[n], info, f, tau);
@@ -365,39 +286,205 @@ impl Simulation {
                         let l = share(d.local, 0.0);
                         nd[n] += l;
                         nf[n] += l;
-                        damping_work_old -= self.dt * l.dot(&v[n]);
                     }
                 }
             }
         }
         if damping {
             // The dashpots' forces on each body, spread over its nodes as a rigid motion.
-            let (m, x, bodies) = (&self.model, &self.x, &self.contact.body_info);
-            for (b, &(f, tau)) in bd.iter().enumerate() {
-                if f == Vec2::zeros() && tau == 0.0 {
-                    continue;
-                }
-                let info = &bodies[b];
-                for &n in m.body_nodes(b) {
-                    let n = n as usize;
-                    let d = rigid_share(m.mass[n], x[n], info, f, tau);
-                    nd[n] += d;
-                    nf[n] += d;
-                    damping_work_old -= self.dt * d.dot(&v[n]);
-                }
-            }
+            let (m, x, bodies, bd) = (&self.model, &self.x, &c.body_info, &c.body_damping);
+            self.pool.install(|| {
+                nf.par_chunks_mut(NODE_CHUNK).zip(nd.par_chunks_mut(NODE_CHUNK)).enumerate().for_each(|(ci, (nf, nd))| {
+                    for (k, (f_n, d_n)) in nf.iter_mut().zip(nd).enumerate() {
+                        let n = ci * NODE_CHUNK + k;
+                        let b = m.node_body[n] as usize;
+                        let (f, tau) = bd[b];
+                        if f == Vec2::zeros() && tau == 0.0 {
+                            continue;
+                        }
+                        let d = rigid_share(m.mass[n], x[n], &bodies[b], f, tau);
+                        *d_n += d;
+                        *f_n += d;
+                    }
+                });
+            });
         }
         if rows {
-            let row = self.contact.contact_rows.iter().fold(0.0f64, |a, &b| a.max(b));
+            let row = c.contact_rows.iter().fold(0.0f64, |a, &b| a.max(b));
             let zl = if damping { self.config.local_damping } else { 0.0 };
             self.contact_dynamic = if row > 0.0 { 2.0 / row.sqrt() * ((1.0 + zl * zl).sqrt() - zl) } else { f64::INFINITY };
         }
-        self.contact.spring_energy = springs;
-        self.contact.damping_work_old = damping_work_old;
+        c.spring_energy = springs;
         self.stats.contact_points = count;
         self.stats.max_depth = max_depth;
         self.stats.max_depth_run = self.stats.max_depth_run.max(max_depth);
         self.stats.max_depth_fraction_run = max_frac;
         elastic
+    }
+}
+
+/// What every block of the scatter reads: the step's contact points and what they need.
+struct ScatterPoints<'a> {
+    chunks: &'a [ChunkOut],
+    /// Body of each element.
+    elem_body: &'a [u32],
+    /// FREE, RIGID or CONSTRAINED per node, and 1 / lumped mass, 1/kg.
+    kind: &'a [u8],
+    inv_mass: &'a [f64],
+    /// Friction and contact damping on; the contact rows wanted this step.
+    friction: bool,
+    damping: bool,
+    rows: bool,
+}
+
+/// One task of the scatter: a range of nodes (from `node0`) and of bodies (from `body0`),
+/// with the slices of the per-node and per-body sums it owns.
+struct Block<'a> {
+    node0: usize,
+    body0: usize,
+    /// Force on each node (the elements' already in), its friction and damping parts, N.
+    force: &'a mut [Vec2],
+    friction: &'a mut [Vec2],
+    damping: &'a mut [Vec2],
+    /// The nodes' contact rows, 1/s^2 (see `ContactStage::contact_rows`).
+    rows: &'a mut [f64],
+    /// The dashpots' force (N) and torque (N m) on each body.
+    bodies: &'a mut [(Vec2, f64)],
+}
+
+impl Block<'_> {
+    /// Splits into `parts` blocks of about equal node and body counts and runs `f` on each,
+    /// in parallel.
+    fn run(self, parts: usize, f: &(impl Fn(Block) + Sync)) {
+        if parts <= 1 {
+            return f(self);
+        }
+        let left = parts / 2;
+        let nm = self.force.len() * left / parts;
+        let bm = self.bodies.len() * left / parts;
+        let (f0, f1) = self.force.split_at_mut(nm);
+        let (r0, r1) = self.friction.split_at_mut(nm);
+        let (d0, d1) = self.damping.split_at_mut(nm);
+        let (w0, w1) = self.rows.split_at_mut(nm);
+        let (b0, b1) = self.bodies.split_at_mut(bm);
+        let low = Block { node0: self.node0, body0: self.body0, force: f0, friction: r0, damping: d0, rows: w0, bodies: b0 };
+        let high = Block { node0: self.node0 + nm, body0: self.body0 + bm, force: f1, friction: r1, damping: d1, rows: w1, bodies: b1 };
+        rayon::join(|| low.run(left, f), || high.run(parts - left, f));
+    }
+
+    /// Adds every point's shares on this block's nodes and bodies, in point order (`ALL`:
+    /// the block holds every node and body, and nothing needs testing).
+    fn add_points<const ALL: bool>(&mut self, s: &ScatterPoints) {
+        if s.friction {
+            self.friction.fill(Vec2::zeros());
+        }
+        if s.damping {
+            self.damping.fill(Vec2::zeros());
+            self.bodies.fill((Vec2::zeros(), 0.0));
+        }
+        if s.rows {
+            self.rows.fill(0.0);
+        }
+        let (n0, nn, b0, nb) = (self.node0 as u32, self.force.len() as u32, self.body0 as u32, self.bodies.len() as u32);
+        let mine = |n: u32| ALL || n.wrapping_sub(n0) < nn;
+        let my_body = |b: u32| ALL || b.wrapping_sub(b0) < nb;
+        for o in s.chunks {
+            let (nodes, bodies) = (o.sums.nodes, o.sums.bodies);
+            let touches = |(lo, hi): (u32, u32), start: u32, len: u32| lo <= hi && hi >= start && lo < start + len;
+            if !ALL && !touches(nodes, n0, nn) && !(s.damping && touches(bodies, b0, nb)) {
+                continue;
+            }
+            for c in &o.points {
+                self.add_point(c, s, &mine, &my_body);
+            }
+        }
+    }
+
+    /// A point's force `sign f` (N) on one side's nodes (`w`) of this block (`mine`), its
+    /// friction part `sign ft` and the local dashpot's `sign local`, N.
+    #[inline(always)]
+    fn add_side(&mut self, w: &NodeWeights, sign: f64, f: Vec2, ft: Option<Vec2>, local: Vec2, mine: &impl Fn(u32) -> bool) {
+        for k in 0..2 {
+            if w.w[k] != 0.0 && mine(w.nodes[k]) {
+                let n = w.nodes[k] as usize - self.node0;
+                self.force[n] += sign * (w.w[k] * f);
+                if let Some(ft) = ft {
+                    self.friction[n] += sign * (w.w[k] * ft);
+                }
+                if local != Vec2::zeros() {
+                    let d = sign * (w.w[k] * local);
+                    self.damping[n] += d;
+                    self.force[n] += d;
+                }
+            }
+        }
+    }
+
+    /// One point's shares on this block's nodes (`mine`) and bodies (`my_body`).
+    #[inline(always)]
+    fn add_point(&mut self, c: &ContactPoint, s: &ScatterPoints, mine: &impl Fn(u32) -> bool, my_body: &impl Fn(u32) -> bool) {
+        let obstacle = c.b & OBSTACLE_BIT != 0;
+        let n0 = self.node0;
+        if s.rows && c.depth > 0.0 {
+            // Gershgorin row of k g g^T scaled by M^-1/2: g = (w_a, -w_b) on deformable nodes.
+            let k = c.fn_elastic / (c.depth * c.elastic_scale as f64);
+            let mut g = [(0u32, 0.0f64); 4];
+            let mut ng = 0;
+            let sides: &[&NodeWeights] = if obstacle { &[&c.on_a] } else { &[&c.on_a, &c.on_b] };
+            for w in sides {
+                for j in 0..2 {
+                    if w.w[j] != 0.0 && s.kind[w.nodes[j] as usize] != RIGID {
+                        g[ng] = (w.nodes[j], w.w[j].abs() * s.inv_mass[w.nodes[j] as usize].sqrt());
+                        ng += 1;
+                    }
+                }
+            }
+            let sum: f64 = g[..ng].iter().map(|x| x.1).sum();
+            for &(n, gi) in &g[..ng] {
+                if mine(n) {
+                    self.rows[n as usize - n0] += k * gi * sum;
+                }
+            }
+        }
+        let f = c.fn_elastic * c.normal + c.ft;
+        let tangential = s.friction && c.ft != Vec2::zeros();
+        // The local dashpot pushes the contact nodes (see `contact::damping`).
+        let local = if s.damping && c.fn_local != 0.0 { c.fn_local * c.normal } else { Vec2::zeros() };
+        // The same sums in the same order as one serial pass: A's nodes, the couple, B's nodes.
+        let ft = if tangential { Some(c.ft) } else { None };
+        self.add_side(&c.on_a, 1.0, f, ft, local, mine);
+        if c.couple != 0.0 {
+            let face = if c.couple_on_a { &c.on_a } else { &c.on_b };
+            let fc = c.couple * c.normal;
+            for (node, sign) in [(face.nodes[0], 1.0), (face.nodes[1], -1.0)] {
+                if mine(node) {
+                    self.force[node as usize - n0] += sign * fc;
+                    self.friction[node as usize - n0] += sign * fc;
+                }
+            }
+        }
+        if !obstacle {
+            self.add_side(&c.on_b, -1.0, f, ft, local, mine);
+        }
+        if s.damping {
+            // The bodies' dashpot, less the local one's reaction (see `contact::damping`).
+            let fd = c.damping_force() - c.fn_local;
+            if fd != 0.0 {
+                let ba = s.elem_body[c.a as usize];
+                if my_body(ba) {
+                    let a = &mut self.bodies[(ba - self.body0 as u32) as usize];
+                    a.0 += fd * c.normal;
+                    a.1 += fd * c.arm_a;
+                }
+                if !obstacle {
+                    let bb = s.elem_body[c.b as usize];
+                    if my_body(bb) {
+                        let b = &mut self.bodies[(bb - self.body0 as u32) as usize];
+                        b.0 -= fd * c.normal;
+                        b.1 -= fd * c.arm_b;
+                    }
+                }
+            }
+        }
     }
 }

@@ -20,7 +20,7 @@ pub(super) struct Ledger {
     pub(super) history_stride: u64,
     /// Per block of nodes, the friction work with the old and new half-step velocities
     /// and the dashpots' work with the new ones, J.
-    pub(super) ledger_blocks: Vec<[f64; 3]>,
+    pub(super) ledger_blocks: Vec<[f64; 4]>,
     /// Per chunk of elements, the bulk-viscous power with the old and new velocities, W.
     pub(super) ledger_sums: Vec<[f64; 2]>,
 }
@@ -69,18 +69,17 @@ impl Simulation {
 
     /// The work of this step's contact, viscous and boundary forces, into `work`.
     pub(super) fn ledger_pass(&mut self, dt: f64, work: &mut [Accumulators; 2]) {
-        // Contacts: friction's work is the power of its node forces (and of those on the
-        // obstacles) with both half-step velocities; the dashpots' with the new ones (the
-        // old half came with the scatter). Per block of nodes in parallel, then summed in
-        // block order: reproducible for any thread count.
+        // Contacts: friction's and the dashpots' work is the power of their node forces (and
+        // of friction's on the obstacles) with both half-step velocities. Per block of nodes
+        // in parallel, then summed in block order: reproducible for any thread count.
         let (friction, damping) = (self.config.effects.friction, self.config.effects.contact_damping);
-        let mut sums = [0.0; 3];
+        let mut sums = [0.0; 4];
         if friction || damping {
             let (v, vn, nfr, nd, blocks) = (&self.v, &self.v_next, &self.contact.node_friction, &self.contact.node_damping, &mut self.ledger.ledger_blocks);
             self.pool.install(|| {
                 blocks.par_iter_mut().enumerate().for_each(|(blk, s)| {
                     let r = blk * NODE_CHUNK..((blk + 1) * NODE_CHUNK).min(v.len());
-                    *s = [0.0; 3];
+                    *s = [0.0; 4];
                     if friction {
                         for ((f, u), un) in nfr[r.clone()].iter().zip(&v[r.clone()]).zip(&vn[r.clone()]) {
                             s[0] -= dt * f.dot(u);
@@ -88,14 +87,15 @@ impl Simulation {
                         }
                     }
                     if damping {
-                        for (f, un) in nd[r.clone()].iter().zip(&vn[r]) {
-                            s[2] -= dt * f.dot(un);
+                        for ((f, u), un) in nd[r.clone()].iter().zip(&v[r.clone()]).zip(&vn[r]) {
+                            s[2] -= dt * f.dot(u);
+                            s[3] -= dt * f.dot(un);
                         }
                     }
                 });
             });
             for s in &self.ledger.ledger_blocks {
-                for k in 0..3 {
+                for k in 0..4 {
                     sums[k] += s[k];
                 }
             }
@@ -109,9 +109,9 @@ impl Simulation {
             }
             boundary -= dt * self.contact.reactions[o].dot(&obstacle.velocity);
         }
-        work[0].contact_damping += self.contact.damping_work_old;
+        work[0].contact_damping += sums[2];
         work[0].friction += friction_old;
-        work[1].contact_damping += sums[2];
+        work[1].contact_damping += sums[3];
         work[1].friction += friction_new;
         // The obstacle velocity is that of t_n in both halves.
         work[0].boundary += boundary;

@@ -7,7 +7,8 @@
 //! 3. contact shapes, Verlet list rebuilt only when something moved more than half the
 //!    skin ([`contact_stage`]);
 //! 4. narrow phase and force law per candidate pair (parallel), friction history updated;
-//! 5. contact forces added to the nodes in pair order (serial, so sums are reproducible);
+//! 5. contact forces added to the nodes in pair order (parallel blocks of nodes, each
+//!    adding its nodes' shares in that order: the serial sums for any thread count);
 //! 6. `v_{n+1/2} = v_{n-1/2} + dt a_n`, `x_{n+1} = x_n + dt v_{n+1/2}` into spare buffers,
 //!    checked (finite, speed), rigid bodies and prescribed velocities applied ([`integrate`]);
 //! 7. the energy ledger (work by the trapezoid rule with both half-step velocities: [`ledger`]);

@@ -141,7 +141,6 @@ impl Simulation {
                 contact_rows: vec![0.0; nn],
                 reactions: vec![],
                 spring_energy: 0.0,
-                damping_work_old: 0.0,
             },
             integrator: Integrator { node_sums: vec![NodeSum::default(); nn.div_ceil(NODE_CHUNK)], body_accel: vec![Vec2::zeros(); nb] },
             ledger: Ledger {
@@ -149,7 +148,7 @@ impl Simulation {
                 last: Energies::default(),
                 history: vec![],
                 history_stride: config.ledger_interval as u64,
-                ledger_blocks: vec![[0.0; 3]; nn.div_ceil(NODE_CHUNK)],
+                ledger_blocks: vec![[0.0; 4]; nn.div_ceil(NODE_CHUNK)],
                 ledger_sums: vec![[0.0; 2]; (nt + nq).div_ceil(ELEM_CHUNK)],
             },
             dt: 0.0,
