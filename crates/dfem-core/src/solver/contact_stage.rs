@@ -6,7 +6,7 @@
 
 use rayon::prelude::*;
 
-use super::{ELEM_CHUNK, NODE_CHUNK, PAIR_CHUNK, RIGID, Simulation};
+use super::{BODY_CHUNK, ELEM_CHUNK, NODE_CHUNK, PAIR_CHUNK, RIGID, Simulation};
 use crate::contact::broad_phase::{BroadPhase, BuildInput};
 use crate::contact::law::PairLaw;
 use crate::contact::pipeline::{BodyInfo, ChunkOut, NarrowContext, ObstacleNow, ShapeInfo};
@@ -105,9 +105,9 @@ impl Simulation {
             });
             // Centres of mass, velocities and spins, for the dashpot.
             let (rigid_index, rigid, v) = (&self.rigid.index, &self.rigid.states, &self.v);
-            self.contact.body_info.par_chunks_mut(NODE_CHUNK).enumerate().for_each(|(ci, bs)| {
+            self.contact.body_info.par_chunks_mut(BODY_CHUNK).enumerate().for_each(|(ci, bs)| {
                 for (k, bi) in bs.iter_mut().enumerate() {
-                    let b = ci * NODE_CHUNK + k;
+                    let b = ci * BODY_CHUNK + k;
                     let body = &m.bodies[b];
                     if body.rigid {
                         let r = &rigid[rigid_index[b] as usize];

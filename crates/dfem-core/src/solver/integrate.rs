@@ -16,6 +16,9 @@ pub(super) struct Integrator {
     pub(super) node_sums: Vec<NodeSum>,
     /// Each body's load acceleration this step, m/s².
     pub(super) body_accel: Vec<Vec2>,
+    /// Speed above which a node fails the run, m/s (`Config::max_speed_fraction` of the
+    /// slowest material's wave speed; set when the scene is prepared).
+    pub(super) max_speed: f64,
 }
 
 /// Kinetic energy (J), work of gravity and loads with the old and new half-step
@@ -45,7 +48,7 @@ impl Simulation {
             }
         }
         let ledger = cfg.effects.energy_ledger;
-        let vmax = cfg.max_speed_fraction * m.bodies.iter().map(|b| m.constants[b.material as usize].wave_speed).fold(f64::INFINITY, f64::min);
+        let vmax = self.integrator.max_speed;
         let vmax2 = vmax * vmax;
         let (x, v, f) = (&self.x, &self.v, &self.node_force);
         let (kind, cons, node_c) = (&self.node_kind, &self.constraints, &self.node_constraint);

@@ -47,8 +47,10 @@ pub use crate::rigid::RigidState;
 /// Elements per parallel task: a 1,500-grain bed makes six, so both threads of a
 /// laptop have work (at about 25 ns per element, a task is still ~6 us of work).
 const ELEM_CHUNK: usize = 256;
-/// Nodes (or bodies) per parallel task.
-const NODE_CHUNK: usize = 1024;
+/// Nodes per parallel task: a 1,500-grain bed's 4,600 nodes make nine.
+const NODE_CHUNK: usize = 512;
+/// Bodies per parallel task: a 1,500-grain bed makes six.
+const BODY_CHUNK: usize = 256;
 /// Candidate contact pairs per parallel task.
 const PAIR_CHUNK: usize = 256;
 

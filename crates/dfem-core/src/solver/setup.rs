@@ -142,7 +142,7 @@ impl Simulation {
                 reactions: vec![],
                 spring_energy: 0.0,
             },
-            integrator: Integrator { node_sums: vec![NodeSum::default(); nn.div_ceil(NODE_CHUNK)], body_accel: vec![Vec2::zeros(); nb] },
+            integrator: Integrator { node_sums: vec![NodeSum::default(); nn.div_ceil(NODE_CHUNK)], body_accel: vec![Vec2::zeros(); nb], max_speed: f64::INFINITY },
             ledger: Ledger {
                 acc: Accumulators::new(),
                 last: Energies::default(),
@@ -546,6 +546,7 @@ impl Simulation {
                 self.dt, cfg.dt_min, self.stable.element, self.stable.contact
             )));
         }
+        self.integrator.max_speed = cfg.max_speed_fraction * m.bodies.iter().map(|b| m.constants[b.material as usize].wave_speed).fold(f64::INFINITY, f64::min);
         self.prepared = true;
         Ok(())
     }
