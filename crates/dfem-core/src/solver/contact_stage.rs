@@ -253,7 +253,7 @@ impl Simulation {
             }
         }
         let points = ScatterPoints { chunks, elem_body: &self.model.elem_body, kind: &self.node_kind, inv_mass: &self.inv_mass, friction, damping, rows };
-        let whole = Block {
+        let mut whole = Block {
             node0: 0,
             body0: 0,
             force: &mut self.node_force,
@@ -264,7 +264,6 @@ impl Simulation {
         };
         let parts = self.pool.current_num_threads();
         if parts == 1 {
-            let mut whole = whole;
             whole.add_points::<true>(&points);
         } else {
             self.pool.install(|| whole.run(parts, &|mut b: Block| b.add_points::<false>(&points)));

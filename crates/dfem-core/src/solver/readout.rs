@@ -162,7 +162,7 @@ impl Simulation {
         let l = &self.ledger;
         let (pairs, grid) = c.broad.memory();
         let history: usize = c.out.iter().map(|o| bytes(&o.hist) + bytes(&o.hist_prev)).sum();
-        let points: usize = c.out.iter().map(|o| bytes(&o.points) + bytes(&o.on_disks)).sum::<usize>() + bytes(&c.out);
+        let points: usize = c.out.iter().map(|o| bytes(&o.points) + bytes(&o.on_disks) + bytes(&o.on_obstacles)).sum::<usize>() + bytes(&c.out);
         vec![
             ("model", self.model.memory()),
             (
