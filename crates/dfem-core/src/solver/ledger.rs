@@ -18,8 +18,8 @@ pub(super) struct Ledger {
     pub(super) history: Vec<EnergyRecord>,
     /// Steps between history records: `ledger_interval`, doubled at each decimation.
     pub(super) history_stride: u64,
-    /// Per block of nodes, the friction work with the old and new half-step velocities
-    /// and the dashpots' work with the new ones, J.
+    /// Per block of nodes, the friction work and the dashpots' work, each with the old
+    /// and the new half-step velocities, J.
     pub(super) ledger_blocks: Vec<[f64; 4]>,
     /// Per chunk of elements, the bulk-viscous power with the old and new velocities, W.
     pub(super) ledger_sums: Vec<[f64; 2]>,
