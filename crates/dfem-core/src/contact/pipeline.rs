@@ -315,7 +315,8 @@ impl NarrowContext<'_> {
     #[inline(always)]
     fn points<const OBSTACLE: bool, const A_CIRCLE: bool, const B_CIRCLE: bool>(&self, p: &mut Pair, out: &mut ChunkOut, manifold: &Manifold, s: &PairShapes) {
         let PairShapes { sa, ia, sb, body_b, law, inr_b, v_obstacle } = *s;
-        let eb = if OBSTACLE { p.b } else { self.info[p.b as usize].element };
+        // B's element (or the obstacle's tag) and body (none for an obstacle).
+        let (eb, body_index_b) = if OBSTACLE { (p.b, None) } else { (self.info[p.b as usize].element, Some(self.info[p.b as usize].body)) };
         let inr = ia.inradius.min(inr_b);
         let limit = self.penetration * inr;
         let friction = self.friction && law.friction > 0.0;
@@ -481,7 +482,7 @@ impl NarrowContext<'_> {
                     out.on_disks.push(on(ia.body, body_a.centre, loc[k].0, 1.0));
                 }
                 if let (true, Some(b)) = (B_CIRCLE, body_b) {
-                    out.on_disks.push(on(self.info[p.b as usize].body, b.centre, loc[k].1, -1.0));
+                    out.on_disks.push(on(body_index_b.expect("a shape's body"), b.centre, loc[k].1, -1.0));
                 }
             }
             let c = ContactPoint {
@@ -502,7 +503,7 @@ impl NarrowContext<'_> {
                 couple_on_a,
                 spring_energy: f.ft.norm_squared() * inv_kt,
             };
-            out.sums.add(&c, ia.body, if OBSTACLE { None } else { Some(self.info[p.b as usize].body) });
+            out.sums.add(&c, ia.body, body_index_b);
             if OBSTACLE {
                 let o = &mut out.on_obstacles[(p.b & !OBSTACLE_BIT) as usize];
                 o.0 -= c.force();

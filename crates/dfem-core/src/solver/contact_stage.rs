@@ -387,10 +387,11 @@ impl Block<'_> {
         let (n0, nn, b0, nb) = (self.node0 as u32, self.force.len() as u32, self.body0 as u32, self.bodies.len() as u32);
         let mine = |n: u32| ALL || n.wrapping_sub(n0) < nn;
         let my_body = |b: u32| ALL || b.wrapping_sub(b0) < nb;
+        // Whether a chunk's range `(lo, hi)` (empty if lo > hi) meets `start..start + len`.
+        let meets = |(lo, hi): (u32, u32), start: u32, len: u32| lo <= hi && hi >= start && lo < start + len;
         for o in s.chunks {
-            let (nodes, bodies) = (o.sums.nodes, o.sums.bodies);
-            let touches = |(lo, hi): (u32, u32), start: u32, len: u32| lo <= hi && hi >= start && lo < start + len;
-            if !ALL && !touches(nodes, n0, nn) && !(s.damping && touches(bodies, b0, nb)) {
+            // Bodies matter only for the dashpot's sums.
+            if !ALL && !meets(o.sums.nodes, n0, nn) && !(s.damping && meets(o.sums.bodies, b0, nb)) {
                 continue;
             }
             for c in &o.points {
