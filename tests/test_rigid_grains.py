@@ -154,8 +154,13 @@ def test_a_rigid_grain_bed_stays_rigid_in_its_impacts(tmp_path):
 
 
 @pytest.mark.parametrize("over, message", [
-    ({"settle": {"rigid_phases": ["final"]}}, "settle.rigid_phases = ['final']: must be a list of distinct phases among 'fall' and 'shake'"),
-    ({"settle": {"rigid_phases": ["fall", "fall"]}}, "must be a list of distinct phases"),
+    ({"settle": {"rigid_phases": ["final"]}}, "settle.rigid_phases = ['final']: must be the first phases of the protocol, in order: "
+     "[], ['fall'] or ['fall', 'shake']"),
+    ({"settle": {"rigid_phases": ["fall", "fall"]}}, "settle.rigid_phases = ['fall', 'fall']: must be the first phases"),
+    # The grains turn deformable once: a rigid shake after a deformable fall is refused
+    # (it used to run deformable at the soft penalty, silently).
+    ({"settle": {"rigid_phases": ["shake"]}}, "settle.rigid_phases = ['shake']: must be the first phases of the protocol"),
+    ({"settle": {"rigid_phases": ["shake", "fall"]}}, "(the grains can turn deformable once, not back)"),
     ({"gravity": {"schedule": "constant"}, "settle": {"rigid_phases": ["fall"]}},
      "the fall and shake phases exist with gravity.schedule = 'shake' only"),
     ({"settle": {"rigid_contact_resolution": 0.0}}, "settle.rigid_contact_resolution = 0.0: must be None or finite and > 0"),

@@ -410,8 +410,8 @@ def parser() -> argparse.ArgumentParser:
     st.add_argument("--frame-interval", type=float, help="s between frames")
     st.add_argument("--no-stress", action="store_true", help="do not write stress and strain with the frames")
     st.add_argument("--rigid-phases", dest="rigid_phases", metavar="PHASES",
-                    help="settle these phases with rigid grains, comma-separated of fall,shake; the bed ends deformable "
-                         "and rests again (faster; see docs/settling.md)")
+                    help="settle these phases with rigid grains: fall, or fall,shake; the bed ends deformable and rests "
+                         "again (faster; see docs/settling.md)")
     st.add_argument("--rigid-resolution", dest="rigid_resolution", type=float, metavar="STEPS",
                     help="steps per contact duration while the grains are rigid (default: numerics.contact_resolution)")
     st.add_argument("--rigid-penalty", dest="rigid_penalty", type=float, metavar="FRACTION",

@@ -159,9 +159,10 @@ class Settle:
     mass_scaling: float = 1.0
     frame_interval: float = 0.05  #: s
     ledger_interval: int = 1000  #: steps between energy ledger records
-    #: phases run with rigid grains, of "fall" and "shake" (a shake schedule only): no element
-    #: forces and the contact's step; the grains turn deformable (unstrained, motion kept) when
-    #: the first phase not listed begins, and the bed then rests again to final_rest_speed
+    #: phases run with rigid grains, the first of "fall" and "shake" in that order (a shake
+    #: schedule only): no element forces and the contact's step; the grains turn deformable
+    #: (unstrained, motion kept) when the first phase not listed begins, and the bed then rests
+    #: again to final_rest_speed
     rigid_phases: list[str] = field(default_factory=list)
     #: steps per contact duration while the grains are rigid (None: numerics.contact_resolution);
     #: numerics.contact_resolution is restored when they turn deformable
@@ -302,6 +303,9 @@ class Scene:
         return self
 
 
+#: settling phases that may run with rigid grains, in their order (``settle.rigid_phases`` lists
+#: the first of them: the grains turn deformable once)
+RIGID_PHASE_ORDER = ("fall", "shake")
 SETTLE_CHECK_INTERVAL = 1.0e-3  #: s, how often settling tests for rest and its end (settle.max_time at least this)
 SLIVER_FACTOR = 100.0  #: warn when a grain's smallest altitude is this many times below an equilateral one's
 
@@ -413,8 +417,9 @@ _RULES: dict[str, tuple[str, Any]] = {
     "settle.mass_scaling": ("must be in [1, 1e4]", lambda v: _positive(v) and 1 <= v <= 1e4),
     "settle.frame_interval": ("must be finite and > 0 (s)", _positive),
     "settle.ledger_interval": ("must be an integer >= 1", lambda v: isinstance(v, int) and v >= 1),
-    "settle.rigid_phases": ("must be a list of distinct phases among 'fall' and 'shake'",
-                            lambda v: isinstance(v, list) and len(set(v)) == len(v) and all(p in ("fall", "shake") for p in v)),
+    "settle.rigid_phases": ("must be the first phases of the protocol, in order: [], ['fall'] or ['fall', 'shake'] "
+                            "(the grains can turn deformable once, not back)",
+                            lambda v: isinstance(v, list) and v == list(RIGID_PHASE_ORDER[:len(v)])),
     "settle.rigid_contact_resolution": ("must be None or finite and > 0 (steps per contact duration)",
                                         lambda v: v is None or _positive(v)),
     "settle.rigid_penalty_scale": ("must be None or in (0, 1] (a fraction of numerics.penalty_scale)",

@@ -269,7 +269,9 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
                 schedule_end = rows[-1][0]
                 min_time = s.min_time if s.min_time is not None else schedule_end
             elif phase.name == "shake" and t >= schedule_end:
-                phase.name = "final"
+                # The final rest is held at final_rest_speed from here: time spent below the
+                # shake's looser rest_speed does not count toward it.
+                phase.name, phase.rest_since = "final", math.nan
                 phase_begins()
             elif phase.name == "final" and rested and t >= min_time and s.mass_scaling > 1.0:
                 phase.name, phase.unload_start, phase.rest_since = "unload", t, math.nan
