@@ -18,7 +18,7 @@ from dfem import cli, io
 from dfem.impact import impact
 from dfem.projectile import launch
 from dfem.scene import from_dict, from_toml, preset
-from dfem.settle import rms_speed, settle
+from dfem.settle import fast_grains, rms_speed, settle
 from dfem.simulation import make_simulation
 from tiny import interrupt_after, tiny_text
 
@@ -60,6 +60,31 @@ def test_settling_is_reproducible_and_reports_why_it_ended(tiny_bed, tmp_path):
     with io.open_run(path) as run:
         assert run.attrs["status"] == "complete" and run.attrs["stop_reason"] == summary["stop_reason"]
         assert run.summary["grains"] == len(run.model.triangles) == from_toml(TINY).bed.grain_count()
+
+
+def test_a_settle_cut_short_names_its_fast_grains(tiny_bed):
+    # Cut at 20 ms the poured grains are still falling: every one is fast, and together
+    # they are the whole of the bed's kinetic energy.
+    _, summary = tiny_bed
+    fast = summary["fast_grains"]
+    assert fast["speed_m_s"] == pytest.approx(10.0 * from_toml(TINY).settle.final_rest_speed)
+    assert fast["count"] == summary["grains"] and fast["share_of_kinetic_energy"] == pytest.approx(1.0)
+    assert f"{fast['count']} grains faster than 0.0001 m/s carry 100 % of its kinetic energy" in summary["stop_reason"]
+
+
+def test_fast_grains_are_counted_by_their_own_speed_inside_the_bin():
+    class Bed:  # three one-triangle grains of unit node masses, the last one beyond the right wall
+        positions = np.array([[x + dx, y] for x in (0.1, 0.5, 1.5) for dx, y in ((0.0, 0.0), (0.1, 0.0), (0.0, 0.1))])
+        velocities = np.zeros((9, 2))
+
+    triangles = np.arange(9).reshape(3, 3)
+    Bed.velocities[0:3] = [3e-4, 0.0]  # grain 0 at 3e-4 m/s
+    Bed.velocities[3] = [0.0, 3e-4]  # grain 1: one node at 3e-4 m/s, its rms 1.7e-4 m/s
+    Bed.velocities[6:9] = [1.0, 0.0]  # grain 2, outside the bin: not the bed
+    masses = np.ones(9)
+    assert fast_grains(Bed, masses, triangles, 1.0, 2e-4) == (1, pytest.approx(3.0 / 4.0))
+    assert fast_grains(Bed, masses, triangles, 1.0, 1e-4) == (2, pytest.approx(1.0))
+    assert fast_grains(Bed, masses, triangles, 1.0, 1e-3) == (0, 0.0)
 
 
 def test_interrupted_settling_resumes_to_the_same_frames(tiny_bed, tmp_path, monkeypatch):

@@ -39,6 +39,9 @@ from .simulation import (bin_obstacles, contact_penalty_scale, engine_summary, f
                          material_rows, next_frame_time, record_frame, resumed_scene, set_grains_rigid, started)
 
 CHECK_INTERVAL = SETTLE_CHECK_INTERVAL  # s, how often the rest test looks at the bed
+#: a grain faster than this many times the rest threshold is reported as one of the bed's
+#: fast grains (the summary's ``fast_grains``, and the reason of a settle cut at max_time)
+FAST_GRAIN = 10.0
 
 
 def bed_model(scene: Scene) -> ModelInfo:
@@ -67,14 +70,30 @@ def bed_model(scene: Scene) -> ModelInfo:
     )
 
 
+def _bed_masses(sim: _core.Simulation, masses: np.ndarray, width: float | None) -> np.ndarray:
+    """`masses` (kg per m of thickness) with the nodes outside the bin's walls at 0."""
+    return masses if width is None else np.where(inside_bin(sim.positions, (0.0, width, -math.inf)), masses, 0.0)
+
+
 def rms_speed(sim: _core.Simulation, masses: np.ndarray, width: float | None = None) -> float:
     """sqrt(sum m |v|^2 / sum m) over the nodes, m/s; given the bin's `width` (m), over the
     nodes between its walls only: a grain thrown over a wall falls for ever and is no
     longer the bed whose rest is awaited."""
     v = sim.velocities
-    if width is not None:
-        masses = np.where(inside_bin(sim.positions, (0.0, width, -math.inf)), masses, 0.0)
+    masses = _bed_masses(sim, masses, width)
     return math.sqrt(float((masses * (v * v).sum(axis=1)).sum() / masses.sum()))
+
+
+def fast_grains(sim: _core.Simulation, masses: np.ndarray, triangles: np.ndarray, width: float, speed: float) -> tuple[int, float]:
+    """The grains in the bin faster than `speed` (m/s, the rms over each grain's nodes), and
+    their share of the bed's sum of m |v|^2: a bed that will not come to rest is often held
+    up by a few rattlers (grains rocking between two supports; docs/settling.md)."""
+    v = sim.velocities
+    mv2 = _bed_masses(sim, masses, width) * (v * v).sum(axis=1)
+    grain_mv2, grain_m = mv2[triangles].sum(axis=1), masses[triangles].sum(axis=1)
+    fast = grain_mv2 > grain_m * speed * speed
+    total = float(mv2.sum())
+    return int(fast.sum()), float(grain_mv2[fast].sum() / total) if total > 0.0 else 0.0
 
 
 @dataclass
@@ -281,7 +300,9 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
                 under = f" after unloading to g / {s.mass_scaling:g} (the true weight)" if phase.name == "unload" else ""
                 reason = f"bed at rest{under}: rms grain speed {speed:.2e} m/s < {threshold:g} m/s for {s.hold_time:g} s"
             if reason is None and t >= s.max_time:
-                reason = f"max_time {s.max_time:g} s reached (rms grain speed {speed:.2e} m/s)"
+                n, share = fast_grains(sim, masses, model.triangles, scene.bed.width, FAST_GRAIN * threshold)
+                reason = (f"max_time {s.max_time:g} s reached (rms grain speed {speed:.2e} m/s; {n} grains faster than "
+                          f"{FAST_GRAIN * threshold:g} m/s carry {100.0 * share:.0f} % of its kinetic energy)")
             if t >= next_frame or reason is not None:
                 next_frame = next_frame_time(t, next_frame, s.frame_interval)
                 write_checkpoint(write_frame())
@@ -289,6 +310,8 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
                 raise stop.exception()
     vertices = sim.positions[model.triangles]
     centroids = vertices.mean(axis=1)
+    fast_speed = FAST_GRAIN * s.final_rest_speed
+    n_fast, fast_share = fast_grains(sim, masses, model.triangles, scene.bed.width, fast_speed)
     x, y = surface_profile(vertices, scene.bed.width, scene.bed.grain.size)
     summary = {
         "kind": "bed",
@@ -316,6 +339,7 @@ def settle(scene: Scene, path: str | Path, *, quiet: bool = False, resume: bool 
         **engine_summary(sim),
         "ns_per_grain_step": 1e9 * sum(sim.stats["times"].values()) / max(1, len(model.triangles) * sim.step_count),
         "rms_grain_speed_m_s": rms_speed(sim, masses, scene.bed.width),
+        "fast_grains": {"speed_m_s": fast_speed, "count": n_fast, "share_of_kinetic_energy": fast_share},
     }
     writer.write_summary(summary)
     writer.set_status("complete", reason)
