@@ -44,6 +44,7 @@ def rock(s: float, spin: float, rigid: bool, duration: float = 0.02) -> dict:
         sim.add_polygon(f"support at {x:+.4f} m", np.array([[x - 1e-3, -1e-3], [x + 1e-3, -1e-3], [x, 0.0]]))
     sim.set_gravity(np.array([0.0]), np.array([[0.0, -9.81]]))
     sim.step(20_000)
+
     def energy() -> float:
         # The grain's mechanical energy: kinetic, strain, the contacts' springs and gravity's.
         e = sim.energies
@@ -65,9 +66,9 @@ def rock(s: float, spin: float, rigid: bool, duration: float = 0.02) -> dict:
     h = HEIGHT / 3.0
     lumped = float((sim.node_masses * ((nodes - nodes.mean(axis=0)) ** 2).sum(axis=1)).sum())
     housner = lambda j: ((j - m * (s * s - h * h)) / (j + m * (s * s + h * h))) ** 2
-    kept = [b / a for a, b in zip(e, e[1:]) if a > 0.0]
+    kept = [b / a for a, b in zip(e, e[1:]) if a > 0.0]  # the share each change of supports keeps
     return {"support_half_spacing_m": s, "spin_rad_s": spin, "rigid": rigid, "energy_at_kick_J": e0,
-            "energy_end_J": energy() - rest, "handovers": len(events) - 1, "kept_per_handover": kept,
+            "energy_end_J": energy() - rest, "changes": len(events) - 1, "kept_per_change": kept,
             "housner_plastic_lumped": housner(lumped), "housner_plastic_exact": housner(lumped / 4.0), "events": events}
 
 
@@ -75,16 +76,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--supports", type=float, nargs="+", default=[1.5, 0.3, 0.1], help="half spacing of the supports, mm")
     ap.add_argument("--spin", type=float, default=0.05, help="rad/s")
-    ap.add_argument("--rigid", action="store_true", help="a rigid grain")
+    ap.add_argument("--rigid", action="store_true", help="a rigid grain (its results replace the deformable one's)")
     a = ap.parse_args()
     rows = [rock(s * 1e-3, a.spin, a.rigid) for s in a.supports]
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps({"rows": rows}, indent=1))
-    print(f"{'supports mm':>12}{'energy at kick J':>18}{'handovers':>10}{'kept per handover (first 6)':>32}"
+    print(f"{'supports mm':>12}{'energy at kick J':>18}{'changes':>10}{'kept per change (first 6)':>32}"
           f"{'Housner, lumped / exact moment':>32}{'energy end J':>14}")
     for r in rows:
-        kept = ", ".join(f"{k:.2f}" for k in r["kept_per_handover"][:6])
-        print(f"{'+-%g' % (1e3 * r['support_half_spacing_m']):>12}{r['energy_at_kick_J']:>18.2e}{r['handovers']:>10}{kept:>32}"
+        kept = ", ".join(f"{k:.2f}" for k in r["kept_per_change"][:6])
+        print(f"{'+-%g' % (1e3 * r['support_half_spacing_m']):>12}{r['energy_at_kick_J']:>18.2e}{r['changes']:>10}{kept:>32}"
               f"{r['housner_plastic_lumped']:>22.3f} / {r['housner_plastic_exact']:.3f}{r['energy_end_J']:>14.1e}")
 
 
