@@ -81,12 +81,12 @@ def main() -> None:
     rows = [rock(s * 1e-3, a.spin, a.rigid) for s in a.supports]
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps({"rows": rows}, indent=1))
-    print(f"{'supports mm':>12}{'energy at kick J':>18}{'changes':>10}{'kept per change (first 6)':>32}"
+    print(f"{'supports mm':>12}{'energy at kick J':>18}{'changes':>10}  {'kept per change (first 6)':<34}"
           f"{'Housner, lumped / exact moment':>32}{'energy end J':>14}")
     for r in rows:
         kept = ", ".join(f"{k:.2f}" for k in r["kept_per_change"][:6])
-        print(f"{'+-%g' % (1e3 * r['support_half_spacing_m']):>12}{r['energy_at_kick_J']:>18.2e}{r['changes']:>10}{kept:>32}"
-              f"{r['housner_plastic_lumped']:>22.3f} / {r['housner_plastic_exact']:.3f}{r['energy_end_J']:>14.1e}")
+        print(f"{'+-%g' % (1e3 * r['support_half_spacing_m']):>12}{r['energy_at_kick_J']:>18.2e}{r['changes']:>10}  {kept:<34}"
+              f"{r['housner_plastic_lumped']:>20.3f} / {r['housner_plastic_exact']:.3f}{r['energy_end_J']:>14.1e}")
 
 
 if __name__ == "__main__":
