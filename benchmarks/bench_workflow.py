@@ -74,7 +74,7 @@ def main() -> int:
                 s = r.summary
             wall = s["wall_time_s"]
             rigid = s.get("rigid_phases") or []
-            protocol = f", rigid {'+'.join(rigid)} at penalty {s.get('rigid_penalty_scale', 1.0):g}" if rigid else ""
+            protocol = f", rigid {'+'.join(rigid)} at penalty {s.get('rigid_penalty_scale') or 1.0:g}" if rigid else ""
             out["rows"].append({"run": f"paper bed settle ({s['grains']} grains, mass scaling {s['mass_scaling']:g}{protocol})", "wall_s": wall,
                                 "steps": s["steps"], "simulated_s": s["simulated_time_s"], "ns_per_grain_step": s["ns_per_grain_step"],
                                 "engine_share": shares(s["engine_time_s"]), "stop": s["stop_reason"], "bulk_packing": s["bulk_packing"]})

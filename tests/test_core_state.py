@@ -189,6 +189,26 @@ def test_forced_unstable_step_raises_simulation_error():
     sim.energies, sim.contacts(), sim.element_stress_strain(), sim.save_state()
 
 
+@pytest.mark.parametrize("reconfigured", [False, True])
+def test_a_node_past_the_speed_limit_stops_the_first_step(reconfigured):
+    """The runaway limit, max_speed_fraction (0.5) of the slowest body material's c_d, holds
+    from the first step and after a change of configuration (it is set when the scene is
+    prepared): 0.4 c_d steps on, 0.6 c_d stops with kind "unstable" at that limit."""
+    c_min = cs.dilatational_wave_speed(*cs.MATERIALS[0])
+    for fraction, fails in ((0.4, False), (0.6, True)):
+        sim = cs.one_grain(height=0.1).build()
+        if reconfigured:
+            sim.set_penalty_scale(0.5)
+        sim.set_body_velocity(0, (fraction * c_min, 0.0))
+        if not fails:
+            sim.step(1)
+            continue
+        with pytest.raises(core.SimulationError) as info:
+            sim.step(1)
+        assert info.value.kind == "unstable" and info.value.step == 0
+        assert info.value.limit == pytest.approx(0.5 * c_min, rel=1e-12) and info.value.value > info.value.limit
+
+
 def test_simulation_error_pickles_with_its_attributes():
     import pickle
 

@@ -69,7 +69,7 @@ def test_a_settle_cut_short_names_its_fast_grains(tiny_bed):
     fast = summary["fast_grains"]
     assert fast["speed_m_s"] == pytest.approx(10.0 * from_toml(TINY).settle.final_rest_speed)
     assert fast["count"] == summary["grains"] and fast["share_of_kinetic_energy"] == pytest.approx(1.0)
-    assert f"{fast['count']} grains faster than 0.0001 m/s carry 100 % of its kinetic energy" in summary["stop_reason"]
+    assert f"{fast['count']} grains faster than {fast['speed_m_s']:g} m/s carry 100 % of its kinetic energy" in summary["stop_reason"]
 
 
 def test_fast_grains_are_counted_by_their_own_speed_inside_the_bin():

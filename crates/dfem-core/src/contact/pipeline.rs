@@ -199,8 +199,8 @@ struct PairShapes<'a> {
     /// B's body (none for an obstacle).
     body_b: Option<&'a BodyInfo>,
     law: &'a PairLaw,
-    /// B's inradius (an obstacle: A's), m.
-    inr_b: f64,
+    /// B's size, material, element and body (none for an obstacle).
+    ib: Option<ShapeInfo>,
     /// The obstacle's velocity (zero otherwise), m/s.
     v_obstacle: Vec2,
 }
@@ -243,7 +243,7 @@ impl NarrowContext<'_> {
         let ia = self.info[a];
         let obstacle = p.with_obstacle();
         let mut manifold = Manifold::new();
-        let (law, inr_b, v_obstacle, sb, body_b);
+        let (law, ib, v_obstacle, sb, body_b);
         if obstacle {
             let o = (p.b & !OBSTACLE_BIT) as usize;
             let on = &self.obstacles[o];
@@ -262,7 +262,7 @@ impl NarrowContext<'_> {
                 None if sa.is_circle() => manifold = circle_half_plane(sa, on.origin, on.normal),
                 None => manifold = polygon_half_plane(sa, on.origin, on.normal),
             };
-            (law, inr_b, v_obstacle, sb, body_b) = (&self.obstacle_laws[o * self.n_materials + ia.material as usize], ia.inradius, on.velocity, on.polygon.as_ref(), None);
+            (law, ib, v_obstacle, sb, body_b) = (&self.obstacle_laws[o * self.n_materials + ia.material as usize], None, on.velocity, on.polygon.as_ref(), None);
         } else {
             let b = p.b as usize;
             // Fast exits: boxes apart, or the cached separating axis still separates.
@@ -271,8 +271,8 @@ impl NarrowContext<'_> {
                 p.n_hist = 0;
                 return;
             }
-            let ib = self.info[b];
-            let reach = 2.0 * self.penetration * ia.inradius.min(ib.inradius);
+            let info_b = self.info[b];
+            let reach = 2.0 * self.penetration * ia.inradius.min(info_b.inradius);
             match (sa.is_circle(), sbb.is_circle(), sa.is_segment(), sbb.is_segment()) {
                 (true, true, ..) => circle_circle_into(sa, sbb, &mut manifold),
                 (true, false, _, true) => circle_segment_into(sa, sbb, reach, true, &mut manifold),
@@ -280,17 +280,17 @@ impl NarrowContext<'_> {
                 (true, false, _, false) => circle_polygon_into(sa, sbb, true, &mut manifold),
                 (false, true, false, _) => circle_polygon_into(sbb, sa, false, &mut manifold),
                 (false, false, false, false) => match self.kind {
-                    NarrowPhase::Sat => polygon_polygon_into(sa, sbb, 1e-3 * ia.inradius.min(ib.inradius), &mut p.axis, &mut manifold),
+                    NarrowPhase::Sat => polygon_polygon_into(sa, sbb, 1e-3 * ia.inradius.min(info_b.inradius), &mut p.axis, &mut manifold),
                     NarrowPhase::NodeToFace => polygon_polygon_nodes_into(sa, sbb, &mut p.axis, &mut manifold),
-                    NarrowPhase::Slab => polygon_polygon_slab_into(sa, sbb, 1e-3 * ia.inradius.min(ib.inradius), &mut p.axis, &mut manifold),
+                    NarrowPhase::Slab => polygon_polygon_slab_into(sa, sbb, 1e-3 * ia.inradius.min(info_b.inradius), &mut p.axis, &mut manifold),
                     NarrowPhase::Parry => manifold = polygon_polygon_parry(sa, sbb),
                 },
                 (false, false, true, false) => segment_polygon_into(sa, sbb, reach, true, &mut manifold),
                 (false, false, false, true) => segment_polygon_into(sbb, sa, reach, false, &mut manifold),
                 (false, false, true, true) => segment_segment_into(sa, sbb, reach, &mut manifold),
             }
-            (law, inr_b, v_obstacle, sb, body_b) =
-                (&self.laws[ia.material as usize * self.rows + ib.material as usize], ib.inradius, Vec2::zeros(), Some(sbb), Some(&self.bodies[ib.body as usize]));
+            (law, ib, v_obstacle, sb, body_b) =
+                (&self.laws[ia.material as usize * self.rows + info_b.material as usize], Some(info_b), Vec2::zeros(), Some(sbb), Some(&self.bodies[info_b.body as usize]));
         }
         if manifold.is_empty() {
             p.n_hist = 0;
@@ -299,7 +299,7 @@ impl NarrowContext<'_> {
         // The points' stage, compiled once per kind of pair so that the common one
         // (two polygons) carries no test for circles or obstacles.
         let b_circle = !obstacle && sb.is_some_and(|s| s.is_circle());
-        let shapes = PairShapes { sa, ia, sb, body_b, law, inr_b, v_obstacle };
+        let shapes = PairShapes { sa, ia, sb, body_b, law, ib, v_obstacle };
         match (obstacle, sa.is_circle(), b_circle) {
             (false, false, false) => self.points::<false, false, false>(p, out, &manifold, &shapes),
             (false, true, false) => self.points::<false, true, false>(p, out, &manifold, &shapes),
@@ -314,10 +314,13 @@ impl NarrowContext<'_> {
     /// obstacle, `A_CIRCLE` / `B_CIRCLE` if A / B is a disk grain's circle.
     #[inline(always)]
     fn points<const OBSTACLE: bool, const A_CIRCLE: bool, const B_CIRCLE: bool>(&self, p: &mut Pair, out: &mut ChunkOut, manifold: &Manifold, s: &PairShapes) {
-        let PairShapes { sa, ia, sb, body_b, law, inr_b, v_obstacle } = *s;
-        // B's element (or the obstacle's tag) and body (none for an obstacle).
-        let (eb, body_index_b) = if OBSTACLE { (p.b, None) } else { (self.info[p.b as usize].element, Some(self.info[p.b as usize].body)) };
-        let inr = ia.inradius.min(inr_b);
+        let PairShapes { sa, ia, sb, body_b, law, ib, v_obstacle } = *s;
+        // B's element (or the obstacle's tag) and body (none for an obstacle); an obstacle's
+        // overlap is measured against A's inradius alone.
+        let (eb, body_index_b, inr) = match ib {
+            Some(b) => (b.element, Some(b.body), ia.inradius.min(b.inradius)),
+            None => (p.b, None, ia.inradius),
+        };
         let limit = self.penetration * inr;
         let friction = self.friction && law.friction > 0.0;
         let inv_kt = if law.kt > 0.0 { 0.5 / law.kt } else { 0.0 };
