@@ -148,6 +148,28 @@ def test_bed_state_restores_into_bed_plus_projectile():
     np.testing.assert_allclose(ext.velocities[n:, 1], -g * t, rtol=0, atol=g * ext.dt)
 
 
+def test_a_run_can_start_its_clock_later_but_only_before_its_first_step():
+    # An impact whose free flight was computed in closed form starts at the flight's end: the
+    # clock starts there, time-dependent loads are read at that clock (a gravity schedule that
+    # switches on at 10 ms acts from the first step of a run started at 20 ms), and the clock
+    # cannot be moved once the run has stepped. A bad time is named.
+    sim = pile()
+    with pytest.raises(ValueError, match="must be finite and >= 0"):
+        sim.set_start_time(-1e-3)
+    with pytest.raises(ValueError, match="must be finite and >= 0"):
+        sim.set_start_time(float("nan"))
+    sim.set_gravity([0.0, 0.01], [[0.0, 0.0], [0.0, -cs.G]])
+    v0 = sim.velocities.copy()
+    sim.set_start_time(0.02)
+    assert sim.time == 0.02
+    sim.step(1)
+    assert sim.time == pytest.approx(0.02 + sim.dt, rel=1e-12)
+    free = np.abs(sim.velocities[:, 1] - v0[:, 1]) > 0.5 * cs.G * sim.dt  # gravity acted on every node
+    assert free.all()
+    with pytest.raises(ValueError, match="only be set before the first"):
+        sim.set_start_time(0.0)
+
+
 # ----- failure -------------------------------------------------------------------
 
 KINDS = {"non_finite", "inverted_element", "degenerate_element", "deep_penetration", "unstable", "time_step_collapse", "energy_balance"}

@@ -131,7 +131,8 @@ def test_impact_writes_track_frames_and_a_readable_layout(tiny_impact):
         h, g = plan.start_gap, 9.81
         assert math.isclose(np.hypot(*v0), math.sqrt(3.0**2 - 2 * g * h), rel_tol=1e-12)
         assert math.isclose(v0[0], 3.0 * math.cos(math.radians(70.0)), rel_tol=1e-12)
-        assert run.frame(0).time == 0.0
+        # ... taken where the engine starts: at the end of the flight computed in closed form.
+        assert run.frame(0).step == 0 and run.frame(0).time == summary["flight_closed_form_s"] > 0.0
 
 
 def test_interrupted_impact_resumes_to_the_same_frames_and_track(tiny_bed, tiny_impact, tmp_path, monkeypatch):

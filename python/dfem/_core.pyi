@@ -282,6 +282,8 @@ class Simulation:
         """Adds a uniform acceleration (m/s²) on every node of `body` during [start, end) s; the velocity change is exactly acceleration × (end - start)."""
     def add_constraint(self, node: int, fix_x: bool, fix_y: bool, velocity: _Vec2 = ...) -> None:
         """Prescribes the x and/or y velocity (m/s, default (0, 0)) of a node (not of a rigid body)."""
+    def set_start_time(self, t: float) -> None:
+        """Starts the run's clock at `t` (s) instead of zero; only before the first step."""
     def set_body_velocity(self, body: int, velocity: _Vec2, omega: float = 0.0) -> None:
         """Gives `body` a rigid motion: centroid velocity (m/s) and spin `omega` (rad/s, counter-clockwise)."""
     def set_body_rigid(self, body_rigid: ArrayLike) -> None:

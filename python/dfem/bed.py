@@ -169,6 +169,54 @@ def first_touch(vertices: np.ndarray, touch, touch_velocity, g: float, flight_ti
     return a
 
 
+def clear_flight(vertices: np.ndarray, start, velocity, g: float, outline: np.ndarray, width: float, gap: float,
+                 t_max: float) -> float:
+    """How long (s) a projectile of boundary `outline` (vertices relative to its centre, (k, 2) m)
+    flying freely from `start` (m, its centre at t = 0) with `velocity` (m/s) under `g`
+    (m/s^2 along -y) stays clear of the grains (`vertices`, (n, 3, 2) m, held still) and of
+    the bin (walls at x = 0 and `width`, floor y = 0): the first time, at most `t_max`, at
+    which its distance to them is below `gap` (m), and at every time before it the distance
+    is positive. 0 if it starts within `gap`.
+
+    Conservative advancement: from a time at distance d, the disk, moving at most at the
+    flight's top speed v_max (at one end of the interval: the speed squared is a convex
+    parabola in t), cannot close d - gap/2 in less than (d - gap/2) / v_max; so every
+    advance is safe and the time returned is at a distance of at least gap/2.
+    """
+    import shapely
+
+    (x0, y0), (vx, vy) = start, velocity
+    outline = np.asarray(outline, dtype=float).reshape(-1, 2)
+    reach = float(np.max(np.hypot(outline[:, 0], outline[:, 1])))
+    v_max = max(math.hypot(vx, vy), math.hypot(vx, vy - g * t_max), 1e-12)
+
+    def centre(t: float) -> tuple[float, float]:
+        return x0 + vx * t, y0 + vy * t - 0.5 * g * t * t
+
+    # Only grains within reach of the path can be nearest; the rest are never tested.
+    ends = np.array([centre(t) for t in np.linspace(0.0, t_max, 33)])
+    lo, hi = ends.min(axis=0) - reach - gap, ends.max(axis=0) + reach + gap
+    v = np.asarray(vertices, dtype=float).reshape(-1, 3, 2)
+    near = v[((v.max(axis=1) >= lo) & (v.min(axis=1) <= hi)).all(axis=1)]
+    tree = shapely.STRtree(shapely.polygons(near)) if len(near) else None
+
+    def distance(t: float) -> float:
+        cx, cy = centre(t)
+        d = min(cx - reach, width - cx - reach, cy - reach)
+        if tree is not None:
+            disk = shapely.Polygon(outline + (cx, cy))
+            _, dist = tree.query_nearest(disk, return_distance=True)
+            d = min(d, float(dist[0]))
+        return d
+
+    t = 0.0
+    while True:  # each advance is at least gap / (2 v_max): at most 2 t_max v_max / gap of them
+        d = distance(t)
+        if d < gap or t >= t_max:
+            return t
+        t = min(t + (d - 0.5 * gap) / v_max, t_max)
+
+
 def bulk_packing(vertices: np.ndarray, width: float, bin_size: float) -> float:
     """Grain area over the bin area under the mean free surface (a bulk packing fraction)."""
     e1 = vertices[:, 1] - vertices[:, 0]

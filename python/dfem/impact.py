@@ -5,7 +5,12 @@ the aim point, places the projectile on its path (by default the ballistic path
 that reaches the aim point with the requested speed and angle at first contact,
 see :mod:`dfem.projectile`), launches it (initial velocity, or a body impulse over
 ``launch_duration``) under constant gravity, and runs until the impact class is
-decided or ``run.duration`` (the maximum) is reached. The projectile track is
+decided or ``run.duration`` (the maximum) is reached. A velocity launch's free
+flight is computed in closed form until the disk comes within ``run.approach_gap``
+of the bed or the bin (``run.ballistic_approach``; the bed is held as its file
+has it meanwhile), and the engine starts there, its clock at that time: the
+track holds the flight's closed-form samples from t = 0, frame 0 is at the
+flight's end. The projectile track is
 recorded densely (``outputs.track_interval``), frames at ``outputs.frame_interval``;
 frame 0 is the bed before the impact. A track sample is in contact when the disk touches
 grains at that instant or has touched something since the last sample (its velocity
@@ -44,7 +49,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _core
-from .bed import first_touch, surface_height, surface_profile, touch_height
+from .bed import clear_flight, first_touch, surface_height, surface_profile, touch_height
 from .io import RunFileError, RunWriter, check_resumable, open_run, repair_truncated
 from .model import ModelInfo
 from .progress import Interruptible, Progress
@@ -168,6 +173,33 @@ def aim_from_start(scene: Scene, vertices) -> tuple[float, tuple[Launch, float, 
     return aim, shot_at(aim)
 
 
+def free_flight(plan: Launch, t: float) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Centre (m) and velocity (m/s) of the disk `t` (s) into its free flight from ``plan.start``
+    (a velocity launch) under ``plan.gravity``."""
+    (x0, y0), (vx, vy), g = plan.start, plan.velocity, plan.gravity
+    return (x0 + vx * t, y0 + vy * t - 0.5 * g * t * t), (vx, vy - g * t)
+
+
+def closed_form_flight(scene: Scene, plan: Launch, vertices) -> float:
+    """How much of the disk's free flight (s from its launch) an impact computes in closed form
+    (``run.ballistic_approach``): until the disk comes within ``run.approach_gap`` of a grain or
+    the bin (:func:`dfem.bed.clear_flight`, the bed held as settled), at most until its centre
+    would reach the floor or ``run.duration``. 0 for an impulse launch (its load is stepped) or
+    with ``ballistic_approach`` off. A free flight needs no engine: a disk under uniform gravity
+    moves rigidly and unstrained, so only the bed's own residual motion is left out."""
+    run, p = scene.run, scene.projectile
+    if not run.ballistic_approach or p.launch != "velocity":
+        return 0.0
+    (_, y0), (_, vy), g = plan.start, plan.velocity, plan.gravity
+    r = 0.5 * p.diameter
+    if g > 0.0:
+        to_floor = (vy + math.sqrt(max(vy * vy + 2.0 * g * (y0 - r), 0.0))) / g
+    else:
+        to_floor = (y0 - r) / -vy if vy < 0.0 else math.inf
+    t_max = min(run.duration, to_floor)
+    return clear_flight(vertices, plan.start, plan.velocity, g, outline(scene), scene.bed.width, run.approach_gap, t_max)
+
+
 def held_since(since: float, t: float, holds: bool) -> float:
     """When a condition that holds at time `t` (s) began: `since` if it already held
     (not NaN), else `t`; NaN when it does not hold."""
@@ -251,7 +283,8 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
                 f"projectile start ({plan.start[0]:.4f}, {plan.start[1]:.4f}) m puts the disk "
                 f"{clear_y - plan.start[1]:.4f} m into the bed: raise projectile.start_height, aim elsewhere "
                 "(projectile.aim_x) or steepen projectile.angle_deg")
-        start = plan.start
+        flight = closed_form_flight(scene, plan, vertices)
+        start, _ = free_flight(plan, flight)
         model = impact_model(bed_model, scene, start, top + scene.bed.wall_margin)
         writer = RunWriter(
             path, "impact", to_toml(scene), model, seed,
@@ -261,7 +294,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         )
         track_attrs = dict(radius=r, angle_deg=scene.projectile.angle_deg, speed=scene.projectile.speed, aim_x=aim_x,
                            surface_y=surface_y, touch_y=touch_y, touch_x=touch_x, launch=scene.projectile.launch,
-                           launch_at=scene.projectile.launch_at, start_x=float(plan.start[0]))
+                           launch_at=scene.projectile.launch_at, start_x=float(plan.start[0]), flight_closed_form_s=flight)
         writer.set_track_attrs(**track_attrs)
         first_contact, rest_since = math.nan, math.nan
         free_run, free_x0 = 0, math.nan
@@ -284,7 +317,8 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         sim.load_state(state, allow_extension=True)
         set_grains_rigid(sim, model, grains_rigid)  # the bed's state holds its own rigid set
         if p.launch == "velocity":
-            sim.set_body_velocity(pb, plan.velocity)
+            sim.set_start_time(flight)
+            sim.set_body_velocity(pb, free_flight(plan, flight)[1])
         else:
             sim.add_body_load(pb, plan.acceleration, 0.0, p.launch_duration)
     o, run = scene.outputs, scene.run
@@ -338,7 +372,13 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         sample_steps, next_frame = int(cp["sample_steps"]), float(cp["next_frame"])
     else:
         sample_steps = max(1, round(o.track_interval / sim.dt))
-        next_frame = o.frame_interval
+        next_frame = o.frame_interval * (math.floor(flight / o.frame_interval) + 1)
+        # The flight in closed form, sampled as the engine would have: free, no contact.
+        for t in np.arange(0.0, flight, o.track_interval):
+            c, v = free_flight(plan, float(t))
+            for k, val in (("time", float(t)), ("position", c), ("velocity", v), ("spin", 0.0), ("in_contact", False),
+                           ("contact_force", (0.0, 0.0))):
+                rows[k].append(val)
         sample()
         write_checkpoint(write_frame())
     progress = Progress(f"impact {p.angle_deg:g} deg {p.speed:g} m/s", run.duration, quiet, upper_bound=True)
@@ -397,6 +437,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
                               contact_penalty_scale(scene, model))
     summary["stop_reason"] = reason
     summary["decided_at_s"] = decided_at if decided else None
+    summary["flight_closed_form_s"] = float(track_attrs.get("flight_closed_form_s", 0.0))
     summary["class_decided_by"] = decided or None
     summary["bed_rms_speed_at_end_m_s"] = rms_speed(sim, bed_masses, scene.bed.width)
     out_of_bin = (bed_masses > 0) & ~inside_bin(sim.positions, (0.0, scene.bed.width, -math.inf))

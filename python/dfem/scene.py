@@ -245,6 +245,11 @@ class Run:
     #: the bed's grains rigid during the impact (each the rigid limit of its CST grain: no strain
     #: or stress of its own); None: as the bed was settled (its bed.grains_rigid)
     grains_rigid: bool | None = None
+    #: the disk's free flight to the bed in closed form, the bed held as settled, up to the moment it
+    #: comes within approach_gap of a grain or the bin; the engine steps from there (a velocity
+    #: launch; an impulse launch is always stepped). False: the whole flight is stepped with the bed
+    ballistic_approach: bool = True
+    approach_gap: float = 5e-4  #: m, see ballistic_approach
 
 
 @dataclass
@@ -427,6 +432,8 @@ _RULES: dict[str, tuple[str, Any]] = {
     "bed.grains_rigid": ("must be true or false", lambda v: isinstance(v, bool)),
     "run.bed_rest_speed": ("must be unset or finite and > 0 (m/s)", lambda v: v is None or _positive(v)),
     "run.grains_rigid": ("must be unset (as the bed) or true or false", lambda v: v is None or isinstance(v, bool)),
+    "run.ballistic_approach": ("must be true or false", lambda v: isinstance(v, bool)),
+    "run.approach_gap": ("must be finite and > 0 (m)", _positive),
     "projectile.diameter": ("must be finite and > 0 (m)", _positive),
     "projectile.refinement": ("must be an integer in [0, 4]", lambda v: isinstance(v, int) and 0 <= v <= 4),
     "projectile.start_height": ("must be finite and >= 0 (m)", _nonneg),

@@ -509,6 +509,11 @@ impl Simulation {
         self.inner.add_constraint(NodeConstraint { node, fix_x, fix_y, velocity: Vec2::new(velocity.0, velocity.1) }).map_err(input_err)
     }
 
+    /// Starts the run's clock at `t` (s) instead of zero; only before the first step.
+    fn set_start_time(&mut self, t: f64) -> PyResult<()> {
+        self.inner.set_start_time(t).map_err(input_err)
+    }
+
     /// Gives `body` a rigid motion: centroid velocity (m/s) and spin `omega` (rad/s, counter-clockwise).
     #[pyo3(signature = (body, velocity, omega=0.0))]
     fn set_body_velocity(&mut self, body: i64, velocity: (f64, f64), omega: f64) -> PyResult<()> {

@@ -488,3 +488,50 @@ impl Block<'_> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Mutex;
+
+    /// The scatter's split gives every node and every body to exactly one block, in
+    /// contiguous ranges of nearly equal size, with each block's slices aligned.
+    #[test]
+    fn block_split_covers_every_node_and_body_once() {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
+        for (n_nodes, n_bodies) in [(0, 0), (1, 1), (5, 2), (1000, 3), (4551, 1517)] {
+            for parts in 1..=7 {
+                let (mut f, mut r, mut d, mut w) = (vec![Vec2::zeros(); n_nodes], vec![Vec2::zeros(); n_nodes], vec![Vec2::zeros(); n_nodes], vec![0.0; n_nodes]);
+                let mut b = vec![(Vec2::zeros(), 0.0); n_bodies];
+                let whole = Block { node0: 0, body0: 0, force: &mut f, friction: &mut r, damping: &mut d, rows: &mut w, bodies: &mut b };
+                let seen = Mutex::new(Vec::new());
+                pool.install(|| {
+                    whole.run(parts, &|blk: Block| {
+                        let n = blk.force.len();
+                        assert!(blk.friction.len() == n && blk.damping.len() == n && blk.rows.len() == n, "slices of one block differ in length");
+                        // Mark what the block owns, so that a node given twice shows.
+                        for x in blk.rows.iter_mut() {
+                            *x += 1.0;
+                        }
+                        for x in blk.bodies.iter_mut() {
+                            x.1 += 1.0;
+                        }
+                        seen.lock().unwrap().push((blk.node0, n, blk.body0, blk.bodies.len()));
+                    })
+                });
+                let mut seen = seen.into_inner().unwrap();
+                assert_eq!(seen.len(), parts, "{parts} parts over {n_nodes} nodes");
+                assert!(w.iter().all(|&x| x == 1.0) && b.iter().all(|x| x.1 == 1.0), "a node or body owned by no block or two");
+                seen.sort();
+                let (mut node, mut body) = (0, 0);
+                for &(n0, nn, b0, nb) in &seen {
+                    assert_eq!((n0, b0), (node, body), "blocks not contiguous: {seen:?}");
+                    (node, body) = (n0 + nn, b0 + nb);
+                }
+                assert_eq!((node, body), (n_nodes, n_bodies));
+                let spread = |k: fn(&(usize, usize, usize, usize)) -> usize| seen.iter().map(k).max().unwrap() - seen.iter().map(k).min().unwrap();
+                assert!(spread(|s| s.1) <= 1 && spread(|s| s.3) <= 1, "uneven blocks for {parts} parts: {seen:?}");
+            }
+        }
+    }
+}

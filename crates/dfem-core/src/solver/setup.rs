@@ -238,6 +238,21 @@ impl Simulation {
         Ok(())
     }
 
+    /// Starts the run's clock at `t` (s) instead of zero, before the first step: a run
+    /// whose opening is known in closed form (an impact's free flight, see
+    /// `dfem.impact`) begins where that opening ends, and its loads, obstacles and
+    /// records keep the times of the whole run.
+    pub fn set_start_time(&mut self, t: f64) -> Result<(), InputError> {
+        if self.step != 0 {
+            return Err(InputError::new(format!("start time: the run has taken {} steps; it can only be set before the first", self.step)));
+        }
+        if !(t.is_finite() && t >= 0.0) {
+            return Err(InputError::new(format!("start time = {t}: must be finite and >= 0 (s)")));
+        }
+        self.time = t;
+        Ok(())
+    }
+
     /// Sets the velocity of every node of `body` to a rigid motion: centroid
     /// velocity `v` (m/s) and spin `omega` (rad/s, counter-clockwise) about the current centroid.
     pub fn set_body_velocity(&mut self, body: usize, v: Vec2, omega: f64) -> Result<(), InputError> {
