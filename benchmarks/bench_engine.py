@@ -4,7 +4,9 @@ plus the 32-quad disk, and measures it at rest and loaded on 1 and 2 threads:
 ns per grain-step, phase shares, contacts per grain, peak memory, SAT against
 parry2d manifolds, and the cost of each effect switched off. Then a real settled
 bed: an impact on the shipped small bed (1,517 grains; 30 deg, 5 m/s, 30 ms of
-contact) on 1 and 2 threads, ns per grain-step of the engine's own time.
+contact) on 1 and 2 threads, ns per grain-step of the engine's own time (the
+disk's free flight stepped with the bed, ``run.ballistic_approach = false``, as in
+the records before it was computed in closed form).
 
 Writes benchmarks/results/engine_step.json and prints the table.
 
@@ -45,6 +47,9 @@ def bed_impact(threads: int, duration: float, grains_rigid: bool = False, bed: P
         grains = int(b.summary["grains"])
     scene.projectile.angle_deg, scene.projectile.speed = 30.0, 5.0
     scene.run.duration, scene.run.stop_at_rest = duration, False
+    # The run as recorded since 2026-12-15: its free flight from 2.2 cm (8.8 ms) stepped with
+    # the bed, not computed in closed form (the paper bed's 5 ms are all flight).
+    scene.run.ballistic_approach = False
     scene.outputs.frame_interval = duration
     scene.numerics.threads = threads
     scene.run.grains_rigid = grains_rigid
