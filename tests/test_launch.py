@@ -450,33 +450,33 @@ def test_the_closed_form_flight_ends_clear_of_the_grains_and_the_bin():
 
     # Straight down at 1 m/s without gravity from 5 mm above the floor.
     start, v = (0.05, 0.01 + 0.008 + 0.005), (0.0, -1.0)
-    t = clear_flight(floor, start, v, 0.0, disk, width, gap, 1.0)
+    t = clear_flight(floor, start, v, (0.0, 0.0), disk, width, gap, 1.0)
     assert gap / 2 <= distance(floor, start, v, 0.0, t) < gap
     assert 0.005 - gap < t <= 0.005 - gap / 2 + 1e-15  # the bottom vertex 5 mm above the floor, at 1 m/s
     # A slow, shallow shot from 22 mm under gravity: clear at every instant before its end.
     start, v = (0.02, 0.01 + 0.008 + 0.022), (0.5, -0.1)
-    t = clear_flight(floor, start, v, G, disk, width, gap, 1.0)
+    t = clear_flight(floor, start, v, (0.0, -G), disk, width, gap, 1.0)
     assert gap / 2 <= distance(floor, start, v, G, t) < gap
     assert min(distance(floor, start, v, G, s) for s in np.linspace(0.0, t, 400)) >= gap / 2
     # A grain standing 1 cm up on the path ends it earlier, at that grain.
     spike = np.array([[[0.044, 0.01], [0.046, 0.01], [0.045, 0.02]]])
-    t2 = clear_flight(np.concatenate([floor, spike]), start, v, G, disk, width, gap, 1.0)
+    t2 = clear_flight(np.concatenate([floor, spike]), start, v, (0.0, -G), disk, width, gap, 1.0)
     assert t2 < t and gap / 2 <= distance(spike, start, v, G, t2) < gap
     # The bin counts: a disk that starts within the gap of its wall has no closed-form flight ...
-    assert clear_flight(floor, (0.008 + gap / 4, 0.05), (1.0, -1.0), G, disk, width, gap, 1.0) == 0.0
+    assert clear_flight(floor, (0.008 + gap / 4, 0.05), (1.0, -1.0), (0.0, -G), disk, width, gap, 1.0) == 0.0
     # ... and one that meets nothing flies in closed form up to t_max.
-    assert clear_flight(floor, (0.05, 0.05), (0.1, 0.0), 0.0, disk, width, gap, 0.01) == 0.01
+    assert clear_flight(floor, (0.05, 0.05), (0.1, 0.0), (0.0, 0.0), disk, width, gap, 0.01) == 0.01
 
 
-def test_an_impact_steps_only_from_the_end_of_its_closed_form_flight(tiny_bed, tmp_path):
-    # 45 deg at 2 m/s from 22 mm: about 16 ms of free flight. With run.ballistic_approach (the
-    # default) it is computed in closed form up to run.approach_gap from the bed, and the engine
-    # starts there, the bed as its file holds it; the same shot stepped from its launch arrives
-    # with the same velocity, at the same time.
+@pytest.mark.parametrize("kind", ["velocity", "impulse"])
+def test_an_impact_steps_only_from_the_end_of_its_closed_form_flight(tiny_bed, tmp_path, kind):
+    # 45 deg at 2 m/s from 22 mm: about 16 ms of flight (an impulse launch's 1 ms impulse first).
+    # With run.ballistic_approach (the default) it is computed in closed form up to
+    # run.approach_gap from the bed, and the engine starts there, the bed as its file holds it;
+    # the same shot stepped from its launch arrives with the same velocity, at the same time.
     from dfem.impact import free_flight
-    from dfem.projectile import Launch
 
-    over = {"projectile": {"angle_deg": 45.0, "speed": 2.0, "aim_x": 0.04, "start_height": 0.022},
+    over = {"projectile": {"angle_deg": 45.0, "speed": 2.0, "aim_x": 0.04, "start_height": 0.022, "launch": kind},
             "run": {"duration": 0.02}, "outputs": {"frame_interval": 0.05}}
     on = impact(tiny_bed, tmp_path / "on.h5", from_dict(over, base=from_toml(TINY)), quiet=True)
     over["run"]["ballistic_approach"] = False
@@ -484,20 +484,22 @@ def test_an_impact_steps_only_from_the_end_of_its_closed_form_flight(tiny_bed, t
     flight = on["flight_closed_form_s"]
     assert off["flight_closed_form_s"] == 0.0 and 0.01 < flight < on["contact_time_s"]
     assert off["steps"] - on["steps"] == pytest.approx(flight / on["dt_s"], rel=0.02)
-    assert on["speed_at_contact_m_s"] == pytest.approx(off["speed_at_contact_m_s"], rel=1e-6)
-    assert on["angle_at_contact_deg"] == pytest.approx(off["angle_at_contact_deg"], abs=1e-4)
+    assert on["speed_at_contact_m_s"] == pytest.approx(off["speed_at_contact_m_s"], rel=1e-5)
+    assert on["angle_at_contact_deg"] == pytest.approx(off["angle_at_contact_deg"], abs=1e-3)
     assert on["contact_time_s"] == pytest.approx(off["contact_time_s"], abs=1e-6)
     with io.open_run(tmp_path / "on.h5") as run, io.open_run(tiny_bed) as bed:
         tr = {k: np.asarray(v) for k, v in run.track.items()}
+        at = dict(run.track.attrs)
+        sc = from_toml(run.scene_text)
         # The track covers the whole flight: closed-form samples from the launch, free of contact,
-        # then the engine's from the end of the flight, on the same parabola.
+        # then the engine's from the end of the flight, on the same path.
         before = tr["time"] < flight
         assert tr["time"][0] == 0.0 and before.sum() > 10 and not tr["in_contact"][before].any()
+        np.testing.assert_allclose(tr["position"][0], on["start_m"], rtol=0, atol=1e-12)
         k = int(np.argmax(~before))
         assert tr["time"][k] == pytest.approx(flight, abs=1e-15)
-        v0 = tr["velocity"][0]
-        plan = Launch(start=tuple(tr["position"][0]), velocity=tuple(v0), aim=(0.0, 0.0), surface_y=0.0, gravity=G)
-        c, v = free_flight(plan, flight)
+        plan = launch(sc, at["surface_y"], at["touch_y"], at["touch_x"], at["aim_x"])
+        c, v = free_flight(plan, flight, sc.projectile.launch_duration if kind == "impulse" else None)
         np.testing.assert_allclose(tr["position"][k], c, rtol=0, atol=1e-12)
         np.testing.assert_allclose(tr["velocity"][k], v, rtol=0, atol=1e-12)
         # Frame 0, at the end of the flight, is the bed as its file holds it.

@@ -169,32 +169,34 @@ def first_touch(vertices: np.ndarray, touch, touch_velocity, g: float, flight_ti
     return a
 
 
-def clear_flight(vertices: np.ndarray, start, velocity, g: float, outline: np.ndarray, width: float, gap: float,
+def clear_flight(vertices: np.ndarray, start, velocity, acceleration, outline: np.ndarray, width: float, gap: float,
                  t_max: float) -> float:
     """How long (s) a projectile of boundary `outline` (vertices relative to its centre, (k, 2) m)
-    flying freely from `start` (m, its centre at t = 0) with `velocity` (m/s) under `g`
-    (m/s^2 along -y) stays clear of the grains (`vertices`, (n, 3, 2) m, held still) and of
-    the bin (walls at x = 0 and `width`, floor y = 0): the first time, at most `t_max`, at
-    which its distance to them is below `gap` (m), and at every time before it the distance
-    is positive. 0 if it starts within `gap`.
+    moving from `start` (m, its centre at t = 0) with `velocity` (m/s) and a constant
+    `acceleration` ((2,) m/s^2: gravity, and a launch's load) stays clear of the grains
+    (`vertices`, (n, 3, 2) m, held still) and of the bin (walls at x = 0 and `width`, floor
+    y = 0): the first time, at most `t_max`, at which its distance to them is below `gap` (m),
+    and at every time before it the distance is positive. 0 if it starts within `gap`.
 
-    Conservative advancement: from a time at distance d, the disk, moving at most at the
-    flight's top speed v_max (at one end of the interval: the speed squared is a convex
+    Conservative advancement: from a time at distance d, the disk, translating at most at the
+    path's top speed v_max (at one end of the interval: the speed squared is a convex
     parabola in t), cannot close d - gap/2 in less than (d - gap/2) / v_max; so every
     advance is safe and the time returned is at a distance of at least gap/2.
     """
     import shapely
 
-    (x0, y0), (vx, vy) = start, velocity
+    (x0, y0), (vx, vy), (ax, ay) = start, velocity, acceleration
     outline = np.asarray(outline, dtype=float).reshape(-1, 2)
     reach = float(np.max(np.hypot(outline[:, 0], outline[:, 1])))
-    v_max = max(math.hypot(vx, vy), math.hypot(vx, vy - g * t_max), 1e-12)
+    v_max = max(math.hypot(vx, vy), math.hypot(vx + ax * t_max, vy + ay * t_max), 1e-12)
 
     def centre(t: float) -> tuple[float, float]:
-        return x0 + vx * t, y0 + vy * t - 0.5 * g * t * t
+        return x0 + vx * t + 0.5 * ax * t * t, y0 + vy * t + 0.5 * ay * t * t
 
-    # Only grains within reach of the path can be nearest; the rest are never tested.
-    ends = np.array([centre(t) for t in np.linspace(0.0, t_max, 33)])
+    # Only grains within reach of the path's box can come within the gap; the rest are never
+    # tested. The box of a parabola: its ends and, per axis, its turning point if it lies between.
+    turns = [-u / a for u, a in ((vx, ax), (vy, ay)) if a != 0.0 and 0.0 < -u / a < t_max]
+    ends = np.array([centre(t) for t in (0.0, t_max, *turns)])
     lo, hi = ends.min(axis=0) - reach - gap, ends.max(axis=0) + reach + gap
     v = np.asarray(vertices, dtype=float).reshape(-1, 3, 2)
     near = v[((v.max(axis=1) >= lo) & (v.min(axis=1) <= hi)).all(axis=1)]

@@ -5,12 +5,12 @@ the aim point, places the projectile on its path (by default the ballistic path
 that reaches the aim point with the requested speed and angle at first contact,
 see :mod:`dfem.projectile`), launches it (initial velocity, or a body impulse over
 ``launch_duration``) under constant gravity, and runs until the impact class is
-decided or ``run.duration`` (the maximum) is reached. A velocity launch's free
-flight is computed in closed form until the disk comes within ``run.approach_gap``
-of the bed or the bin (``run.ballistic_approach``; the bed is held as its file
-has it meanwhile), and the engine starts there, its clock at that time: the
-track holds the flight's closed-form samples from t = 0, frame 0 is at the
-flight's end. The projectile track is
+decided or ``run.duration`` (the maximum) is reached. The disk's flight (an
+impulse launch's impulse included) is computed in closed form until it comes
+within ``run.approach_gap`` of the bed or the bin (``run.ballistic_approach``;
+the bed is held as its file has it meanwhile), and the engine starts there, its
+clock at that time: the track holds the flight's closed-form samples from t = 0,
+frame 0 is at the flight's end. The projectile track is
 recorded densely (``outputs.track_interval``), frames at ``outputs.frame_interval``;
 frame 0 is the bed before the impact. A track sample is in contact when the disk touches
 grains at that instant or has touched something since the last sample (its velocity
@@ -173,31 +173,51 @@ def aim_from_start(scene: Scene, vertices) -> tuple[float, tuple[Launch, float, 
     return aim, shot_at(aim)
 
 
-def free_flight(plan: Launch, t: float) -> tuple[tuple[float, float], tuple[float, float]]:
-    """Centre (m) and velocity (m/s) of the disk `t` (s) into its free flight from ``plan.start``
-    (a velocity launch) under ``plan.gravity``."""
-    (x0, y0), (vx, vy), g = plan.start, plan.velocity, plan.gravity
+def free_flight(plan: Launch, t: float, launch_duration: float | None = None) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Centre (m) and velocity (m/s) of the disk `t` (s) after its launch from ``plan.start``
+    under ``plan.gravity``: a velocity launch's free flight, or with `launch_duration` (s) an
+    impulse launch's (from rest, ``plan.acceleration`` and gravity during the impulse, then free).
+    Both exact: every node of the disk takes the same acceleration, so it moves rigidly."""
+    (x0, y0), g = plan.start, plan.gravity
+    if launch_duration is None:
+        (vx, vy), ax, ay = plan.velocity, 0.0, 0.0
+    else:
+        (vx, vy), (ax, ay) = (0.0, 0.0), plan.acceleration
+        tl = min(t, launch_duration)
+        x0, y0 = x0 + 0.5 * ax * tl * tl, y0 + 0.5 * (ay - g) * tl * tl
+        vx, vy = ax * tl, (ay - g) * tl
+        t, ax, ay = t - tl, 0.0, 0.0
     return (x0 + vx * t, y0 + vy * t - 0.5 * g * t * t), (vx, vy - g * t)
 
 
 def closed_form_flight(scene: Scene, plan: Launch, vertices) -> float:
-    """How much of the disk's free flight (s from its launch) an impact computes in closed form
+    """How much of the disk's flight (s from its launch) an impact computes in closed form
     (``run.ballistic_approach``): until the disk comes within ``run.approach_gap`` of a grain or
     the bin (:func:`dfem.bed.clear_flight`, the bed held as settled), at most until its centre
-    would reach the floor or ``run.duration``. 0 for an impulse launch (its load is stepped) or
-    with ``ballistic_approach`` off. A free flight needs no engine: a disk under uniform gravity
-    moves rigidly and unstrained, so only the bed's own residual motion is left out."""
+    would reach the floor or ``run.duration``; an impulse launch's impulse first, then its free
+    flight. 0 with ``ballistic_approach`` off. A disk whose every node takes the same
+    acceleration needs no engine: it moves rigidly and unstrained, so only the bed's own
+    residual motion is left out."""
     run, p = scene.run, scene.projectile
-    if not run.ballistic_approach or p.launch != "velocity":
+    if not run.ballistic_approach:
         return 0.0
-    (_, y0), (_, vy), g = plan.start, plan.velocity, plan.gravity
-    r = 0.5 * p.diameter
+    g, r, disk, width, gap = plan.gravity, 0.5 * p.diameter, outline(scene), scene.bed.width, run.approach_gap
+    impulse = p.launch_duration if p.launch == "impulse" else None
+    t0 = 0.0
+    if impulse is not None:  # the impulse, from rest under its load and gravity
+        t0 = min(impulse, run.duration)
+        ax, ay = plan.acceleration
+        t = clear_flight(vertices, plan.start, (0.0, 0.0), (ax, ay - g), disk, width, gap, t0)
+        if t < t0:
+            return t
+    start, v0 = free_flight(plan, t0, impulse)
+    y0, vy = start[1], v0[1]
     if g > 0.0:
         to_floor = (vy + math.sqrt(max(vy * vy + 2.0 * g * (y0 - r), 0.0))) / g
     else:
         to_floor = (y0 - r) / -vy if vy < 0.0 else math.inf
-    t_max = min(run.duration, to_floor)
-    return clear_flight(vertices, plan.start, plan.velocity, g, outline(scene), scene.bed.width, run.approach_gap, t_max)
+    t_max = min(run.duration - t0, to_floor)
+    return t0 + clear_flight(vertices, start, v0, (0.0, -g), disk, width, gap, t_max)
 
 
 def held_since(since: float, t: float, holds: bool) -> float:
@@ -284,7 +304,8 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
                 f"{clear_y - plan.start[1]:.4f} m into the bed: raise projectile.start_height, aim elsewhere "
                 "(projectile.aim_x) or steepen projectile.angle_deg")
         flight = closed_form_flight(scene, plan, vertices)
-        start, _ = free_flight(plan, flight)
+        impulse = scene.projectile.launch_duration if scene.projectile.launch == "impulse" else None
+        start, _ = free_flight(plan, flight, impulse)
         model = impact_model(bed_model, scene, start, top + scene.bed.wall_margin)
         writer = RunWriter(
             path, "impact", to_toml(scene), model, seed,
@@ -316,10 +337,11 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
     else:
         sim.load_state(state, allow_extension=True)
         set_grains_rigid(sim, model, grains_rigid)  # the bed's state holds its own rigid set
-        if p.launch == "velocity":
-            sim.set_start_time(flight)
-            sim.set_body_velocity(pb, free_flight(plan, flight)[1])
-        else:
+        # The engine starts where the flight in closed form ends, with the disk's velocity there
+        # (an impulse still acting then acts for the rest of its duration).
+        sim.set_start_time(flight)
+        sim.set_body_velocity(pb, free_flight(plan, flight, impulse)[1])
+        if p.launch == "impulse":
             sim.add_body_load(pb, plan.acceleration, 0.0, p.launch_duration)
     o, run = scene.outputs, scene.run
     bed_masses = np.where(np.isin(np.asarray(sim.node_body), np.flatnonzero(model.body_role == 0)), sim.node_masses, 0.0)
@@ -375,7 +397,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
         next_frame = o.frame_interval * (math.floor(flight / o.frame_interval) + 1)
         # The flight in closed form, sampled as the engine would have: free, no contact.
         for t in np.arange(0.0, flight, o.track_interval):
-            c, v = free_flight(plan, float(t))
+            c, v = free_flight(plan, float(t), impulse)
             for k, val in (("time", float(t)), ("position", c), ("velocity", v), ("spin", 0.0), ("in_contact", False),
                            ("contact_force", (0.0, 0.0))):
                 rows[k].append(val)

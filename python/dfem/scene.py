@@ -245,9 +245,9 @@ class Run:
     #: the bed's grains rigid during the impact (each the rigid limit of its CST grain: no strain
     #: or stress of its own); None: as the bed was settled (its bed.grains_rigid)
     grains_rigid: bool | None = None
-    #: the disk's free flight to the bed in closed form, the bed held as settled, up to the moment it
-    #: comes within approach_gap of a grain or the bin; the engine steps from there (a velocity
-    #: launch; an impulse launch is always stepped). False: the whole flight is stepped with the bed
+    #: the disk's flight to the bed (an impulse launch's impulse included) in closed form, the bed
+    #: held as settled, up to the moment it comes within approach_gap of a grain or the bin; the
+    #: engine steps from there. False: the whole flight is stepped with the bed
     ballistic_approach: bool = True
     approach_gap: float = 5e-4  #: m, see ballistic_approach
 
