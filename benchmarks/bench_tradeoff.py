@@ -17,7 +17,7 @@ has ploughed through the grains. Deviations at that level are the spread of the
 ensemble, not an error a knob makes; the penetration depth is the steadier
 measure, and the energy balance the direct witness of the integration error.
 
-    python benchmarks/bench_tradeoff.py [--duration 0.04]
+    python benchmarks/bench_tradeoff.py [--duration 0.04] [--rounds 3]
 """
 
 import argparse
@@ -84,6 +84,8 @@ def run(bed, scene, out):
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--duration", type=float, default=0.04)
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="runs of every variant, interleaved; the wall time is their median (the runs are deterministic)")
     args = ap.parse_args()
     from dfem._core import SimulationError
     from dfem.cli import packaged_small_bed
@@ -101,21 +103,31 @@ def main() -> int:
             return from_dict(merged, base=preset("small"))
 
         ref = run(bed, scene_of(REFERENCE), Path(tmp) / "ref.h5")
-        for name, over in VARIANTS:
-            t = time.monotonic()
-            try:
-                r = run(bed, scene_of(over), Path(tmp) / "v.h5")
-            except SimulationError as e:
-                # a knob that breaks the run is a result too: kept, with where it failed
-                rows.append({"name": name, "error": e.kind, "message": str(e), "wall_s": time.monotonic() - t})
-                print(f"  {name}: failed ({e.kind} at step {e.step})", file=sys.stderr)
-                continue
-            dv = math.hypot(*(np.subtract(r["final_velocity"], ref["final_velocity"])))
-            r.update(name=name, velocity_deviation_m_s=dv, penetration_deviation_m=abs(r["penetration_m"] - ref["penetration_m"]))
-            rows.append(r)
-            print(f"  {name}: {r['wall_s']:.1f} s", file=sys.stderr)
+        walls: dict[str, list[float]] = {name: [] for name, _ in VARIANTS}
+        for k in range(args.rounds):
+            for name, over in VARIANTS:
+                t = time.monotonic()
+                try:
+                    r = run(bed, scene_of(over), Path(tmp) / "v.h5")
+                except SimulationError as e:
+                    # a knob that breaks the run is a result too: kept, with where it failed
+                    if k == 0:
+                        rows.append({"name": name, "error": e.kind, "message": str(e), "wall_s": time.monotonic() - t})
+                    print(f"  {name}: failed ({e.kind} at step {e.step})", file=sys.stderr)
+                    continue
+                walls[name].append(r["wall_s"])
+                print(f"  {name}: {r['wall_s']:.1f} s", file=sys.stderr)
+                if k == 0:
+                    dv = math.hypot(*(np.subtract(r["final_velocity"], ref["final_velocity"])))
+                    r.update(name=name, velocity_deviation_m_s=dv, penetration_deviation_m=abs(r["penetration_m"] - ref["penetration_m"]))
+                    rows.append(r)
+        for r in rows:
+            if "error" not in r:
+                r["wall_s_rounds"] = walls[r["name"]]
+                r["wall_s"] = float(np.median(walls[r["name"]]))
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "tradeoff.json").write_text(json.dumps({"duration_s": args.duration, "reference": ref, "rows": rows}, indent=2))
+    (RESULTS / "tradeoff.json").write_text(json.dumps({"duration_s": args.duration, "rounds": args.rounds, "reference": ref, "rows": rows},
+                                                      indent=2))
     print(f"{'variant':<32} {'wall s':>7} {'steps':>7} {'dt us':>6} {'balance':>8} {'overlap':>8} {'dv m/s':>8} {'dpen mm':>8}")
     for r in rows:
         if "error" in r:
