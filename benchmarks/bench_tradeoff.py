@@ -8,8 +8,8 @@ time, steps, largest energy balance error, deepest overlap, and the deviation
 of the projectile's final velocity and deepest penetration from a reference
 run with the most accurate settings (half the time step, four times the
 contact resolution, refined disk). Writes benchmarks/results/tradeoff.json, a
-plot benchmarks/results/tradeoff.png (deviation against wall time), and prints
-the table.
+plot benchmarks/results/tradeoff.png (penetration deviation and energy balance
+error against wall time), and prints the table.
 
 Granular impacts are chaotic: any perturbation (one knob, or the last bit of a
 sum) moves the final velocity by about 0.1-0.2 m/s of 5 m/s after the projectile
@@ -138,15 +138,24 @@ def main() -> int:
     print(f"reference (dt_safety 0.45, contact resolution 40, refined disk): {ref['wall_s']:.1f} s, {ref['steps']} steps")
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(7, 4.5))
-    ax = fig.add_subplot()
-    for r in (r for r in rows if "error" not in r):
-        ax.scatter(r["wall_s"], r["velocity_deviation_m_s"] + 1e-4)
-        ax.annotate(r["name"], (r["wall_s"], r["velocity_deviation_m_s"] + 1e-4), fontsize=7, xytext=(3, 3), textcoords="offset points")
-    ax.set_yscale("log")
-    ax.set_xlabel(f"wall time of a {args.duration * 1e3:g} ms impact on the small bed (s)")
-    ax.set_ylabel("final velocity deviation from the reference (m/s)")
-    ax.set_title("one knob at a time (deviations ~0.1 m/s are the chaotic spread)")
+    fig = Figure(figsize=(12, 4.8))
+    ok = [r for r in rows if "error" not in r]
+    # The steadier witnesses of a knob's error (the final velocity is mostly the chaotic spread):
+    # the deepest penetration against the reference's, and the energy balance.
+    panels = ((lambda r: max(1e3 * r["penetration_deviation_m"], 1e-3), "deepest penetration, deviation from the reference (mm; floor 1e-3)"),
+              (lambda r: r["balance_max"], "largest energy balance error (relative)"))
+    for i, (value, label) in enumerate(panels):
+        ax = fig.add_subplot(1, 2, i + 1)
+        for r in ok:
+            ax.scatter(r["wall_s"], value(r))
+            ax.annotate(r["name"], (r["wall_s"], value(r)), fontsize=6, xytext=(3, 3), textcoords="offset points")
+        ax.scatter(ref["wall_s"], 1e-3 if i == 0 else ref["balance_max"], marker="*", color="k")
+        ax.annotate("reference" + (" (0)" if i == 0 else ""), (ref["wall_s"], 1e-3 if i == 0 else ref["balance_max"]), fontsize=6, xytext=(3, 3),
+                    textcoords="offset points")
+        ax.set_yscale("log")
+        ax.set_xlabel(f"wall time of a {args.duration * 1e3:g} ms impact on the small bed (s)")
+        ax.set_ylabel(label)
+    fig.suptitle("what accuracy costs: one knob at a time (median wall time of the rounds)")
     fig.tight_layout()
     fig.savefig(RESULTS / "tradeoff.png", dpi=120)
     print(f"wrote {RESULTS / 'tradeoff.json'} and tradeoff.png")
