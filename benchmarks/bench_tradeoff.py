@@ -142,7 +142,7 @@ def main() -> int:
     ok = [r for r in rows if "error" not in r]
     # The steadier witnesses of a knob's error (the final velocity is mostly the chaotic spread):
     # the deepest penetration against the reference's, and the energy balance.
-    panels = ((lambda r: max(1e3 * r["penetration_deviation_m"], 1e-3), "deepest penetration, deviation from the reference (mm; floor 1e-3)"),
+    panels = ((lambda r: max(1e3 * r["penetration_deviation_m"], 1e-3), "deepest penetration: deviation from the reference, mm"),
               (lambda r: r["balance_max"], "largest energy balance error (relative)"))
     for i, (value, label) in enumerate(panels):
         ax = fig.add_subplot(1, 2, i + 1)
