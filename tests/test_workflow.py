@@ -135,6 +135,34 @@ def test_impact_writes_track_frames_and_a_readable_layout(tiny_impact):
         assert run.frame(0).step == 0 and run.frame(0).time == summary["flight_closed_form_s"] > 0.0
 
 
+def test_a_movie_shows_the_flight_computed_in_closed_form(tiny_impact, tmp_path):
+    # The engine's frames begin at the end of the flight; the movie draws the flight before them,
+    # at the frame interval from t = 0: the bed as frame 0 holds it, the disk on its track.
+    from PIL import Image
+
+    from dfem.export import export_movie, flight_frames
+
+    path, summary = tiny_impact
+    flight, dt = summary["flight_closed_form_s"], SHOT["outputs"]["frame_interval"]
+    with io.open_run(path) as run:
+        frames, first, tr = flight_frames(run), run.frame(0), run.track
+        disk = np.unique(run.model.quads)
+        bed = np.setdiff1d(np.arange(len(first.positions)), disk)
+        n_frames = run.n_frames
+    assert len(frames) == math.ceil(flight / dt - 0.5) >= 2
+    for k, f in enumerate(frames):
+        assert f.index == -1 and f.time == pytest.approx(k * dt, abs=1e-15) and f.time < first.time
+        assert np.array_equal(f.positions[bed], first.positions[bed])
+        centre = f.positions[disk].mean(axis=0) - first.positions[disk].mean(axis=0) + np.asarray(tr["position"])[
+            np.searchsorted(np.asarray(tr["time"]), first.time)]
+        expected = [np.interp(f.time, tr["time"], np.asarray(tr["position"])[:, i]) for i in range(2)]
+        np.testing.assert_allclose(centre, expected, rtol=0, atol=1e-9)
+    assert np.asarray(tr["position"])[0][1] > first.positions[disk].mean(axis=0)[1]  # the disk came down
+    out = export_movie(path, tmp_path / "m.gif", fps=10, dpi=30)
+    with Image.open(out) as gif:
+        assert gif.n_frames == len(frames) + n_frames
+
+
 def test_interrupted_impact_resumes_to_the_same_frames_and_track(tiny_bed, tiny_impact, tmp_path, monkeypatch):
     bed_path, _ = tiny_bed
     path, _ = tiny_impact

@@ -11,6 +11,7 @@ memory does not grow with the number of frames. SI units; y up.
 from __future__ import annotations
 
 import contextlib
+import itertools
 import logging
 import math
 import subprocess
@@ -320,7 +321,8 @@ class _Snapshot:
             times, xy = self.path
             k = int(np.searchsorted(times, frame.time, side="right"))
             self.trail.set_data(xy[:k, 0], xy[:k, 1])
-        self.ax.set_title(f"{self.run.kind}, frame {frame.index}, t = {frame.time * 1e3:.3f} ms")
+        which = "flight in closed form" if frame.index < 0 else f"frame {frame.index}"
+        self.ax.set_title(f"{self.run.kind}, {which}, t = {frame.time * 1e3:.3f} ms")
 
 
 def _scan(run, idx, field, want_box):
@@ -362,8 +364,11 @@ def _setup(run, idx, field, xlim, ylim, ax=None, dpi=100):
     if m.bin_width > 0 and m.bin_depth > 0:
         box = _union(box, np.array([0.0, 0.0, m.bin_width, m.bin_depth]))
     if path is not None:
+        # The path's centres up to the last frame, a radius round (the disk of a flight computed
+        # in closed form is drawn on it before frame 0).
         last = float(run.times[idx].max())
-        box = _union(box, _bbox(path[1][path[0] <= last]))
+        r = float(run.track.attrs.get("radius", 0.0)) if run.track is not None else 0.0
+        box = _union(box, _bbox(path[1][path[0] <= last]) + np.array([-r, -r, r, r]))
     xl, yl = _view(box, xlim, ylim)
     if ax is None:
         fig, where = _figure(xl, yl, dpi)
@@ -469,6 +474,32 @@ def _rgba(fig):
     return np.asarray(fig.canvas.buffer_rgba())
 
 
+def flight_frames(run) -> list:
+    """Frames of an impact's flight computed in closed form (``run.ballistic_approach``), at the
+    run's frame interval from t = 0 up to its first frame: the bed as frame 0 holds it (it was
+    held so), the disk translated along the track's closed-form samples. Index -1, step 0;
+    none for a run without such a flight."""
+    from dataclasses import replace
+
+    from .scene import from_toml
+
+    tr = run.track
+    flight = float(tr.attrs.get("flight_closed_form_s", 0.0)) if tr is not None else 0.0
+    if flight <= 0.0 or not len(run.model.quads):
+        return []
+    first = run.frame(0)
+    dt = from_toml(run.scene_text).outputs.frame_interval
+    t, xy = np.asarray(tr["time"]), np.asarray(tr["position"])
+    disk = np.unique(np.asarray(run.model.quads))
+    at_first = np.array([np.interp(first.time, t, xy[:, k]) for k in range(2)])
+    out = []
+    for time in np.arange(0.0, flight - 0.5 * dt, dt):
+        positions = first.positions.copy()
+        positions[disk] += np.array([np.interp(time, t, xy[:, k]) for k in range(2)]) - at_first
+        out.append(replace(first, index=-1, time=float(time), step=0, positions=positions))
+    return out
+
+
 def export_movie(run, path, field="speed", fps=20, dpi=100, frames=None, xlim=None, ylim=None) -> Path:
     """A movie of the run coloured by ``field`` (see ``snapshot_figure``), with the projectile path.
 
@@ -476,7 +507,8 @@ def export_movie(run, path, field="speed", fps=20, dpi=100, frames=None, xlim=No
     by Pillow when ``path`` ends in ``.gif``; a path without a suffix gets ``.mp4``. Any
     other suffix is given to ffmpeg, which picks the container from it. Colour limits and
     axes are fixed over the movie.
-    fps : frames per second. dpi : pixels per inch. frames : indices (default all).
+    fps : frames per second. dpi : pixels per inch. frames : indices (default all, after the
+    frames of a flight computed in closed form, :func:`flight_frames`).
     Returns the path written.
     """
     if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not math.isfinite(fps) or fps <= 0:
@@ -491,8 +523,8 @@ def export_movie(run, path, field="speed", fps=20, dpi=100, frames=None, xlim=No
         fig, snap = _setup(r, idx, field, xlim, ylim, dpi=dpi)
         sink = None
         try:
-            for i in idx:
-                snap.update(r.frame(i))
+            for frame in itertools.chain(flight_frames(r) if frames is None else [], (r.frame(i) for i in idx)):
+                snap.update(frame)
                 rgba = _rgba(fig)
                 if sink is None:
                     size = (rgba.shape[1], rgba.shape[0])
