@@ -106,13 +106,14 @@ def main() -> int:
         walls: dict[str, list[float]] = {name: [] for name, _ in VARIANTS}
         for k in range(args.rounds):
             for name, over in VARIANTS:
+                if k > 0 and not walls[name]:
+                    continue  # it failed in the first round: the runs are deterministic
                 t = time.monotonic()
                 try:
                     r = run(bed, scene_of(over), Path(tmp) / "v.h5")
                 except SimulationError as e:
                     # a knob that breaks the run is a result too: kept, with where it failed
-                    if k == 0:
-                        rows.append({"name": name, "error": e.kind, "message": str(e), "wall_s": time.monotonic() - t})
+                    rows.append({"name": name, "error": e.kind, "message": str(e), "wall_s": time.monotonic() - t})
                     print(f"  {name}: failed ({e.kind} at step {e.step})", file=sys.stderr)
                     continue
                 walls[name].append(r["wall_s"])

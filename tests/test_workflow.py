@@ -137,27 +137,30 @@ def test_impact_writes_track_frames_and_a_readable_layout(tiny_impact):
 
 def test_a_movie_shows_the_flight_computed_in_closed_form(tiny_impact, tmp_path):
     # The engine's frames begin at the end of the flight; the movie draws the flight before them,
-    # at the frame interval from t = 0: the bed as frame 0 holds it, the disk on its track.
+    # at the frame interval from t = 0: the bed as frame 0 holds it, the disk on its parabola
+    # (the track's samples interpolated: within g dt^2 / 8 of it, dt the track interval).
     from PIL import Image
 
     from dfem.export import export_movie, flight_frames
+    from dfem.impact import free_flight
 
     path, summary = tiny_impact
-    flight, dt = summary["flight_closed_form_s"], SHOT["outputs"]["frame_interval"]
+    dt = SHOT["outputs"]["frame_interval"]
     with io.open_run(path) as run:
-        frames, first, tr = flight_frames(run), run.frame(0), run.track
-        disk = np.unique(run.model.quads)
-        bed = np.setdiff1d(np.arange(len(first.positions)), disk)
-        n_frames = run.n_frames
-    assert len(frames) == math.ceil(flight / dt - 0.5) >= 2
-    for k, f in enumerate(frames):
-        assert f.index == -1 and f.time == pytest.approx(k * dt, abs=1e-15) and f.time < first.time
-        assert np.array_equal(f.positions[bed], first.positions[bed])
-        centre = f.positions[disk].mean(axis=0) - first.positions[disk].mean(axis=0) + np.asarray(tr["position"])[
-            np.searchsorted(np.asarray(tr["time"]), first.time)]
-        expected = [np.interp(f.time, tr["time"], np.asarray(tr["position"])[:, i]) for i in range(2)]
-        np.testing.assert_allclose(centre, expected, rtol=0, atol=1e-9)
-    assert np.asarray(tr["position"])[0][1] > first.positions[disk].mean(axis=0)[1]  # the disk came down
+        frames, first, at = list(flight_frames(run)), run.frame(0), dict(run.track.attrs)
+        sc, disk, n_frames = from_toml(run.scene_text), run.model.projectile_nodes, run.n_frames
+    plan = launch(sc, at["surface_y"], at["touch_y"], at["touch_x"], at["aim_x"])
+    bed = np.setdiff1d(np.arange(len(first.positions)), disk)
+    times = [f.time for f in frames]
+    # Every frame interval of the flight, from t = 0 to within half an interval of frame 0.
+    assert len(frames) >= 2 and times == pytest.approx(dt * np.arange(len(frames)), abs=1e-15)
+    assert first.time - 1.5 * dt <= times[-1] < first.time - 0.5 * dt and first.time == summary["flight_closed_form_s"]
+    sag = 9.81 * sc.outputs.track_interval ** 2 / 8
+    for f in frames:
+        assert f.index == -1 and np.array_equal(f.positions[bed], first.positions[bed])
+        moved = f.positions[disk].mean(axis=0) - first.positions[disk].mean(axis=0)
+        expected = np.subtract(free_flight(plan, f.time)[0], free_flight(plan, first.time)[0])
+        np.testing.assert_allclose(moved, expected, rtol=0, atol=2 * sag + 1e-12)
     out = export_movie(path, tmp_path / "m.gif", fps=10, dpi=30)
     with Image.open(out) as gif:
         assert gif.n_frames == len(frames) + n_frames

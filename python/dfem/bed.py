@@ -112,6 +112,13 @@ def touch_height(vertices: np.ndarray, x: float, radius: float) -> float:
     return best
 
 
+def _grains_in_box(vertices: np.ndarray, lo, hi) -> np.ndarray:
+    """The grains (`vertices` (n, 3, 2) m, or their flat (3 n, 2) nodes) that lie wholly inside the
+    box from `lo` to `hi` (m) or cross it: the only ones a projectile kept in that box can meet."""
+    v = np.asarray(vertices, dtype=float).reshape(-1, 3, 2)
+    return v[((v.max(axis=1) >= lo) & (v.min(axis=1) <= hi)).all(axis=1)]
+
+
 def first_touch(vertices: np.ndarray, touch, touch_velocity, g: float, flight_time: float, outline: np.ndarray) -> float:
     """When a projectile of boundary `outline` (its convex polygon's vertices relative to its
     centre, (k, 2) m, counter-clockwise) on a free flight under `g` (m/s^2 along -y), planned to
@@ -137,10 +144,8 @@ def first_touch(vertices: np.ndarray, touch, touch_velocity, g: float, flight_ti
         u = np.asarray(u, dtype=float)
         return np.stack([xt - vx * u, yt - vy * u - 0.5 * g * u * u], axis=-1)
 
-    v = np.asarray(vertices, dtype=float).reshape(-1, 3, 2)
     path = centre(np.linspace(t0, -after, 16))
-    lo_box, hi_box = path.min(axis=0) - 2.0 * radius, path.max(axis=0) + 2.0 * radius
-    v = v[((v.max(axis=1) >= lo_box) & (v.min(axis=1) <= hi_box)).all(axis=1)]
+    v = _grains_in_box(vertices, path.min(axis=0) - 2.0 * radius, path.max(axis=0) + 2.0 * radius)
     if not len(v):
         return 0.0
     grains = shapely.union_all(shapely.polygons(v))
@@ -197,9 +202,7 @@ def clear_flight(vertices: np.ndarray, start, velocity, acceleration, outline: n
     # tested. The box of a parabola: its ends and, per axis, its turning point if it lies between.
     turns = [-u / a for u, a in ((vx, ax), (vy, ay)) if a != 0.0 and 0.0 < -u / a < t_max]
     ends = np.array([centre(t) for t in (0.0, t_max, *turns)])
-    lo, hi = ends.min(axis=0) - reach - gap, ends.max(axis=0) + reach + gap
-    v = np.asarray(vertices, dtype=float).reshape(-1, 3, 2)
-    near = v[((v.max(axis=1) >= lo) & (v.min(axis=1) <= hi)).all(axis=1)]
+    near = _grains_in_box(vertices, ends.min(axis=0) - reach - gap, ends.max(axis=0) + reach + gap)
     tree = shapely.STRtree(shapely.polygons(near)) if len(near) else None
 
     def distance(t: float) -> float:

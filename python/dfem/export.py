@@ -367,7 +367,7 @@ def _setup(run, idx, field, xlim, ylim, ax=None, dpi=100):
         # The path's centres up to the last frame, a radius round (the disk of a flight computed
         # in closed form is drawn on it before frame 0).
         last = float(run.times[idx].max())
-        r = float(run.track.attrs.get("radius", 0.0)) if run.track is not None else 0.0
+        r = m.projectile_radius if math.isfinite(m.projectile_radius) else 0.0
         box = _union(box, _bbox(path[1][path[0] <= last]) + np.array([-r, -r, r, r]))
     xl, yl = _view(box, xlim, ylim)
     if ax is None:
@@ -474,30 +474,31 @@ def _rgba(fig):
     return np.asarray(fig.canvas.buffer_rgba())
 
 
-def flight_frames(run) -> list:
+def flight_frames(run):
     """Frames of an impact's flight computed in closed form (``run.ballistic_approach``), at the
-    run's frame interval from t = 0 up to its first frame: the bed as frame 0 holds it (it was
-    held so), the disk translated along the track's closed-form samples. Index -1, step 0;
-    none for a run without such a flight."""
+    run's frame interval from t = 0 up to its first frame, one at a time: the bed as frame 0
+    holds it (it was held so), the disk translated along the track's closed-form samples.
+    Index -1, step 0; none for a run without such a flight."""
     from dataclasses import replace
 
     from .scene import from_toml
 
     tr = run.track
     flight = float(tr.attrs.get("flight_closed_form_s", 0.0)) if tr is not None else 0.0
-    if flight <= 0.0 or not len(run.model.quads):
-        return []
+    disk = run.model.projectile_nodes
+    if flight <= 0.0 or not len(disk):
+        return
     first = run.frame(0)
     dt = from_toml(run.scene_text).outputs.frame_interval
     t, xy = np.asarray(tr["time"]), np.asarray(tr["position"])
-    disk = np.unique(np.asarray(run.model.quads))
-    at_first = np.array([np.interp(first.time, t, xy[:, k]) for k in range(2)])
-    out = []
+
+    def centre(time):
+        return np.array([np.interp(time, t, xy[:, k]) for k in range(2)])
+
     for time in np.arange(0.0, flight - 0.5 * dt, dt):
         positions = first.positions.copy()
-        positions[disk] += np.array([np.interp(time, t, xy[:, k]) for k in range(2)]) - at_first
-        out.append(replace(first, index=-1, time=float(time), step=0, positions=positions))
-    return out
+        positions[disk] += centre(time) - centre(first.time)
+        yield replace(first, index=-1, time=float(time), step=0, positions=positions)
 
 
 def export_movie(run, path, field="speed", fps=20, dpi=100, frames=None, xlim=None, ylim=None) -> Path:
@@ -523,7 +524,7 @@ def export_movie(run, path, field="speed", fps=20, dpi=100, frames=None, xlim=No
         fig, snap = _setup(r, idx, field, xlim, ylim, dpi=dpi)
         sink = None
         try:
-            for frame in itertools.chain(flight_frames(r) if frames is None else [], (r.frame(i) for i in idx)):
+            for frame in itertools.chain(flight_frames(r) if frames is None else (), (r.frame(i) for i in idx)):
                 snap.update(frame)
                 rgba = _rgba(fig)
                 if sink is None:

@@ -173,6 +173,12 @@ def aim_from_start(scene: Scene, vertices) -> tuple[float, tuple[Launch, float, 
     return aim, shot_at(aim)
 
 
+def impulse_duration(scene: Scene) -> float | None:
+    """The launch impulse's duration (s), or None for a velocity launch."""
+    p = scene.projectile
+    return p.launch_duration if p.launch == "impulse" else None
+
+
 def free_flight(plan: Launch, t: float, launch_duration: float | None = None) -> tuple[tuple[float, float], tuple[float, float]]:
     """Centre (m) and velocity (m/s) of the disk `t` (s) after its launch from ``plan.start``
     under ``plan.gravity``: a velocity launch's free flight, or with `launch_duration` (s) an
@@ -202,7 +208,7 @@ def closed_form_flight(scene: Scene, plan: Launch, vertices) -> float:
     if not run.ballistic_approach:
         return 0.0
     g, r, disk, width, gap = plan.gravity, 0.5 * p.diameter, outline(scene), scene.bed.width, run.approach_gap
-    impulse = p.launch_duration if p.launch == "impulse" else None
+    impulse = impulse_duration(scene)
     t0 = 0.0
     if impulse is not None:  # the impulse, from rest under its load and gravity
         t0 = min(impulse, run.duration)
@@ -304,7 +310,7 @@ def impact(bed_path: str | Path, path: str | Path, scene: Scene | None = None, *
                 f"{clear_y - plan.start[1]:.4f} m into the bed: raise projectile.start_height, aim elsewhere "
                 "(projectile.aim_x) or steepen projectile.angle_deg")
         flight = closed_form_flight(scene, plan, vertices)
-        impulse = scene.projectile.launch_duration if scene.projectile.launch == "impulse" else None
+        impulse = impulse_duration(scene)
         start, _ = free_flight(plan, flight, impulse)
         model = impact_model(bed_model, scene, start, top + scene.bed.wall_margin)
         writer = RunWriter(
